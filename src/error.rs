@@ -1,0 +1,86 @@
+//! The library's one error type.
+//!
+//! Every variant that concerns a file names it, so the binary can print a single line such as
+//! `error: mesh.ply: vertex 12 has a non-finite coordinate` and exit non-zero.
+
+use std::path::PathBuf;
+
+/// What went wrong, and where.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The file could not be opened or read (missing, a directory, permissions, I/O failure).
+    #[error("{path}: {message}")]
+    Io {
+        /// The file that could not be read or written.
+        path: PathBuf,
+        /// A human description of the failure (includes the OS error).
+        message: String,
+    },
+    /// The file was read but its contents are not a valid mesh of the format it claims.
+    #[error("{path}: {message}")]
+    Parse {
+        /// The file being parsed.
+        path: PathBuf,
+        /// What is wrong, with a line number or byte offset where known.
+        message: String,
+    },
+    /// The file's extension names no format we read.
+    #[error("{path}: unknown mesh format (expected .obj, .gltf, .glb, .ply or .stl)")]
+    UnknownFormat {
+        /// The file whose extension was not recognised.
+        path: PathBuf,
+    },
+    /// The mesh parsed but cannot be processed (no triangles left after cleaning, say).
+    #[error("{path}: {message}")]
+    InvalidMesh {
+        /// The file the mesh came from.
+        path: PathBuf,
+        /// Why the mesh cannot be used.
+        message: String,
+    },
+    /// No GPU adapter, a device request failure, a shader or validation error, or a lost device.
+    #[error("GPU: {0}")]
+    Gpu(String),
+}
+
+impl Error {
+    pub(crate) fn io(path: impl Into<PathBuf>, err: &std::io::Error) -> Self {
+        let path = path.into();
+        let message = match err.kind() {
+            std::io::ErrorKind::NotFound => "no such file".to_string(),
+            std::io::ErrorKind::PermissionDenied => "permission denied".to_string(),
+            std::io::ErrorKind::IsADirectory => "is a directory, not a mesh file".to_string(),
+            _ => format!("cannot read: {err}"),
+        };
+        Error::Io { path, message }
+    }
+
+    pub(crate) fn parse(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        Error::Parse {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+
+    /// A GPU error with the multi-line wgpu report folded into one line.
+    pub(crate) fn gpu(message: impl std::fmt::Display) -> Self {
+        let text = message.to_string();
+        let parts: Vec<&str> = text
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.chars().all(|c| "│┌─·^ ".contains(c)))
+            .collect();
+        Error::Gpu(parts.join(" | "))
+    }
+
+    /// The process exit code this error maps to: 2 bad input, 3 GPU failure.
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            Error::Gpu(_) => 3,
+            _ => 2,
+        }
+    }
+}
+
+/// The library's result type.
+pub type Result<T, E = Error> = std::result::Result<T, E>;

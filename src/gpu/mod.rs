@@ -1,0 +1,386 @@
+//! Stage-independent wgpu plumbing: the context (adapter and device), kernels described as data,
+//! buffer upload and readback, and dispatch sizing.
+//!
+//! Every compute kernel is described once by a [`KernelDesc`]: its name (which is also the shader
+//! file's stem, the WGSL entry point, the pipeline label and the bench id), its WGSL source, its
+//! workgroup size, its bindings (group 0, binding = position in the table) and the layout of its
+//! params struct. The same table builds the bind-group layout at run time and is checked against
+//! the parsed WGSL by a CPU-only test (`tests/shaders.rs`), so a layout mismatch fails without a
+//! GPU. [`KERNELS`] lists them all.
+
+use crate::error::{Error, Result};
+use std::sync::Arc;
+use wgpu::util::DeviceExt;
+
+/// How a kernel binding is accessed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BindingKind {
+    /// `var<uniform>`: the params struct.
+    Uniform,
+    /// `var<storage, read>`.
+    StorageRead,
+    /// `var<storage, read_write>`.
+    StorageReadWrite,
+}
+
+/// One binding of a kernel: `@group(0) @binding(<index in the table>) var<...> name`.
+#[derive(Clone, Copy, Debug)]
+pub struct Binding {
+    /// The WGSL variable's name.
+    pub name: &'static str,
+    /// Its address space and access.
+    pub kind: BindingKind,
+}
+
+/// Layout of a params struct shared between Rust and WGSL: name, total size, field offsets.
+#[derive(Clone, Copy, Debug)]
+pub struct ParamsLayout {
+    /// The WGSL struct's name.
+    pub name: &'static str,
+    /// `size_of` the Rust struct; must equal the WGSL struct's span.
+    pub size: usize,
+    /// `(field name, byte offset)` for every field, in order.
+    pub fields: &'static [(&'static str, usize)],
+}
+
+/// A compute kernel, described as data.
+#[derive(Clone, Copy, Debug)]
+pub struct KernelDesc {
+    /// The one name: shader stem, entry point, pipeline label, bench id.
+    pub name: &'static str,
+    /// Path of the shader relative to the crate root (for messages).
+    pub path: &'static str,
+    /// WGSL source.
+    pub source: &'static str,
+    /// `@workgroup_size(x, 1, 1)`.
+    pub workgroup_size: u32,
+    /// Bindings in group 0, binding index = position.
+    pub bindings: &'static [Binding],
+    /// The params struct (binding 0 is always its uniform).
+    pub params: ParamsLayout,
+}
+
+/// Every compute kernel in the crate.
+pub const KERNELS: &[&KernelDesc] = &[
+    &crate::geometry::normals::KERNEL,
+    &crate::geometry::ncv::KERNEL,
+    &crate::linalg::spmv::KERNEL,
+];
+
+/// Builds a [`ParamsLayout`] from a `#[repr(C)]` struct and its field names.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! params_layout {
+    ($wgsl_name:literal, $ty:ty, [$($field:ident),* $(,)?]) => {
+        $crate::gpu::ParamsLayout {
+            name: $wgsl_name,
+            size: ::std::mem::size_of::<$ty>(),
+            fields: &[$((stringify!($field), ::std::mem::offset_of!($ty, $field))),*],
+        }
+    };
+}
+
+/// The device and queue, with what we learned about the adapter.
+pub struct GpuContext {
+    /// The logical device.
+    pub device: wgpu::Device,
+    /// Its queue.
+    pub queue: wgpu::Queue,
+    /// Adapter name, backend, driver.
+    pub info: wgpu::AdapterInfo,
+    /// The limits the device was created with (the adapter's own).
+    pub limits: wgpu::Limits,
+    pipelines: std::sync::Mutex<std::collections::HashMap<&'static str, Arc<Kernel>>>,
+}
+
+/// A compiled kernel: pipeline and bind-group layout.
+pub struct Kernel {
+    /// The description it was built from.
+    pub desc: &'static KernelDesc,
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+}
+
+impl GpuContext {
+    /// Opens the first suitable adapter. `WGPU_BACKEND` (e.g. `vulkan`, `gl`) restricts the
+    /// backends and `WGPU_ADAPTER_NAME` picks an adapter by a substring of its name; without them
+    /// the default (high-performance) adapter is used. Fails with [`Error::Gpu`] when none exists.
+    pub fn new() -> Result<GpuContext> {
+        pollster::block_on(Self::new_async())
+    }
+
+    async fn new_async() -> Result<GpuContext> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = wgpu::util::initialize_adapter_from_env_or_default(&instance, None)
+            .await
+            .map_err(|e| Error::gpu(format!("no GPU adapter available ({e})")))?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("autorig"),
+                required_features: wgpu::Features::empty(),
+                required_limits: limits.clone(),
+                experimental_features: wgpu::ExperimentalFeatures::disabled(),
+                memory_hints: wgpu::MemoryHints::Performance,
+                trace: wgpu::Trace::Off,
+            })
+            .await
+            .map_err(|e| Error::gpu(format!("cannot open device on {}: {e}", info.name)))?;
+        Ok(GpuContext {
+            device,
+            queue,
+            info,
+            limits,
+            pipelines: Default::default(),
+        })
+    }
+
+    /// `name (backend, device type)`, for notices and reports.
+    pub fn describe(&self) -> String {
+        format!(
+            "{} ({:?}, {:?})",
+            self.info.name, self.info.backend, self.info.device_type
+        )
+    }
+
+    /// The compiled kernel for `desc`, built on first use. Shader or layout errors are caught with
+    /// an error scope and reported with the kernel's name.
+    pub fn kernel(&self, desc: &'static KernelDesc) -> Result<Arc<Kernel>> {
+        if let Some(k) = self.pipelines.lock().unwrap().get(desc.name) {
+            return Ok(k.clone());
+        }
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self
+            .device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(desc.name),
+                source: wgpu::ShaderSource::Wgsl(desc.source.into()),
+            });
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = desc
+            .bindings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupLayoutEntry {
+                binding: i as u32,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: match b.kind {
+                        BindingKind::Uniform => wgpu::BufferBindingType::Uniform,
+                        BindingKind::StorageRead => {
+                            wgpu::BufferBindingType::Storage { read_only: true }
+                        }
+                        BindingKind::StorageReadWrite => {
+                            wgpu::BufferBindingType::Storage { read_only: false }
+                        }
+                    },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let layout = self
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some(desc.name),
+                entries: &entries,
+            });
+        let pipeline_layout = self
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some(desc.name),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let pipeline = self
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(desc.name),
+                layout: Some(&pipeline_layout),
+                module: &module,
+                entry_point: Some(desc.name),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::gpu(format!(
+                "kernel '{}' ({}) failed to build: {e}",
+                desc.name, desc.path
+            )));
+        }
+        let k = Arc::new(Kernel {
+            desc,
+            pipeline,
+            layout,
+        });
+        self.pipelines.lock().unwrap().insert(desc.name, k.clone());
+        Ok(k)
+    }
+
+    /// Largest buffer this device binds as one storage binding, in bytes.
+    pub fn max_binding_bytes(&self) -> u64 {
+        (self.limits.max_storage_buffer_binding_size as u64).min(self.limits.max_buffer_size)
+    }
+
+    fn check_size(&self, label: &str, bytes: u64) -> Result<()> {
+        if bytes > self.max_binding_bytes() {
+            return Err(Error::gpu(format!(
+                "buffer '{label}' needs {bytes} bytes, more than this adapter's {} byte storage binding limit",
+                self.max_binding_bytes()
+            )));
+        }
+        Ok(())
+    }
+
+    /// A storage buffer initialised from `data` (at least 4 bytes, so empty inputs still bind).
+    pub fn storage_from<T: bytemuck::Pod>(&self, label: &str, data: &[T]) -> Result<wgpu::Buffer> {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        self.check_size(label, bytes.len() as u64)?;
+        let pad = [0u8; 4];
+        Ok(self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: if bytes.is_empty() { &pad } else { bytes },
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+            }))
+    }
+
+    /// A zero-filled storage buffer of `len` elements of `T`.
+    pub fn storage_zeroed<T: bytemuck::Pod>(
+        &self,
+        label: &str,
+        len: usize,
+    ) -> Result<wgpu::Buffer> {
+        let bytes = (len * std::mem::size_of::<T>()).max(4) as u64;
+        self.check_size(label, bytes)?;
+        Ok(self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes.next_multiple_of(4),
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        }))
+    }
+
+    /// A uniform buffer holding `params`.
+    pub fn uniform<T: bytemuck::Pod>(&self, label: &str, params: &T) -> wgpu::Buffer {
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::bytes_of(params),
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            })
+    }
+
+    /// Records one dispatch of `kernel` over `invocations` threads with `buffers` bound in table
+    /// order. Nothing runs until the encoder is submitted.
+    pub fn dispatch(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        kernel: &Kernel,
+        buffers: &[&wgpu::Buffer],
+        invocations: usize,
+    ) {
+        assert_eq!(
+            buffers.len(),
+            kernel.desc.bindings.len(),
+            "kernel '{}' takes {} bindings",
+            kernel.desc.name,
+            kernel.desc.bindings.len()
+        );
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(kernel.desc.name),
+            layout: &kernel.layout,
+            entries: &entries,
+        });
+        let [x, y, z] = workgroups(invocations, kernel.desc.workgroup_size);
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(kernel.desc.name),
+            timestamp_writes: None,
+        });
+        pass.set_pipeline(&kernel.pipeline);
+        pass.set_bind_group(0, &group, &[]);
+        pass.dispatch_workgroups(x, y, z);
+    }
+
+    /// A fresh command encoder.
+    pub fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
+        self.device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
+    }
+
+    /// Submits `encoder`, then copies each buffer back and returns its first `len` elements.
+    /// Validation and out-of-memory errors raised by the submitted work are reported as
+    /// [`Error::Gpu`] naming `label`.
+    pub fn submit_and_read<T: bytemuck::Pod>(
+        &self,
+        label: &str,
+        mut encoder: wgpu::CommandEncoder,
+        reads: &[(&wgpu::Buffer, usize)],
+    ) -> Result<Vec<Vec<T>>> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let staging: Vec<(wgpu::Buffer, usize)> = reads
+            .iter()
+            .map(|(buf, len)| {
+                let bytes = ((*len * std::mem::size_of::<T>()) as u64)
+                    .next_multiple_of(4)
+                    .max(4);
+                let s = self.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("readback"),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                    mapped_at_creation: false,
+                });
+                encoder.copy_buffer_to_buffer(buf, 0, &s, 0, bytes);
+                (s, *len)
+            })
+            .collect();
+        self.queue.submit([encoder.finish()]);
+        for (s, _) in &staging {
+            s.slice(..).map_async(wgpu::MapMode::Read, |_| {});
+        }
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::gpu(format!("{label}: device poll failed: {e}")))?;
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::gpu(format!("{label}: {e}")));
+        }
+        let mut out = Vec::with_capacity(staging.len());
+        for (s, len) in staging {
+            let view = s
+                .get_mapped_range(..)
+                .map_err(|e| Error::gpu(format!("{label}: readback failed: {e}")))?;
+            let all: &[T] = bytemuck::cast_slice(&view);
+            out.push(all[..len].to_vec());
+        }
+        Ok(out)
+    }
+}
+
+/// Workgroup counts covering `invocations` threads of `wg` each. Counts above the 65 535 limit
+/// of one dimension spill into y; shaders recover the linear index as
+/// `gid.x + gid.y * num_workgroups.x * wg`.
+pub fn workgroups(invocations: usize, wg: u32) -> [u32; 3] {
+    let groups = invocations.div_ceil(wg as usize).max(1);
+    const MAX: usize = 65_535;
+    if groups <= MAX {
+        [groups as u32, 1, 1]
+    } else {
+        let y = groups.div_ceil(MAX);
+        [groups.div_ceil(y) as u32, y as u32, 1]
+    }
+}

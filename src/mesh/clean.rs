@@ -1,0 +1,357 @@
+//! Cleaning: weld, drop degenerate/duplicate faces and unreferenced vertices, find components,
+//! count boundary and non-manifold edges. The input mesh is never modified.
+//!
+//! - **Weld**: vertices with bit-identical positions (after +0/−0 folding) become one. glTF and
+//!   STL split vertices at every seam or facet; welding restores the surface's connectivity.
+//! - **Degenerate faces**: a face with a repeated vertex (after welding), or with zero area —
+//!   `|e1 × e2| ≤ 1e-12 · max|e|²` in f64, i.e. collinear corners up to rounding — is dropped.
+//!   Near-degenerate faces are kept; the Laplacian handles them (see `geometry::laplacian`).
+//! - **Duplicate faces**: faces over the same three vertices (either winding) are kept once.
+//! - **Components**: connected through shared vertices; numbered by decreasing vertex count.
+
+use super::{Mesh, VertexOrigin};
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Counts of what cleaning found and did.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct CleanReport {
+    /// Vertices in the loaded mesh.
+    pub vertices_in: usize,
+    /// Triangles in the loaded mesh.
+    pub triangles_in: usize,
+    /// Vertices removed by welding (loaded vertices minus distinct positions).
+    pub welded: usize,
+    /// Faces dropped as degenerate (repeated vertex or zero area).
+    pub degenerate_faces: usize,
+    /// Faces dropped as duplicates of an earlier face.
+    pub duplicate_faces: usize,
+    /// Distinct vertices dropped because no kept face uses them.
+    pub unreferenced_vertices: usize,
+    /// Vertices after cleaning.
+    pub vertices: usize,
+    /// Triangles after cleaning.
+    pub triangles: usize,
+    /// Topology of the loaded mesh, before cleaning (as the file has it).
+    pub before: Topology,
+    /// Topology after cleaning.
+    pub after: Topology,
+}
+
+/// Edge, vertex and component counts of a triangle list.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Topology {
+    /// Distinct undirected edges.
+    pub edges: usize,
+    /// Edges with one incident face.
+    pub boundary_edges: usize,
+    /// Edges with three or more incident faces.
+    pub non_manifold_edges: usize,
+    /// Vertices whose incident faces form more than one fan (bow-ties, pinched cones).
+    pub non_manifold_vertices: usize,
+    /// Connected components through shared vertices (what later stages treat as one body).
+    pub components: usize,
+    /// Connected components of faces through shared edges (a non-manifold vertex joining two
+    /// surfaces counts them as two here).
+    pub edge_components: usize,
+    /// Vertex count of each component, largest first (at most 16 listed).
+    pub largest_components: Vec<usize>,
+}
+
+impl Topology {
+    /// Counts the topology of `n` vertices and #F × 3 `triangles` (edges from a vertex to itself
+    /// are ignored; unreferenced vertices are not components).
+    pub fn of(n: usize, triangles: &[[u32; 3]]) -> Topology {
+        let (edges, boundary_edges, non_manifold_edges) = edge_counts(triangles);
+        let (component, sizes) = components(n, triangles);
+        let mut used = vec![false; n];
+        for t in triangles {
+            for &i in t {
+                used[i as usize] = true;
+            }
+        }
+        let mut counted = vec![false; sizes.len()];
+        for (v, &c) in component.iter().enumerate() {
+            if used[v] {
+                counted[c as usize] = true;
+            }
+        }
+        let sizes: Vec<usize> = sizes
+            .into_iter()
+            .zip(counted)
+            .filter_map(|(s, c)| c.then_some(s))
+            .collect();
+        Topology {
+            edges,
+            boundary_edges,
+            non_manifold_edges,
+            non_manifold_vertices: non_manifold_vertices(n, triangles),
+            components: sizes.len(),
+            edge_components: edge_components(triangles),
+            largest_components: sizes.into_iter().take(16).collect(),
+        }
+    }
+}
+
+/// A cleaned mesh and the maps between it and the loaded one.
+#[derive(Clone, Debug)]
+pub struct Cleaned {
+    /// #V × 3 positions.
+    pub positions: Vec<[f32; 3]>,
+    /// #F × 3 vertex indices.
+    pub triangles: Vec<[u32; 3]>,
+    /// For every loaded vertex, its cleaned vertex, or `u32::MAX` if it was dropped.
+    pub raw_to_clean: Vec<u32>,
+    /// For every cleaned vertex, the source location of the first loaded vertex welded into it.
+    pub origins: Vec<VertexOrigin>,
+    /// For every cleaned triangle, the loaded triangle it came from.
+    pub triangle_source: Vec<u32>,
+    /// #V component id per vertex (0 = the largest component).
+    pub component: Vec<u32>,
+    /// What was found and done.
+    pub report: CleanReport,
+}
+
+/// Cleans `mesh` (see the module docs for what that means).
+pub fn clean(mesh: &Mesh) -> Cleaned {
+    let nv_in = mesh.positions.len();
+    let before = Topology::of(nv_in, &mesh.triangles);
+    // Weld by exact position.
+    let mut first: HashMap<[u32; 3], u32> = HashMap::with_capacity(nv_in);
+    let mut weld_of = Vec::with_capacity(nv_in);
+    let mut welded_pos: Vec<[f32; 3]> = Vec::with_capacity(nv_in);
+    let mut welded_origin: Vec<VertexOrigin> = Vec::with_capacity(nv_in);
+    for (i, p) in mesh.positions.iter().enumerate() {
+        let key = p.map(|c| if c == 0.0 { 0 } else { c.to_bits() });
+        let next = welded_pos.len() as u32;
+        let w = *first.entry(key).or_insert(next);
+        if w == next {
+            welded_pos.push(*p);
+            welded_origin.push(mesh.origins[i]);
+        }
+        weld_of.push(w);
+    }
+    drop(first);
+
+    // Drop degenerate and duplicate faces.
+    let mut report = CleanReport {
+        vertices_in: nv_in,
+        triangles_in: mesh.triangles.len(),
+        welded: nv_in - welded_pos.len(),
+        before,
+        ..Default::default()
+    };
+    let mut seen: HashMap<[u32; 3], ()> = HashMap::with_capacity(mesh.triangles.len());
+    let mut triangles = Vec::with_capacity(mesh.triangles.len());
+    let mut triangle_source = Vec::with_capacity(mesh.triangles.len());
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        let t = t.map(|i| weld_of[i as usize]);
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || zero_area(&welded_pos, t) {
+            report.degenerate_faces += 1;
+            continue;
+        }
+        let mut key = t;
+        key.sort_unstable();
+        if seen.insert(key, ()).is_some() {
+            report.duplicate_faces += 1;
+            continue;
+        }
+        triangles.push(t);
+        triangle_source.push(f as u32);
+    }
+    drop(seen);
+
+    // Drop unreferenced vertices, keeping order.
+    let mut new_index = vec![u32::MAX; welded_pos.len()];
+    for t in &triangles {
+        for &i in t {
+            new_index[i as usize] = 0;
+        }
+    }
+    let mut positions = Vec::with_capacity(welded_pos.len());
+    let mut origins = Vec::with_capacity(welded_pos.len());
+    for (w, slot) in new_index.iter_mut().enumerate() {
+        if *slot == 0 {
+            *slot = positions.len() as u32;
+            positions.push(welded_pos[w]);
+            origins.push(welded_origin[w]);
+        }
+    }
+    report.unreferenced_vertices = welded_pos.len() - positions.len();
+    for t in &mut triangles {
+        *t = t.map(|i| new_index[i as usize]);
+    }
+    let raw_to_clean = weld_of.iter().map(|&w| new_index[w as usize]).collect();
+
+    report.after = Topology::of(positions.len(), &triangles);
+    let (component, _) = components(positions.len(), &triangles);
+    report.vertices = positions.len();
+    report.triangles = triangles.len();
+    Cleaned {
+        positions,
+        triangles,
+        raw_to_clean,
+        origins,
+        triangle_source,
+        component,
+        report,
+    }
+}
+
+fn zero_area(p: &[[f32; 3]], t: [u32; 3]) -> bool {
+    let v = |i: u32| p[i as usize].map(f64::from);
+    let (a, b, c) = (v(t[0]), v(t[1]), v(t[2]));
+    let e1 = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+    let e2 = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+    let e3 = [c[0] - b[0], c[1] - b[1], c[2] - b[2]];
+    let x = [
+        e1[1] * e2[2] - e1[2] * e2[1],
+        e1[2] * e2[0] - e1[0] * e2[2],
+        e1[0] * e2[1] - e1[1] * e2[0],
+    ];
+    let n2 = |e: [f64; 3]| e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    let lmax = n2(e1).max(n2(e2)).max(n2(e3));
+    n2(x).sqrt() <= 1e-12 * lmax
+}
+
+/// `(distinct edges, boundary edges, non-manifold edges)` of a triangle list.
+pub fn edge_counts(triangles: &[[u32; 3]]) -> (usize, usize, usize) {
+    let mut keys: Vec<u64> = triangles
+        .par_iter()
+        .flat_map_iter(|t| {
+            [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]
+                .into_iter()
+                .filter(|(a, b)| a != b)
+                .map(|(a, b)| ((a.min(b) as u64) << 32) | a.max(b) as u64)
+        })
+        .collect();
+    keys.par_sort_unstable();
+    let (mut edges, mut boundary, mut non_manifold) = (0, 0, 0);
+    let mut i = 0;
+    while i < keys.len() {
+        let mut j = i + 1;
+        while j < keys.len() && keys[j] == keys[i] {
+            j += 1;
+        }
+        edges += 1;
+        match j - i {
+            1 => boundary += 1,
+            2 => {}
+            _ => non_manifold += 1,
+        }
+        i = j;
+    }
+    (edges, boundary, non_manifold)
+}
+
+/// Component id per vertex (0 = largest) and the component sizes, largest first.
+pub fn components(n: usize, triangles: &[[u32; 3]]) -> (Vec<u32>, Vec<usize>) {
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let p = parent[x as usize];
+            parent[x as usize] = parent[p as usize];
+            x = p;
+        }
+        x
+    }
+    for t in triangles {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2])] {
+            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
+            if ra != rb {
+                parent[ra.max(rb) as usize] = ra.min(rb);
+            }
+        }
+    }
+    let mut root_size: HashMap<u32, usize> = HashMap::new();
+    let roots: Vec<u32> = (0..n as u32).map(|v| find(&mut parent, v)).collect();
+    for &r in &roots {
+        *root_size.entry(r).or_default() += 1;
+    }
+    let mut order: Vec<(u32, usize)> = root_size.into_iter().collect();
+    // Largest first; ties by the lowest root vertex, so the numbering is deterministic.
+    order.sort_unstable_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+    let mut id_of: HashMap<u32, u32> = HashMap::with_capacity(order.len());
+    for (k, (r, _)) in order.iter().enumerate() {
+        id_of.insert(*r, k as u32);
+    }
+    let ids = roots.iter().map(|r| id_of[r]).collect();
+    (ids, order.into_iter().map(|(_, s)| s).collect())
+}
+
+/// Vertices whose incident faces split into more than one fan (faces around a vertex are in one
+/// fan when they connect through edges at that vertex).
+pub fn non_manifold_vertices(n: usize, triangles: &[[u32; 3]]) -> usize {
+    let vf = crate::geometry::VertexFaces::build(n, triangles);
+    (0..n)
+        .into_par_iter()
+        .filter(|&v| {
+            let faces = &vf.idx[vf.ptr[v] as usize..vf.ptr[v + 1] as usize];
+            if faces.len() < 2 {
+                return false;
+            }
+            // Union-find over the incident faces, joined through shared other vertices.
+            let mut parent: Vec<usize> = (0..faces.len()).collect();
+            fn find(p: &mut [usize], mut x: usize) -> usize {
+                while p[x] != x {
+                    p[x] = p[p[x]];
+                    x = p[x];
+                }
+                x
+            }
+            let mut owner: Vec<(u32, usize)> = Vec::with_capacity(2 * faces.len());
+            for (k, &f) in faces.iter().enumerate() {
+                for &w in &triangles[f as usize] {
+                    if w as usize != v {
+                        owner.push((w, k));
+                    }
+                }
+            }
+            owner.sort_unstable();
+            for pair in owner.windows(2) {
+                if pair[0].0 == pair[1].0 {
+                    let (a, b) = (find(&mut parent, pair[0].1), find(&mut parent, pair[1].1));
+                    parent[a] = b;
+                }
+            }
+            (0..faces.len())
+                .filter(|&k| find(&mut parent, k) == k)
+                .count()
+                > 1
+        })
+        .count()
+}
+
+/// Components of faces connected through shared edges.
+pub fn edge_components(triangles: &[[u32; 3]]) -> usize {
+    let mut keys: Vec<(u64, u32)> = triangles
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(f, t)| {
+            [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]
+                .into_iter()
+                .filter(|(a, b)| a != b)
+                .map(move |(a, b)| ((((a.min(b) as u64) << 32) | a.max(b) as u64), f as u32))
+        })
+        .collect();
+    keys.par_sort_unstable();
+    let mut parent: Vec<u32> = (0..triangles.len() as u32).collect();
+    fn find(p: &mut [u32], mut x: u32) -> u32 {
+        while p[x as usize] != x {
+            p[x as usize] = p[p[x as usize] as usize];
+            x = p[x as usize];
+        }
+        x
+    }
+    for w in keys.windows(2) {
+        if w[0].0 == w[1].0 {
+            let (a, b) = (find(&mut parent, w[0].1), find(&mut parent, w[1].1));
+            if a != b {
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+    }
+    (0..triangles.len() as u32)
+        .filter(|&f| find(&mut parent, f) == f)
+        .count()
+}

@@ -1,0 +1,270 @@
+//! glTF 2.0 (`.gltf` with external or data-URI buffers, `.glb`): every triangle primitive of every
+//! mesh node of the default scene (or the first scene), with the node's world transform applied,
+//! so the mesh is in scene space (metres, +Y up, as glTF specifies).
+//!
+//! Each primitive instance (node × primitive) is one [`Part`]; a vertex's [`VertexOrigin`] is the
+//! part and the vertex index inside that primitive, which is what export needs to write weights
+//! back onto the original asset. Accessors are bounds-checked before reading, and the node graph
+//! is walked with a visited set, so a hostile file is refused rather than read out of bounds.
+
+use super::{Format, Mesh, Part, SourceInfo, Units, UpAxis, VertexOrigin, MAX_ELEMENTS};
+use crate::error::{Error, Result};
+use glam::{Mat4, Vec3};
+use std::path::Path;
+
+pub(super) fn load(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
+    let err = |m: String| Error::parse(path, m);
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice(bytes).map_err(|e| err(format!("not a valid glTF file: {e}")))?;
+    let buffers = gltf::import_buffers(&document, path.parent(), blob)
+        .map_err(|e| err(format!("cannot load glTF buffers: {e}")))?;
+
+    let mut out = Builder::default();
+    let scene = document
+        .default_scene()
+        .or_else(|| document.scenes().next());
+    let mut visited = vec![false; document.nodes().len()];
+    match scene {
+        Some(scene) => {
+            for node in scene.nodes() {
+                walk(&node, Mat4::IDENTITY, &buffers, &mut visited, &mut out).map_err(err)?;
+            }
+        }
+        None => {
+            // No scene: take every mesh once, untransformed.
+            out.notes
+                .push("file has no scene: meshes read without node transforms".into());
+            for mesh in document.meshes() {
+                add_mesh(&mesh, None, Mat4::IDENTITY, &buffers, &mut out).map_err(err)?;
+            }
+        }
+    }
+    if out.positions.is_empty() {
+        return Err(err("glTF scene contains no triangle meshes".into()));
+    }
+    let file_vertices = out.positions.len();
+    let file_faces = out.triangles.len();
+    Ok(Mesh {
+        positions: out.positions,
+        triangles: out.triangles,
+        origins: out.origins,
+        groups: out.groups,
+        triangle_groups: out.triangle_groups,
+        source: SourceInfo {
+            path: path.to_path_buf(),
+            format,
+            file_vertices,
+            file_faces,
+            units: Units::Meters,
+            up_axis: UpAxis::PlusY,
+            parts: out.parts,
+            notes: out.notes,
+        },
+    })
+}
+
+#[derive(Default)]
+struct Builder {
+    positions: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    origins: Vec<VertexOrigin>,
+    groups: Vec<String>,
+    triangle_groups: Vec<u32>,
+    parts: Vec<Part>,
+    notes: Vec<String>,
+}
+
+fn walk(
+    node: &gltf::Node,
+    parent: Mat4,
+    buffers: &[gltf::buffer::Data],
+    visited: &mut [bool],
+    out: &mut Builder,
+) -> std::result::Result<(), String> {
+    let i = node.index();
+    if std::mem::replace(&mut visited[i], true) {
+        return Err(format!(
+            "node {i} is reached twice: the node graph is not a tree (cycle or shared child)"
+        ));
+    }
+    let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+    if !world.is_finite() {
+        return Err(format!("node {i} has a non-finite transform"));
+    }
+    if let Some(mesh) = node.mesh() {
+        add_mesh(&mesh, Some(node), world, buffers, out)?;
+    }
+    for child in node.children() {
+        walk(&child, world, buffers, visited, out)?;
+    }
+    Ok(())
+}
+
+fn add_mesh(
+    mesh: &gltf::Mesh,
+    node: Option<&gltf::Node>,
+    world: Mat4,
+    buffers: &[gltf::buffer::Data],
+    out: &mut Builder,
+) -> std::result::Result<(), String> {
+    let flip = world.determinant() < 0.0;
+    for prim in mesh.primitives() {
+        let label = format!(
+            "{}mesh {}{} / primitive {}",
+            node.map(|n| format!(
+                "node {}{} / ",
+                n.index(),
+                n.name().map(|s| format!(" '{s}'")).unwrap_or_default()
+            ))
+            .unwrap_or_default(),
+            mesh.index(),
+            mesh.name().map(|s| format!(" '{s}'")).unwrap_or_default(),
+            prim.index()
+        );
+        use gltf::mesh::Mode;
+        let mode = prim.mode();
+        if !matches!(
+            mode,
+            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+        ) {
+            out.notes.push(format!(
+                "{label}: skipped ({mode:?} primitives have no faces)"
+            ));
+            continue;
+        }
+        let Some(pos_acc) = prim.get(&gltf::Semantic::Positions) else {
+            out.notes.push(format!("{label}: skipped (no POSITION)"));
+            continue;
+        };
+        check_accessor(&pos_acc, buffers).map_err(|e| format!("{label}: POSITION {e}"))?;
+        if let Some(idx) = prim.indices() {
+            check_accessor(&idx, buffers).map_err(|e| format!("{label}: indices {e}"))?;
+        }
+        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+        let Some(pos) = reader.read_positions() else {
+            return Err(format!("{label}: POSITION data is missing"));
+        };
+        let base = out.positions.len();
+        let part = out.parts.len() as u32;
+        let n_before = out.positions.len();
+        for (k, p) in pos.enumerate() {
+            let q = world.transform_point3(Vec3::from(p));
+            out.positions.push(q.to_array());
+            out.origins.push(VertexOrigin {
+                part,
+                index: k as u32,
+            });
+        }
+        let nv = out.positions.len() - n_before;
+        if out.positions.len() > MAX_ELEMENTS {
+            return Err("more vertices than this tool accepts".into());
+        }
+        let indices: Vec<u32> = match reader.read_indices() {
+            Some(ix) => ix.into_u32().collect(),
+            None => (0..nv as u32).collect(),
+        };
+        if let Some(&bad) = indices.iter().find(|&&i| i as usize >= nv) {
+            return Err(format!(
+                "{label}: index {bad} is out of range for {nv} vertices"
+            ));
+        }
+        let tri = |a: u32, b: u32, c: u32| {
+            let (a, b, c) = (a + base as u32, b + base as u32, c + base as u32);
+            if flip {
+                [a, c, b]
+            } else {
+                [a, b, c]
+            }
+        };
+        let before = out.triangles.len();
+        match mode {
+            Mode::Triangles => {
+                for t in indices.chunks_exact(3) {
+                    out.triangles.push(tri(t[0], t[1], t[2]));
+                }
+            }
+            Mode::TriangleStrip => {
+                for k in 0..indices.len().saturating_sub(2) {
+                    let (a, b, c) = (indices[k], indices[k + 1], indices[k + 2]);
+                    out.triangles.push(if k % 2 == 0 {
+                        tri(a, b, c)
+                    } else {
+                        tri(b, a, c)
+                    });
+                }
+            }
+            _ => {
+                for k in 1..indices.len().saturating_sub(1) {
+                    out.triangles
+                        .push(tri(indices[0], indices[k], indices[k + 1]));
+                }
+            }
+        }
+        let group = out.groups.len() as u32;
+        out.groups.push(
+            node.and_then(|n| n.name())
+                .or(mesh.name())
+                .map(str::to_string)
+                .unwrap_or_else(|| label.clone()),
+        );
+        out.triangle_groups
+            .extend(std::iter::repeat_n(group, out.triangles.len() - before));
+        out.parts.push(Part {
+            name: label,
+            node: node.map(|n| n.index()),
+            mesh: Some(mesh.index()),
+            primitive: Some(prim.index()),
+            vertices: nv,
+        });
+    }
+    Ok(())
+}
+
+/// Refuses an accessor whose claimed extent does not fit its buffer view and buffer.
+fn check_accessor(
+    acc: &gltf::Accessor,
+    buffers: &[gltf::buffer::Data],
+) -> std::result::Result<(), String> {
+    let count = acc.count();
+    if count > MAX_ELEMENTS {
+        return Err(format!(
+            "accessor {} claims {count} elements, more than the {MAX_ELEMENTS} this tool accepts",
+            acc.index()
+        ));
+    }
+    if acc.sparse().is_some() {
+        return Err(format!(
+            "accessor {} is sparse, which is not supported",
+            acc.index()
+        ));
+    }
+    let Some(view) = acc.view() else {
+        return Err(format!("accessor {} has no buffer view", acc.index()));
+    };
+    let elem = acc.size();
+    let stride = view.stride().unwrap_or(elem).max(elem);
+    let need = if count == 0 {
+        0
+    } else {
+        acc.offset() as u128 + stride as u128 * (count as u128 - 1) + elem as u128
+    };
+    if need > view.length() as u128 {
+        return Err(format!(
+            "accessor {} needs {need} bytes but its buffer view holds {}",
+            acc.index(),
+            view.length()
+        ));
+    }
+    let buf_len = buffers
+        .get(view.buffer().index())
+        .map(|d| d.0.len())
+        .unwrap_or(0);
+    if view.offset() as u128 + view.length() as u128 > buf_len as u128 {
+        return Err(format!(
+            "buffer view {} runs past the end of buffer {} ({buf_len} bytes)",
+            view.index(),
+            view.buffer().index()
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,261 @@
+//! Meshes as loaded from a file, and the cleaning that every later stage runs on.
+//!
+//! Shapes and conventions (libigl style):
+//! - `positions`: #V × 3 `f32`, in the file's scene units (see [`SourceInfo::units`]); glTF node
+//!   transforms are applied, so a glTF mesh is in scene space.
+//! - `triangles`: #F × 3 `u32` indices into `positions`, winding as stored in the file.
+//! - `origins`: #V entries: for every vertex, the part of the file and the vertex index inside it,
+//!   so results can be written back onto the original asset.
+//!
+//! [`Mesh::load`] reads a file; [`clean::clean`] welds, drops degenerate faces and unreferenced
+//! vertices, finds components and counts boundary/non-manifold edges, returning a [`clean::Cleaned`]
+//! whose `raw_to_clean` maps every loaded vertex to its cleaned vertex.
+
+pub mod clean;
+mod gltf_load;
+mod obj;
+mod ply;
+mod stl;
+
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+
+/// File formats we read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Format {
+    /// Wavefront OBJ (polygons are fan-triangulated; groups are kept).
+    Obj,
+    /// glTF 2.0 JSON with external or embedded buffers.
+    Gltf,
+    /// glTF 2.0 binary container.
+    Glb,
+    /// Stanford PLY, ASCII or binary (little/big endian), faces or triangle strips.
+    Ply,
+    /// STL, ASCII or binary.
+    Stl,
+}
+
+impl Format {
+    /// The format named by a path's extension (case-insensitive), if any.
+    pub fn from_path(path: &Path) -> Option<Format> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        Some(match ext.as_str() {
+            "obj" => Format::Obj,
+            "gltf" => Format::Gltf,
+            "glb" => Format::Glb,
+            "ply" => Format::Ply,
+            "stl" => Format::Stl,
+            _ => return None,
+        })
+    }
+}
+
+/// Length unit of the positions, as the file declares it. Nothing is guessed: formats that
+/// declare no unit report [`Units::Unspecified`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Units {
+    /// glTF 2.0 specifies metres.
+    Meters,
+    /// The format carries no unit (OBJ, PLY, STL).
+    Unspecified,
+}
+
+/// Up axis as the file declares it, plus an estimate that is labelled as one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum UpAxis {
+    /// +Y is up (declared by glTF 2.0).
+    PlusY,
+    /// The format declares no up axis.
+    Unspecified,
+}
+
+/// One part of the source file that contributed vertices: a glTF primitive instance (node ×
+/// mesh × primitive), or the whole file for the other formats.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Part {
+    /// Human name: `node 'Body' / mesh 0 / primitive 1`, or the file's name.
+    pub name: String,
+    /// glTF node index (None for non-glTF files).
+    pub node: Option<usize>,
+    /// glTF mesh index.
+    pub mesh: Option<usize>,
+    /// glTF primitive index inside the mesh.
+    pub primitive: Option<usize>,
+    /// Vertices this part contributed (in its own numbering).
+    pub vertices: usize,
+}
+
+/// Where a loaded vertex came from: `part` indexes [`SourceInfo::parts`], `index` is the vertex's
+/// index inside that part (for OBJ and PLY/STL the file's own 0-based vertex number).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct VertexOrigin {
+    /// Index into [`SourceInfo::parts`].
+    pub part: u32,
+    /// Vertex index inside the part.
+    pub index: u32,
+}
+
+/// What the file said about itself.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SourceInfo {
+    /// The file read.
+    pub path: PathBuf,
+    /// Its format.
+    pub format: Format,
+    /// Vertex count as stored in the file (OBJ `v` records, PLY `vertex` elements, glTF vertices
+    /// summed over the primitive instances, STL 3 per facet).
+    pub file_vertices: usize,
+    /// Face count as stored (polygons before triangulation; for PLY strips, the strip triangles).
+    pub file_faces: usize,
+    /// Declared length unit.
+    pub units: Units,
+    /// Declared up axis.
+    pub up_axis: UpAxis,
+    /// The parts that contributed vertices.
+    pub parts: Vec<Part>,
+    /// Notes from the loader (skipped non-triangle primitives, polygons triangulated, ...).
+    pub notes: Vec<String>,
+}
+
+/// A triangle mesh as loaded (not yet cleaned).
+#[derive(Clone, Debug)]
+pub struct Mesh {
+    /// #V × 3 vertex positions, scene units.
+    pub positions: Vec<[f32; 3]>,
+    /// #F × 3 vertex indices.
+    pub triangles: Vec<[u32; 3]>,
+    /// #V source locations of the vertices.
+    pub origins: Vec<VertexOrigin>,
+    /// Group names (OBJ `g`/`o`, glTF node or mesh names); may be empty.
+    pub groups: Vec<String>,
+    /// #F group index per triangle (into `groups`), or empty when there are no groups.
+    pub triangle_groups: Vec<u32>,
+    /// What the file declared.
+    pub source: SourceInfo,
+}
+
+/// Largest vertex or face count any loader accepts before allocating (guards hostile headers).
+pub const MAX_ELEMENTS: usize = 1 << 28;
+
+impl Mesh {
+    /// Reads a mesh file, choosing the loader from the extension (`.obj .gltf .glb .ply .stl`).
+    ///
+    /// The result is validated: every coordinate finite, every index in range, at least one
+    /// triangle. Errors name the file and the problem in one line.
+    pub fn load(path: impl AsRef<Path>) -> Result<Mesh> {
+        let path = path.as_ref();
+        let format = Format::from_path(path).ok_or_else(|| Error::UnknownFormat {
+            path: path.to_path_buf(),
+        })?;
+        if path.is_dir() {
+            return Err(Error::Io {
+                path: path.to_path_buf(),
+                message: "is a directory, not a mesh file".into(),
+            });
+        }
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+        Self::from_bytes(&bytes, format, path)
+    }
+
+    /// Parses a mesh from bytes already in memory; `path` is used for messages and, for `.gltf`,
+    /// to resolve external buffers relative to it.
+    pub fn from_bytes(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
+        if bytes.is_empty() {
+            return Err(Error::parse(path, "file is empty"));
+        }
+        let mesh = match format {
+            Format::Obj => obj::load(bytes, path)?,
+            Format::Gltf | Format::Glb => gltf_load::load(bytes, format, path)?,
+            Format::Ply => ply::load(bytes, path)?,
+            Format::Stl => stl::load(bytes, path)?,
+        };
+        mesh.validate()?;
+        Ok(mesh)
+    }
+
+    /// Checks the invariants every later stage relies on.
+    pub fn validate(&self) -> Result<()> {
+        let path = &self.source.path;
+        if let Some(i) = self
+            .positions
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+        {
+            return Err(Error::parse(
+                path,
+                format!(
+                    "vertex {i} has a non-finite coordinate ({:?})",
+                    self.positions[i]
+                ),
+            ));
+        }
+        let n = self.positions.len() as u64;
+        if let Some((f, t)) = self
+            .triangles
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.iter().any(|&i| i as u64 >= n))
+        {
+            return Err(Error::parse(
+                path,
+                format!("face {f} refers to vertex {t:?}, but there are only {n} vertices"),
+            ));
+        }
+        if self.triangles.is_empty() {
+            return Err(Error::parse(path, "contains no faces"));
+        }
+        assert_eq!(
+            self.origins.len(),
+            self.positions.len(),
+            "one origin per vertex"
+        );
+        assert!(
+            self.triangle_groups.is_empty() || self.triangle_groups.len() == self.triangles.len(),
+            "triangle_groups is empty or has one entry per triangle"
+        );
+        Ok(())
+    }
+
+    /// Axis-aligned bounding box `(min, max)` of the positions.
+    pub fn bounding_box(&self) -> ([f32; 3], [f32; 3]) {
+        bounding_box(&self.positions)
+    }
+}
+
+/// Axis-aligned bounding box `(min, max)` of #V × 3 positions (`([0;3],[0;3])` when empty).
+pub fn bounding_box(positions: &[[f32; 3]]) -> ([f32; 3], [f32; 3]) {
+    if positions.is_empty() {
+        return ([0.0; 3], [0.0; 3]);
+    }
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for p in positions {
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    (lo, hi)
+}
+
+/// A fixed-size guard for counts read from file headers: refuses a count that cannot fit before
+/// anything is allocated for it.
+pub(crate) fn check_count(path: &Path, what: &str, count: u64, max: usize) -> Result<usize> {
+    if count > max as u64 {
+        return Err(Error::parse(
+            path,
+            format!("declares {count} {what}, more than the {max} this tool accepts"),
+        ));
+    }
+    Ok(count as usize)
+}
+
+/// Fan-triangulates one polygon of `n ≥ 3` corners given as indices, pushing the triangles.
+pub(crate) fn fan(corners: &[u32], out: &mut Vec<[u32; 3]>) {
+    for k in 1..corners.len().saturating_sub(1) {
+        out.push([corners[0], corners[k], corners[k + 1]]);
+    }
+}

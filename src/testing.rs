@@ -1,0 +1,265 @@
+//! Procedural fixtures for tests and benchmarks, and the mesh refinement that turns a real scan
+//! into a larger benchmark mesh.
+//!
+//! All fixtures return `(positions #V × 3, triangles #F × 3)` with outward (counter-clockwise)
+//! winding where the surface is closed.
+
+use std::collections::{BinaryHeap, HashMap};
+
+/// A mesh as two arrays.
+pub type Soup = (Vec<[f32; 3]>, Vec<[u32; 3]>);
+
+/// Unit icosphere: the icosahedron subdivided `level` times (10·4^level + 2 vertices), closed
+/// and manifold.
+pub fn icosphere(level: u32) -> Soup {
+    let t = (1.0 + 5f32.sqrt()) / 2.0;
+    let mut p: Vec<[f32; 3]> = vec![
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ];
+    let mut f: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..level {
+        (p, f) = midpoint_subdivide(&p, &f);
+    }
+    for q in &mut p {
+        let l = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt();
+        *q = [q[0] / l, q[1] / l, q[2] / l];
+    }
+    (p, f)
+}
+
+/// Splits every triangle into four at its edge midpoints (shared midpoints, so the result stays
+/// conforming).
+pub fn midpoint_subdivide(p: &[[f32; 3]], f: &[[u32; 3]]) -> Soup {
+    let mut p = p.to_vec();
+    let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut out = Vec::with_capacity(4 * f.len());
+    for t in f {
+        let mut m = [0u32; 3];
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let key = (a.min(b), a.max(b));
+            m[k] = *mid.entry(key).or_insert_with(|| {
+                let (pa, pb) = (p[a as usize], p[b as usize]);
+                p.push([
+                    (pa[0] + pb[0]) * 0.5,
+                    (pa[1] + pb[1]) * 0.5,
+                    (pa[2] + pb[2]) * 0.5,
+                ]);
+                (p.len() - 1) as u32
+            });
+        }
+        out.push([t[0], m[0], m[2]]);
+        out.push([m[0], t[1], m[1]]);
+        out.push([m[2], m[1], t[2]]);
+        out.push([m[0], m[1], m[2]]);
+    }
+    (p, out)
+}
+
+/// Open cylinder along +Y (radius `r`, height `h`) with `segments` around and `rings` edge loops;
+/// two boundary loops. With `capped`, each end is closed by a fan around a centre vertex.
+pub fn cylinder(r: f32, h: f32, segments: u32, rings: u32, capped: bool) -> Soup {
+    assert!(
+        segments >= 3 && rings >= 2,
+        "cylinder needs ≥ 3 segments and ≥ 2 rings"
+    );
+    let mut p = Vec::new();
+    for j in 0..rings {
+        let y = h * j as f32 / (rings - 1) as f32;
+        for i in 0..segments {
+            let a = std::f32::consts::TAU * i as f32 / segments as f32;
+            p.push([r * a.cos(), y, -r * a.sin()]);
+        }
+    }
+    let mut f = Vec::new();
+    let idx = |i: u32, j: u32| j * segments + i % segments;
+    for j in 0..rings - 1 {
+        for i in 0..segments {
+            f.push([idx(i, j), idx(i + 1, j), idx(i + 1, j + 1)]);
+            f.push([idx(i, j), idx(i + 1, j + 1), idx(i, j + 1)]);
+        }
+    }
+    if capped {
+        let bottom = p.len() as u32;
+        p.push([0.0, 0.0, 0.0]);
+        let top = p.len() as u32;
+        p.push([0.0, h, 0.0]);
+        for i in 0..segments {
+            f.push([bottom, idx(i + 1, 0), idx(i, 0)]);
+            f.push([top, idx(i, rings - 1), idx(i + 1, rings - 1)]);
+        }
+    }
+    (p, f)
+}
+
+/// Two disjoint icospheres (the second one shifted by 3 along x): a two-component mesh.
+pub fn two_spheres(level: u32) -> Soup {
+    let (mut p, mut f) = icosphere(level);
+    let n = p.len() as u32;
+    let (q, g) = icosphere(level);
+    p.extend(q.iter().map(|v| [v[0] + 3.0, v[1], v[2]]));
+    f.extend(g.iter().map(|t| t.map(|i| i + n)));
+    (p, f)
+}
+
+/// An icosphere with every face whose centroid has z > `cut` removed: a mesh with a hole
+/// (boundary loop). Unreferenced vertices are dropped.
+pub fn sphere_with_hole(level: u32, cut: f32) -> Soup {
+    let (p, f) = icosphere(level);
+    let keep: Vec<[u32; 3]> = f
+        .into_iter()
+        .filter(|t| t.iter().map(|&i| p[i as usize][2]).sum::<f32>() / 3.0 <= cut)
+        .collect();
+    compact(&p, &keep)
+}
+
+/// Drops vertices no triangle uses, renumbering in order.
+pub fn compact(p: &[[f32; 3]], f: &[[u32; 3]]) -> Soup {
+    let mut map = vec![u32::MAX; p.len()];
+    let mut q = Vec::new();
+    for t in f {
+        for &i in t {
+            if map[i as usize] == u32::MAX {
+                map[i as usize] = q.len() as u32;
+                q.push(p[i as usize]);
+            }
+        }
+    }
+    (q, f.iter().map(|t| t.map(|i| map[i as usize])).collect())
+}
+
+/// Refines a mesh to exactly `target` vertices by repeatedly bisecting its longest edge
+/// (Rivara's longest-edge bisection: every face sharing the edge is split, so the mesh stays
+/// conforming and angles stay bounded). This is how benchmarks turn a real scan into a
+/// larger mesh of a chosen size. Returns the input unchanged if it already has ≥ `target`.
+pub fn refine_to(p: &[[f32; 3]], f: &[[u32; 3]], target: usize) -> Soup {
+    let mut p = p.to_vec();
+    let mut f = f.to_vec();
+    if p.len() >= target {
+        return (p, f);
+    }
+    p.reserve(target - p.len());
+    f.reserve(2 * (target - p.len()));
+    let key = |a: u32, b: u32| ((a.min(b) as u64) << 32) | a.max(b) as u64;
+    let mut edge_faces: HashMap<u64, Vec<u32>> = HashMap::with_capacity(3 * target);
+    for (fi, t) in f.iter().enumerate() {
+        for k in 0..3 {
+            edge_faces
+                .entry(key(t[k], t[(k + 1) % 3]))
+                .or_default()
+                .push(fi as u32);
+        }
+    }
+    #[derive(PartialEq, PartialOrd)]
+    struct E(f32, u64);
+    impl Eq for E {}
+    impl Ord for E {
+        fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+            self.partial_cmp(o).unwrap_or(std::cmp::Ordering::Equal)
+        }
+    }
+    let len2 = |p: &[[f32; 3]], a: u32, b: u32| {
+        let (x, y) = (p[a as usize], p[b as usize]);
+        (x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)
+    };
+    let mut heap: BinaryHeap<E> = edge_faces
+        .keys()
+        .map(|&k| E(len2(&p, (k >> 32) as u32, k as u32), k))
+        .collect();
+    while p.len() < target {
+        let Some(E(_, k)) = heap.pop() else { break };
+        let Some(faces) = edge_faces.remove(&k) else {
+            continue; // already split
+        };
+        let (a, b) = ((k >> 32) as u32, k as u32);
+        let (pa, pb) = (p[a as usize], p[b as usize]);
+        let m = p.len() as u32;
+        p.push([
+            (pa[0] + pb[0]) * 0.5,
+            (pa[1] + pb[1]) * 0.5,
+            (pa[2] + pb[2]) * 0.5,
+        ]);
+        let mut am = Vec::new();
+        let mut mb = Vec::new();
+        for fi in faces {
+            let t = f[fi as usize];
+            // Rotate so the split edge is (t0, t1) in the face's own winding.
+            let r = (0..3)
+                .find(|&r| key(t[r], t[(r + 1) % 3]) == k)
+                .expect("face lists its edge");
+            let (x, y, c) = (t[r], t[(r + 1) % 3], t[(r + 2) % 3]);
+            let new = f.len() as u32;
+            f[fi as usize] = [x, m, c];
+            f.push([m, y, c]);
+            // Edge (y, c) now belongs to the new face instead of fi.
+            if let Some(list) = edge_faces.get_mut(&key(y, c)) {
+                for e in list.iter_mut() {
+                    if *e == fi {
+                        *e = new;
+                    }
+                }
+            }
+            edge_faces.entry(key(m, c)).or_default().extend([fi, new]);
+            if x == a {
+                am.push(fi);
+                mb.push(new);
+            } else {
+                am.push(new);
+                mb.push(fi);
+            }
+            heap.push(E(len2(&p, m, c), key(m, c)));
+        }
+        edge_faces.insert(key(a, m), am);
+        edge_faces.insert(key(m, b), mb);
+        heap.push(E(len2(&p, a, m), key(a, m)));
+        heap.push(E(len2(&p, m, b), key(m, b)));
+    }
+    (p, f)
+}
+
+/// Deterministic pseudo-random numbers (SplitMix64) for fixtures that need noise.
+pub struct Rng(pub u64);
+
+impl Rng {
+    /// Next value in [0, 1).
+    pub fn next_f32(&mut self) -> f32 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
