@@ -64,7 +64,7 @@ pub struct Timings {
 /// step. Loading is the caller's, so a bad file fails before any GPU is opened.
 pub fn info(path: &Path, mesh: &Mesh, load: f64, gpu: Option<&GpuContext>) -> Result<InfoReport> {
     let t = Instant::now();
-    let cleaned = mesh::clean::clean(&mesh);
+    let cleaned = mesh::clean::clean(mesh);
     let clean = t.elapsed().as_secs_f64();
     if cleaned.triangles.is_empty() {
         return Err(crate::Error::InvalidMesh {

@@ -51,13 +51,23 @@ fn run(cli: Cli) -> Result<()> {
             let backend = backend(&cli)?;
             let report = autorig::info::info(path, &mesh, load, backend.gpu.as_ref())?;
             if *json {
-                println!("{}", serde_json::to_string_pretty(&report)?);
+                emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
             } else {
-                print!("{report}");
+                emit(&report.to_string())?;
             }
         }
     }
     Ok(())
+}
+
+/// Writes to stdout; a closed pipe (`autorig info x | head`) ends output quietly.
+fn emit(text: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+        r => Ok(r?),
+    }
 }
 
 fn main() {

@@ -182,12 +182,18 @@ pub fn refine_to(p: &[[f32; 3]], f: &[[u32; 3]], target: usize) -> Soup {
                 .push(fi as u32);
         }
     }
-    #[derive(PartialEq, PartialOrd)]
+    /// Heap entry: squared length (total order via `total_cmp`), then the edge key.
+    #[derive(PartialEq)]
     struct E(f32, u64);
     impl Eq for E {}
+    impl PartialOrd for E {
+        fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+            Some(self.cmp(o))
+        }
+    }
     impl Ord for E {
         fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-            self.partial_cmp(o).unwrap_or(std::cmp::Ordering::Equal)
+            self.0.total_cmp(&o.0).then(self.1.cmp(&o.1))
         }
     }
     let len2 = |p: &[[f32; 3]], a: u32, b: u32| {

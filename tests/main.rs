@@ -1,1 +1,9 @@
+//! Integration tests, compiled as one binary (see DESIGN: one link instead of many).
 
+mod cli;
+mod gpu_parity;
+mod loaders;
+mod malformed;
+mod operators;
+mod shaders;
+mod support;

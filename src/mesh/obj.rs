@@ -30,7 +30,6 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let mut reader = std::io::Cursor::new(tagged);
     let (models, _materials) =

@@ -77,28 +77,41 @@ enum Encoding {
 trait Values {
     fn next(&mut self, ty: Scalar) -> std::result::Result<f64, String>;
     fn remaining_bytes(&self) -> usize;
+    /// The fewest bytes one value of `ty` can take (a digit in ASCII, its size in binary).
+    fn min_bytes(&self, ty: Scalar) -> usize;
 }
 
 struct Ascii<'a> {
-    tokens: std::str::SplitAsciiWhitespace<'a>,
-    rest: usize,
+    text: &'a [u8],
+    at: usize,
 }
 
 impl Values for Ascii<'_> {
     fn next(&mut self, _ty: Scalar) -> std::result::Result<f64, String> {
-        let t = self
-            .tokens
-            .next()
-            .ok_or_else(|| "file ends before all elements were read".to_string())?;
-        t.parse::<f64>().map_err(|_| {
+        let t = self.text;
+        while self.at < t.len() && t[self.at].is_ascii_whitespace() {
+            self.at += 1;
+        }
+        let start = self.at;
+        while self.at < t.len() && !t[self.at].is_ascii_whitespace() {
+            self.at += 1;
+        }
+        if start == self.at {
+            return Err("file ends before all elements were read".into());
+        }
+        let tok = std::str::from_utf8(&t[start..self.at]).unwrap_or("?");
+        tok.parse::<f64>().map_err(|_| {
             format!(
                 "'{}' is not a number",
-                t.chars().take(20).collect::<String>()
+                tok.chars().take(20).collect::<String>()
             )
         })
     }
     fn remaining_bytes(&self) -> usize {
-        self.rest
+        self.text.len() - self.at
+    }
+    fn min_bytes(&self, _ty: Scalar) -> usize {
+        1
     }
 }
 
@@ -137,6 +150,9 @@ impl Values for Binary<'_> {
     fn remaining_bytes(&self) -> usize {
         self.data.len() - self.at
     }
+    fn min_bytes(&self, ty: Scalar) -> usize {
+        ty.size()
+    }
 }
 
 pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
@@ -148,12 +164,7 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let mut notes = Vec::new();
     let result = match encoding {
         Encoding::Ascii => {
-            let text = std::str::from_utf8(body)
-                .map_err(|_| err("ASCII PLY body is not valid text".into()))?;
-            let mut v = Ascii {
-                tokens: text.split_ascii_whitespace(),
-                rest: text.len(),
-            };
+            let mut v = Ascii { text: body, at: 0 };
             read_body(
                 &elements,
                 &mut v,
@@ -313,8 +324,8 @@ fn read_body(
             .props
             .iter()
             .map(|p| match p {
-                Property::Scalar { ty, .. } => ty.size(),
-                Property::List { count, .. } => count.size(),
+                Property::Scalar { ty, .. } => v.min_bytes(*ty),
+                Property::List { count, .. } => v.min_bytes(*count),
             })
             .sum::<usize>()
             .max(1);
@@ -419,7 +430,7 @@ fn read_prop(
                 return Err(format!("invalid list length {n}"));
             }
             let n = n as usize;
-            if n.saturating_mul(item.size().min(2)) > v.remaining_bytes() {
+            if n.saturating_mul(v.min_bytes(*item)) > v.remaining_bytes() {
                 return Err(format!("list of {n} items runs past the end of the file"));
             }
             list.clear();

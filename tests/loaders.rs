@@ -1,0 +1,330 @@
+//! Loaders: every format, on generated files with known contents and on the real data.
+
+use crate::support::{data, shared, skip};
+use autorig::mesh::{clean::clean, Format, Mesh, Units, UpAxis};
+use std::io::Write;
+
+fn write(dir: &tempfile::TempDir, name: &str, bytes: &[u8]) -> std::path::PathBuf {
+    let p = dir.path().join(name);
+    std::fs::File::create(&p).unwrap().write_all(bytes).unwrap();
+    p
+}
+
+/// A unit square as two triangles over 4 vertices, in PLY's binary encoding.
+fn ply_binary(big: bool, strips: bool) -> Vec<u8> {
+    let enc = if big {
+        "binary_big_endian"
+    } else {
+        "binary_little_endian"
+    };
+    let faces = if strips {
+        "element tristrips 1\nproperty list int int vertex_indices\n"
+    } else {
+        "element face 1\nproperty list uchar int vertex_indices\n"
+    };
+    let mut b = format!(
+        "ply\nformat {enc} 1.0\ncomment test\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\n{faces}end_header\n"
+    )
+    .into_bytes();
+    let f32b = |x: f32| {
+        if big {
+            x.to_be_bytes()
+        } else {
+            x.to_le_bytes()
+        }
+    };
+    let i32b = |x: i32| {
+        if big {
+            x.to_be_bytes()
+        } else {
+            x.to_le_bytes()
+        }
+    };
+    for p in [
+        [0.0f32, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0],
+    ] {
+        for c in p {
+            b.extend(f32b(c));
+        }
+        b.push(200);
+    }
+    if strips {
+        // Strip 0 1 3 2: triangles (0,1,3) and (1,3,2)->(3,1,2) flipped; -1 restart, then a
+        // degenerate stitch (2,2,0) that must be skipped.
+        let s = [0, 1, 3, 2, -1, 2, 2, 0];
+        b.extend(i32b(s.len() as i32));
+        for i in s {
+            b.extend(i32b(i));
+        }
+    } else {
+        b.push(4);
+        for i in [0, 1, 2, 3] {
+            b.extend(i32b(i));
+        }
+    }
+    b
+}
+
+#[test]
+fn ply_binary_both_endians_faces_and_strips() {
+    let dir = tempfile::tempdir().unwrap();
+    for big in [false, true] {
+        for strips in [false, true] {
+            let p = write(&dir, "sq.ply", &ply_binary(big, strips));
+            let m = Mesh::load(&p).unwrap();
+            assert_eq!(m.positions.len(), 4);
+            assert_eq!(m.positions[2], [1.0, 1.0, 0.0], "big={big}");
+            assert_eq!(m.triangles.len(), 2, "big={big} strips={strips}");
+            if strips {
+                assert_eq!(m.triangles, vec![[0, 1, 3], [3, 1, 2]]);
+            } else {
+                assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+            }
+            // Both encodings give a consistently wound square: normals point the same way.
+            let c = clean(&m);
+            assert_eq!(c.report.after.boundary_edges, 4);
+            assert_eq!(c.report.after.non_manifold_edges, 0);
+        }
+    }
+}
+
+#[test]
+fn ply_ascii() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = "ply\r\nformat ascii 1.0\r\nelement vertex 3\r\nproperty double x\r\nproperty double y\r\nproperty double z\r\nelement face 1\r\nproperty list uchar uint vertex_indices\r\nend_header\r\n0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n";
+    let m = Mesh::load(write(&dir, "t.PLY", text.as_bytes())).unwrap();
+    assert_eq!(m.source.format, Format::Ply);
+    assert_eq!(m.triangles, vec![[0, 1, 2]]);
+    assert_eq!(m.source.units, Units::Unspecified);
+}
+
+#[test]
+fn stl_ascii_and_binary_weld_to_the_same_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let (p, f) = autorig::testing::icosphere(1);
+    let mut ascii = String::from("solid s\n");
+    let mut bin = vec![0u8; 80];
+    bin.extend((f.len() as u32).to_le_bytes());
+    for t in &f {
+        ascii.push_str(" facet normal 0 0 0\n  outer loop\n");
+        bin.extend([0u8; 12]);
+        for &i in t {
+            let v = p[i as usize];
+            ascii.push_str(&format!("   vertex {:e} {:e} {:e}\n", v[0], v[1], v[2]));
+            for c in v {
+                bin.extend(c.to_le_bytes());
+            }
+        }
+        ascii.push_str("  endloop\n endfacet\n");
+        bin.extend([0u8; 2]);
+    }
+    ascii.push_str("endsolid s\n");
+    // A binary file whose header starts with "solid" must still be read as binary.
+    bin[..5].copy_from_slice(b"solid");
+    for (name, bytes) in [("a.stl", ascii.into_bytes()), ("b.stl", bin)] {
+        let m = Mesh::load(write(&dir, name, &bytes)).unwrap();
+        assert_eq!(m.source.format, Format::Stl);
+        assert_eq!(m.positions.len(), 3 * f.len(), "{name}");
+        let c = clean(&m);
+        assert_eq!(
+            c.positions.len(),
+            p.len(),
+            "{name}: welded back to the sphere"
+        );
+        assert_eq!(c.report.after.boundary_edges, 0, "{name}");
+        assert_eq!(c.report.after.components, 1, "{name}");
+    }
+}
+
+#[test]
+fn obj_polygons_groups_negative_indices_and_file_numbering() {
+    let dir = tempfile::tempdir().unwrap();
+    // v 1 is unused; the quad uses negative (relative) indices; two groups share vertex 2.
+    let text = "v 9 9 9\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\ng first\nf -4 -3 -2 -1\ng second\nv 2 0 0\nf 3 6 4\n";
+    let m = Mesh::load(write(&dir, "g.obj", text.as_bytes())).unwrap();
+    assert_eq!(m.source.file_vertices, 6);
+    assert_eq!(m.source.file_faces, 2);
+    assert_eq!(m.groups, vec!["first", "second"]);
+    assert_eq!(m.triangles.len(), 3);
+    assert_eq!(m.triangle_groups, vec![0, 0, 1]);
+    // Five referenced vertices, each once, each knowing its file record.
+    assert_eq!(m.positions.len(), 5);
+    let mut records: Vec<u32> = m.origins.iter().map(|o| o.index).collect();
+    records.sort();
+    assert_eq!(records, vec![1, 2, 3, 4, 5]);
+    for (p, o) in m.positions.iter().zip(&m.origins) {
+        let expect = [
+            [9.0, 9.0, 9.0],
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [2.0, 0.0, 0.0],
+        ][o.index as usize];
+        assert_eq!(*p, expect);
+    }
+    // The shared vertex (file record 2) is one vertex: the two groups are one component.
+    let c = clean(&m);
+    assert_eq!(c.report.before.components, 1);
+}
+
+#[test]
+fn gltf_node_transforms_are_applied() {
+    let dir = tempfile::tempdir().unwrap();
+    // One triangle, instanced by a node translated by (10, 0, 0) under a parent scaled by 2.
+    let mut bin = Vec::new();
+    for c in [0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
+        bin.extend(c.to_le_bytes());
+    }
+    for i in [0u16, 1, 2, 0] {
+        bin.extend(i.to_le_bytes());
+    }
+    use base64_uri::encode;
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
+        "nodes":[{{"scale":[2,2,2],"children":[1]}},{{"translation":[10,0,0],"mesh":0,"name":"tri"}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                     {{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":6}}],
+        "buffers":[{{"byteLength":{},"uri":"data:application/octet-stream;base64,{}"}}]}}"#,
+        bin.len(),
+        encode(&bin)
+    );
+    let m = Mesh::load(write(&dir, "t.gltf", json.as_bytes())).unwrap();
+    assert_eq!(m.source.units, Units::Meters);
+    assert_eq!(m.source.up_axis, UpAxis::PlusY);
+    assert_eq!(
+        m.positions,
+        vec![[20.0, 0.0, 0.0], [22.0, 0.0, 0.0], [20.0, 2.0, 0.0]]
+    );
+    assert_eq!(m.triangles, vec![[0, 1, 2]]);
+    assert_eq!(m.source.parts[0].node, Some(1));
+    assert_eq!(m.groups, vec!["tri"]);
+}
+
+/// Minimal base64 for the data URI above (no dependency for one test).
+mod base64_uri {
+    pub fn encode(b: &[u8]) -> String {
+        const A: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+        let mut s = String::new();
+        for c in b.chunks(3) {
+            let n = (c[0] as u32) << 16
+                | (*c.get(1).unwrap_or(&0) as u32) << 8
+                | *c.get(2).unwrap_or(&0) as u32;
+            for k in 0..4 {
+                if k <= c.len() {
+                    s.push(A[(n >> (18 - 6 * k) & 63) as usize] as char);
+                } else {
+                    s.push('=');
+                }
+            }
+        }
+        s
+    }
+}
+
+#[test]
+fn cesium_man_welds_uv_seams_into_one_closed_body() {
+    let m = Mesh::load(data("CesiumMan.glb")).unwrap();
+    assert_eq!(m.source.file_vertices, 3273);
+    assert_eq!(m.source.file_faces, 4672);
+    let c = clean(&m);
+    assert!(c.positions.len() < 3273, "seams are welded");
+    assert_eq!(c.report.after.components, 1);
+    assert_eq!(c.report.after.boundary_edges, 0);
+    // Every loaded vertex maps to a cleaned vertex at the same position.
+    for (i, &k) in c.raw_to_clean.iter().enumerate() {
+        assert_eq!(m.positions[i], c.positions[k as usize]);
+    }
+    // Node transforms applied: standing in +Y, feet at 0, about 1.5 m tall (the artist rig's
+    // hips are at y = 0.679 in the same space).
+    let (lo, hi) = m.bounding_box();
+    assert!(
+        lo[1].abs() < 1e-3 && (hi[1] - 1.5065).abs() < 1e-3,
+        "{lo:?} {hi:?}"
+    );
+}
+
+#[test]
+fn makehuman_keeps_file_numbering_and_groups() {
+    let m = Mesh::load(data("makehuman-base.obj")).unwrap();
+    assert_eq!(m.source.file_vertices, 19158);
+    assert_eq!(m.source.file_faces, 18486);
+    assert_eq!(m.groups[0], "body");
+    // The body group uses exactly OBJ records 0..13380.
+    let body: std::collections::BTreeSet<u32> = m
+        .triangles
+        .iter()
+        .zip(&m.triangle_groups)
+        .filter(|(_, &g)| g == 0)
+        .flat_map(|(t, _)| t.iter().map(|&i| m.origins[i as usize].index))
+        .collect();
+    assert_eq!(body.len(), 13380);
+    assert_eq!(*body.iter().next_back().unwrap(), 13379);
+}
+
+/// Counts from `../shared/data/MANIFEST.md` (the data's own description): every mesh there
+/// loads and agrees with them.
+#[test]
+fn every_shared_mesh_loads_with_its_manifest_counts() {
+    let cases: &[(&str, usize, usize)] = &[
+        ("cesium-man/CesiumMan.glb", 3273, 4672),
+        ("fox/Fox.glb", 1728, 576),
+        ("makehuman/base.obj", 19158, 18486),
+        ("scans/armadillo.obj", 43243, 86482),
+        ("scans/lucy.ply", 49987, 99970),
+        ("scans/igea.ply", 134345, 268686),
+        ("scans/ogre.obj", 62194, 124008),
+        ("nonmanifold/test_nm.obj", 114, 170),
+        ("nonmanifold/non_manifold_wrap.obj", 10, 12),
+    ];
+    let Some(root) = shared("") else {
+        return skip(
+            "every_shared_mesh_loads_with_its_manifest_counts",
+            "../shared/data absent",
+        )
+        .unwrap_or(());
+    };
+    // Every mesh file there is in the table.
+    let mut listed = 0;
+    for dir in std::fs::read_dir(&root).unwrap() {
+        let dir = dir.unwrap().path();
+        if !dir.is_dir() {
+            continue;
+        }
+        for f in std::fs::read_dir(&dir).unwrap() {
+            let f = f.unwrap().path();
+            if Format::from_path(&f).is_some() {
+                let rel = f
+                    .strip_prefix(&root)
+                    .unwrap()
+                    .to_string_lossy()
+                    .into_owned();
+                assert!(
+                    cases.iter().any(|c| c.0 == rel),
+                    "{rel} missing from the table"
+                );
+                listed += 1;
+            }
+        }
+    }
+    assert_eq!(listed, cases.len());
+    for &(rel, v, f) in cases {
+        let m = Mesh::load(root.join(rel)).unwrap();
+        assert_eq!(m.source.file_vertices, v, "{rel} vertices");
+        assert_eq!(m.source.file_faces, f, "{rel} faces");
+    }
+    // The ogre's messiness as the manifest describes it: 45 components, 236 boundary edges,
+    // 4 degenerate faces (before cleaning).
+    let c = clean(&Mesh::load(root.join("scans/ogre.obj")).unwrap());
+    assert_eq!(c.report.before.edge_components, 45);
+    assert_eq!(c.report.before.boundary_edges, 236);
+    assert_eq!(c.report.degenerate_faces, 4);
+    // The small non-manifold wrap has an edge shared by four faces.
+    let c = clean(&Mesh::load(root.join("nonmanifold/non_manifold_wrap.obj")).unwrap());
+    assert_eq!(c.report.after.non_manifold_edges, 1);
+}

@@ -1,0 +1,71 @@
+//! Shared test helpers: fixture paths, the GPU-or-skip rule, visible reporting.
+
+use autorig::gpu::GpuContext;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+/// `tests/data/<name>`.
+pub fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(name)
+}
+
+/// `../shared/data/<rel>` if the shared data folder exists beside the checkout.
+pub fn shared(rel: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(rel);
+    p.exists().then_some(p)
+}
+
+/// Writes a line to the real stderr, bypassing libtest's capture, so that skips and GPU
+/// parity figures are visible in every test run.
+pub fn report(line: &str) {
+    let mut e = std::io::stderr().lock();
+    let _ = writeln!(e, "{line}");
+}
+
+/// Reports a test as skipped, visibly, and returns `None`. Under `AUTORIG_REQUIRE_GPU=1` a
+/// missing GPU is a failure instead.
+pub fn skip<T>(test: &str, why: &str) -> Option<T> {
+    report(&format!("SKIPPED {test}: {why}"));
+    None
+}
+
+/// The shared GPU context, or `None` (reported as a skip) when there is no adapter.
+/// With `AUTORIG_REQUIRE_GPU=1` a missing adapter panics, so CI can never skip GPU tests.
+pub fn gpu(test: &str) -> Option<&'static GpuContext> {
+    static CTX: OnceLock<Result<GpuContext, String>> = OnceLock::new();
+    match CTX.get_or_init(|| GpuContext::new().map_err(|e| e.to_string())) {
+        Ok(g) => Some(g),
+        Err(e) => {
+            if std::env::var("AUTORIG_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("{test}: AUTORIG_REQUIRE_GPU=1 but no GPU is usable: {e}");
+            }
+            skip(test, &format!("no GPU adapter ({e})"))
+        }
+    }
+}
+
+/// Runs the `autorig` binary with `args`; returns (exit code, stdout, stderr).
+pub fn autorig(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_autorig"))
+        .args(args)
+        .output()
+        .expect("autorig binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Stderr lines that are ours (drops Mesa's harmless `XDG_RUNTIME_DIR` complaint).
+pub fn our_lines(stderr: &str) -> Vec<&str> {
+    stderr
+        .lines()
+        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
+        .collect()
+}
