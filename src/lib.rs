@@ -18,6 +18,7 @@ pub mod gpu;
 pub mod info;
 pub mod linalg;
 pub mod mesh;
+pub mod output;
 pub mod pipeline;
 pub mod testing;
 

@@ -32,6 +32,33 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Make a larger test mesh: clean MESH, then bisect its longest edges until it has exactly
+    /// N vertices (conforming, angles bounded), and write it as binary PLY.
+    Refine {
+        /// Mesh file to refine.
+        mesh: PathBuf,
+        /// Vertex count of the result (e.g. 100000, 1m, 250k).
+        #[arg(long, value_parser = parse_count)]
+        vertices: usize,
+        /// Output .ply file.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+/// Parses `1000`, `100k`, `1m`, `2.5m`.
+fn parse_count(s: &str) -> std::result::Result<usize, String> {
+    let t = s.trim().to_ascii_lowercase();
+    let (num, mul) = match t.chars().last() {
+        Some('k') => (&t[..t.len() - 1], 1e3),
+        Some('m') => (&t[..t.len() - 1], 1e6),
+        _ => (&t[..], 1.0),
+    };
+    let v: f64 = num.parse().map_err(|_| format!("'{s}' is not a count like 1000, 100k or 1m"))?;
+    if !(v.is_finite() && v >= 3.0 / mul && v * mul <= autorig::mesh::MAX_ELEMENTS as f64) {
+        return Err(format!("'{s}' is out of range"));
+    }
+    Ok((v * mul).round() as usize)
 }
 
 fn backend(cli: &Cli) -> Result<Backend> {
@@ -54,6 +81,27 @@ fn run(cli: Cli) -> Result<()> {
                 emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
             } else {
                 emit(&report.to_string())?;
+            }
+        }
+        Command::Refine {
+            mesh: path,
+            vertices,
+            output,
+        } => {
+            let mesh = Mesh::load(path)?;
+            let c = autorig::mesh::clean::clean(&mesh);
+            let t = Instant::now();
+            let (p, f) = autorig::testing::refine_to(&c.positions, &c.triangles, *vertices);
+            autorig::output::write_atomic(output, &autorig::output::ply_bytes(&p, &f))?;
+            if !cli.quiet {
+                eprintln!(
+                    "{}: {} -> {} vertices, {} triangles in {:.2} s",
+                    output.display(),
+                    c.positions.len(),
+                    p.len(),
+                    f.len(),
+                    t.elapsed().as_secs_f64()
+                );
             }
         }
     }

@@ -325,6 +325,15 @@ impl GpuContext {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
     }
 
+    /// Submits `encoder` and blocks until the device has finished it (for timing).
+    pub fn submit_wait(&self, encoder: wgpu::CommandEncoder) -> Result<()> {
+        self.queue.submit([encoder.finish()]);
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| Error::gpu(format!("device poll failed: {e}")))?;
+        Ok(())
+    }
+
     /// Submits `encoder`, then copies each buffer back and returns its first `len` elements.
     /// Validation and out-of-memory errors raised by the submitted work are reported as
     /// [`Error::Gpu`] naming `label`.

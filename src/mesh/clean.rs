@@ -11,7 +11,7 @@
 
 use super::{Mesh, VertexOrigin};
 use rayon::prelude::*;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 
 /// Counts of what cleaning found and did.
 #[derive(Clone, Debug, Default, serde::Serialize)]
@@ -62,7 +62,10 @@ impl Topology {
     /// Counts the topology of `n` vertices and #F × 3 `triangles` (edges from a vertex to itself
     /// are ignored; unreferenced vertices are not components).
     pub fn of(n: usize, triangles: &[[u32; 3]]) -> Topology {
-        let (edges, boundary_edges, non_manifold_edges) = edge_counts(triangles);
+        let sorted = sorted_edges(triangles);
+        let (edges, boundary_edges, non_manifold_edges) = count_runs(&sorted);
+        let edge_components = edge_components_of(triangles.len(), &sorted);
+        drop(sorted);
         let (component, sizes) = components(n, triangles);
         let mut used = vec![false; n];
         for t in triangles {
@@ -87,7 +90,7 @@ impl Topology {
             non_manifold_edges,
             non_manifold_vertices: non_manifold_vertices(n, triangles),
             components: sizes.len(),
-            edge_components: edge_components(triangles),
+            edge_components,
             largest_components: sizes.into_iter().take(16).collect(),
         }
     }
@@ -117,7 +120,7 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
     let nv_in = mesh.positions.len();
     let before = Topology::of(nv_in, &mesh.triangles);
     // Weld by exact position.
-    let mut first: HashMap<[u32; 3], u32> = HashMap::with_capacity(nv_in);
+    let mut first: HashMap<[u32; 3], u32> = HashMap::with_capacity_and_hasher(nv_in, Default::default());
     let mut weld_of = Vec::with_capacity(nv_in);
     let mut welded_pos: Vec<[f32; 3]> = Vec::with_capacity(nv_in);
     let mut welded_origin: Vec<VertexOrigin> = Vec::with_capacity(nv_in);
@@ -141,12 +144,20 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         before,
         ..Default::default()
     };
-    let mut seen: HashMap<[u32; 3], ()> = HashMap::with_capacity(mesh.triangles.len());
+    let mut seen: HashMap<[u32; 3], ()> = HashMap::with_capacity_and_hasher(mesh.triangles.len(), Default::default());
     let mut triangles = Vec::with_capacity(mesh.triangles.len());
     let mut triangle_source = Vec::with_capacity(mesh.triangles.len());
-    for (f, t) in mesh.triangles.iter().enumerate() {
-        let t = t.map(|i| weld_of[i as usize]);
-        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || zero_area(&welded_pos, t) {
+    let welded_tris: Vec<[u32; 3]> = mesh
+        .triangles
+        .par_iter()
+        .map(|t| t.map(|i| weld_of[i as usize]))
+        .collect();
+    let degenerate: Vec<bool> = welded_tris
+        .par_iter()
+        .map(|&t| t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || zero_area(&welded_pos, t))
+        .collect();
+    for (f, &t) in welded_tris.iter().enumerate() {
+        if degenerate[f] {
             report.degenerate_faces += 1;
             continue;
         }
@@ -183,7 +194,16 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
     }
     let raw_to_clean = weld_of.iter().map(|&w| new_index[w as usize]).collect();
 
-    report.after = Topology::of(positions.len(), &triangles);
+    // Cleaning that changed nothing leaves the topology as it was.
+    let unchanged = report.welded == 0
+        && report.degenerate_faces == 0
+        && report.duplicate_faces == 0
+        && report.unreferenced_vertices == 0;
+    report.after = if unchanged {
+        report.before.clone()
+    } else {
+        Topology::of(positions.len(), &triangles)
+    };
     let (component, _) = components(positions.len(), &triangles);
     report.vertices = positions.len();
     report.triangles = triangles.len();
@@ -216,21 +236,32 @@ fn zero_area(p: &[[f32; 3]], t: [u32; 3]) -> bool {
 
 /// `(distinct edges, boundary edges, non-manifold edges)` of a triangle list.
 pub fn edge_counts(triangles: &[[u32; 3]]) -> (usize, usize, usize) {
-    let mut keys: Vec<u64> = triangles
+    count_runs(&sorted_edges(triangles))
+}
+
+/// Every (undirected edge key, face) pair of a triangle list, sorted by key (edges from a
+/// vertex to itself skipped).
+fn sorted_edges(triangles: &[[u32; 3]]) -> Vec<(u64, u32)> {
+    let mut keys: Vec<(u64, u32)> = triangles
         .par_iter()
-        .flat_map_iter(|t| {
+        .enumerate()
+        .flat_map_iter(|(f, t)| {
             [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]
                 .into_iter()
                 .filter(|(a, b)| a != b)
-                .map(|(a, b)| ((a.min(b) as u64) << 32) | a.max(b) as u64)
+                .map(move |(a, b)| (((a.min(b) as u64) << 32) | a.max(b) as u64, f as u32))
         })
         .collect();
     keys.par_sort_unstable();
+    keys
+}
+
+fn count_runs(keys: &[(u64, u32)]) -> (usize, usize, usize) {
     let (mut edges, mut boundary, mut non_manifold) = (0, 0, 0);
     let mut i = 0;
     while i < keys.len() {
         let mut j = i + 1;
-        while j < keys.len() && keys[j] == keys[i] {
+        while j < keys.len() && keys[j].0 == keys[i].0 {
             j += 1;
         }
         edges += 1;
@@ -263,7 +294,7 @@ pub fn components(n: usize, triangles: &[[u32; 3]]) -> (Vec<u32>, Vec<usize>) {
             }
         }
     }
-    let mut root_size: HashMap<u32, usize> = HashMap::new();
+    let mut root_size: HashMap<u32, usize> = HashMap::default();
     let roots: Vec<u32> = (0..n as u32).map(|v| find(&mut parent, v)).collect();
     for &r in &roots {
         *root_size.entry(r).or_default() += 1;
@@ -271,7 +302,7 @@ pub fn components(n: usize, triangles: &[[u32; 3]]) -> (Vec<u32>, Vec<usize>) {
     let mut order: Vec<(u32, usize)> = root_size.into_iter().collect();
     // Largest first; ties by the lowest root vertex, so the numbering is deterministic.
     order.sort_unstable_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
-    let mut id_of: HashMap<u32, u32> = HashMap::with_capacity(order.len());
+    let mut id_of: HashMap<u32, u32> = HashMap::with_capacity_and_hasher(order.len(), Default::default());
     for (k, (r, _)) in order.iter().enumerate() {
         id_of.insert(*r, k as u32);
     }
@@ -324,18 +355,11 @@ pub fn non_manifold_vertices(n: usize, triangles: &[[u32; 3]]) -> usize {
 
 /// Components of faces connected through shared edges.
 pub fn edge_components(triangles: &[[u32; 3]]) -> usize {
-    let mut keys: Vec<(u64, u32)> = triangles
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(f, t)| {
-            [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]
-                .into_iter()
-                .filter(|(a, b)| a != b)
-                .map(move |(a, b)| ((((a.min(b) as u64) << 32) | a.max(b) as u64), f as u32))
-        })
-        .collect();
-    keys.par_sort_unstable();
-    let mut parent: Vec<u32> = (0..triangles.len() as u32).collect();
+    edge_components_of(triangles.len(), &sorted_edges(triangles))
+}
+
+fn edge_components_of(n_faces: usize, keys: &[(u64, u32)]) -> usize {
+    let mut parent: Vec<u32> = (0..n_faces as u32).collect();
     fn find(p: &mut [u32], mut x: u32) -> u32 {
         while p[x as usize] != x {
             p[x as usize] = p[p[x as usize] as usize];
@@ -351,7 +375,7 @@ pub fn edge_components(triangles: &[[u32; 3]]) -> usize {
             }
         }
     }
-    (0..triangles.len() as u32)
+    (0..n_faces as u32)
         .filter(|&f| find(&mut parent, f) == f)
         .count()
 }

@@ -1,0 +1,50 @@
+//! Writing output files safely: to a temporary file in the target folder, then renamed over the
+//! target, so a failed or killed run never leaves a partial file behind.
+
+use crate::error::{Error, Result};
+use std::io::Write;
+use std::path::Path;
+
+/// Writes `bytes` to `path` atomically (temporary file in the same folder, fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let fail = |e: std::io::Error| Error::Io {
+        path: path.to_path_buf(),
+        message: format!("cannot write: {e}"),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(".autorig-")
+        .suffix(".tmp")
+        .tempfile_in(dir)
+        .map_err(fail)?;
+    tmp.write_all(bytes).map_err(fail)?;
+    tmp.as_file().sync_all().map_err(fail)?;
+    tmp.persist(path).map_err(|e| fail(e.error))?;
+    Ok(())
+}
+
+/// Encodes a triangle mesh as binary little-endian PLY (float x y z; uchar/uint index lists).
+pub fn ply_bytes(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<u8> {
+    let mut b = format!(
+        "ply\nformat binary_little_endian 1.0\ncomment written by autorig\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nelement face {}\nproperty list uchar uint vertex_indices\nend_header\n",
+        positions.len(),
+        triangles.len()
+    )
+    .into_bytes();
+    b.reserve(12 * positions.len() + 13 * triangles.len());
+    for p in positions {
+        for c in p {
+            b.extend(c.to_le_bytes());
+        }
+    }
+    for t in triangles {
+        b.push(3);
+        for i in t {
+            b.extend(i.to_le_bytes());
+        }
+    }
+    b
+}
