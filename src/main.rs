@@ -54,7 +54,9 @@ fn parse_count(s: &str) -> std::result::Result<usize, String> {
         Some('m') => (&t[..t.len() - 1], 1e6),
         _ => (&t[..], 1.0),
     };
-    let v: f64 = num.parse().map_err(|_| format!("'{s}' is not a count like 1000, 100k or 1m"))?;
+    let v: f64 = num
+        .parse()
+        .map_err(|_| format!("'{s}' is not a count like 1000, 100k or 1m"))?;
     if !(v.is_finite() && v >= 3.0 / mul && v * mul <= autorig::mesh::MAX_ELEMENTS as f64) {
         return Err(format!("'{s}' is out of range"));
     }

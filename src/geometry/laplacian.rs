@@ -247,3 +247,31 @@ fn merge_bucket(c: &mut [u32], v: &mut [f64]) -> usize {
     }
     w
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merge_bucket_sorts_and_sums_duplicates() {
+        let mut c = vec![5, 2, 5, 9, 2, 1];
+        let mut v = vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let k = merge_bucket(&mut c, &mut v);
+        assert_eq!(&c[..k], &[1, 2, 5, 9]);
+        assert_eq!(&v[..k], &[6.0, 7.0, 4.0, 4.0]);
+    }
+
+    #[test]
+    fn equilateral_triangle_weights() {
+        // cot 60° = 1/√3; each edge of a lone triangle gets half of it.
+        let s = 3f32.sqrt() / 2.0;
+        let (l, m, info) = laplacian_and_mass(
+            &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.5, s, 0.0]],
+            &[[0, 1, 2]],
+        );
+        let w = 0.5 / 3f64.sqrt();
+        assert!((l.get(0, 1) + w).abs() < 1e-7 && (l.get(0, 0) - 2.0 * w).abs() < 1e-7);
+        assert!((m[0] - (s as f64) / 6.0).abs() < 1e-7);
+        assert_eq!(info.floored_faces, 0);
+    }
+}

@@ -395,3 +395,32 @@ pub fn workgroups(invocations: usize, wg: u32) -> [u32; 3] {
         [groups.div_ceil(y) as u32, y as u32, 1]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::workgroups;
+
+    #[test]
+    fn workgroups_cover_every_invocation_within_the_per_dimension_limit() {
+        for n in [
+            0usize,
+            1,
+            63,
+            64,
+            65,
+            65_535 * 64,
+            65_535 * 64 + 1,
+            10_000_000,
+            100_000_000,
+        ] {
+            let [x, y, z] = workgroups(n, 64);
+            assert!(x <= 65_535 && y <= 65_535 && z == 1, "n={n}");
+            assert!(x as usize * y as usize * 64 >= n, "n={n} covered");
+            // No whole row of workgroups is wasted.
+            assert!(
+                (x as usize * (y as usize - 1)) * 64 < n.max(1),
+                "n={n} tight"
+            );
+        }
+    }
+}

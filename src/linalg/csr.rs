@@ -75,3 +75,28 @@ impl Csr {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::Csr;
+
+    #[test]
+    fn get_check_and_mul_vec() {
+        // [[2, -1, 0], [-1, 2, -1], [0, -1, 2]]
+        let a = Csr {
+            n: 3,
+            row_ptr: vec![0, 2, 5, 7],
+            col: vec![0, 1, 0, 1, 2, 1, 2],
+            val: vec![2.0, -1.0, -1.0, 2.0, -1.0, -1.0, 2.0],
+        };
+        a.check().unwrap();
+        assert_eq!(a.get(1, 2), -1.0);
+        assert_eq!(a.get(0, 2), 0.0);
+        let mut y = vec![0.0; 3];
+        a.mul_vec(&[1.0, 2.0, 3.0], &mut y);
+        assert_eq!(y, vec![0.0, 0.0, 4.0]);
+        let mut bad = a.clone();
+        bad.col.swap(0, 1);
+        assert!(bad.check().is_err());
+    }
+}

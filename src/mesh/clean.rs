@@ -120,7 +120,8 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
     let nv_in = mesh.positions.len();
     let before = Topology::of(nv_in, &mesh.triangles);
     // Weld by exact position.
-    let mut first: HashMap<[u32; 3], u32> = HashMap::with_capacity_and_hasher(nv_in, Default::default());
+    let mut first: HashMap<[u32; 3], u32> =
+        HashMap::with_capacity_and_hasher(nv_in, Default::default());
     let mut weld_of = Vec::with_capacity(nv_in);
     let mut welded_pos: Vec<[f32; 3]> = Vec::with_capacity(nv_in);
     let mut welded_origin: Vec<VertexOrigin> = Vec::with_capacity(nv_in);
@@ -144,7 +145,8 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         before,
         ..Default::default()
     };
-    let mut seen: HashMap<[u32; 3], ()> = HashMap::with_capacity_and_hasher(mesh.triangles.len(), Default::default());
+    let mut seen: HashMap<[u32; 3], ()> =
+        HashMap::with_capacity_and_hasher(mesh.triangles.len(), Default::default());
     let mut triangles = Vec::with_capacity(mesh.triangles.len());
     let mut triangle_source = Vec::with_capacity(mesh.triangles.len());
     let welded_tris: Vec<[u32; 3]> = mesh
@@ -302,7 +304,8 @@ pub fn components(n: usize, triangles: &[[u32; 3]]) -> (Vec<u32>, Vec<usize>) {
     let mut order: Vec<(u32, usize)> = root_size.into_iter().collect();
     // Largest first; ties by the lowest root vertex, so the numbering is deterministic.
     order.sort_unstable_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
-    let mut id_of: HashMap<u32, u32> = HashMap::with_capacity_and_hasher(order.len(), Default::default());
+    let mut id_of: HashMap<u32, u32> =
+        HashMap::with_capacity_and_hasher(order.len(), Default::default());
     for (k, (r, _)) in order.iter().enumerate() {
         id_of.insert(*r, k as u32);
     }
