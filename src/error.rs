@@ -38,6 +38,9 @@ pub enum Error {
         /// Why the mesh cannot be used.
         message: String,
     },
+    /// A numerical stage could not produce its result (factorisation failure, too few vertices).
+    #[error("{0}")]
+    Numerical(String),
     /// No GPU adapter, a device request failure, a shader or validation error, or a lost device.
     #[error("GPU: {0}")]
     Gpu(String),
@@ -62,6 +65,10 @@ impl Error {
         }
     }
 
+    pub(crate) fn numerical(message: impl Into<String>) -> Self {
+        Error::Numerical(message.into())
+    }
+
     /// A GPU error with the multi-line wgpu report folded into one line.
     pub(crate) fn gpu(message: impl std::fmt::Display) -> Self {
         let text = message.to_string();
@@ -77,6 +84,7 @@ impl Error {
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Gpu(_) => 3,
+            Error::Numerical(_) => 1,
             _ => 2,
         }
     }

@@ -20,6 +20,8 @@ pub mod linalg;
 pub mod mesh;
 pub mod output;
 pub mod pipeline;
+pub mod spectral;
+pub mod spectrum;
 pub mod testing;
 
 pub use error::{Error, Result};

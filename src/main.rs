@@ -32,6 +32,27 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The smallest non-zero eigenpairs of L φ = λ M φ on the mesh's main body: eigenvalues,
+    /// relative residuals ‖Lφ − λMφ‖ / (|λ|·‖Mφ‖), iterations and time per step.
+    Spectrum {
+        /// Mesh file.
+        mesh: PathBuf,
+        /// Number of non-zero eigenpairs.
+        #[arg(short, long, default_value_t = 20)]
+        k: usize,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Write the main body's operators as numpy `.npy` files for other tools: positions (V×3 f32),
+    /// triangles (F×3 u32), L in CSR (L_indptr, L_indices u32; L_data f64) and M (V f64).
+    Operators {
+        /// Mesh file.
+        mesh: PathBuf,
+        /// Output folder (created if missing).
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Make a larger test mesh: clean MESH, then bisect its longest edges until it has exactly
     /// N vertices (conforming, angles bounded), and write it as binary PLY.
     Refine {
@@ -83,6 +104,63 @@ fn run(cli: Cli) -> Result<()> {
                 emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
             } else {
                 emit(&report.to_string())?;
+            }
+        }
+        Command::Spectrum {
+            mesh: path,
+            k,
+            json,
+        } => {
+            let t = Instant::now();
+            let mesh = Mesh::load(path)?;
+            let load = t.elapsed().as_secs_f64();
+            if cli.backend == BackendChoice::Gpu {
+                anyhow::bail!(
+                    "the GPU eigensolver is not built yet: use --backend cpu or auto for spectrum"
+                );
+            }
+            let report = autorig::spectrum::spectrum(path, &mesh, load, *k)?;
+            if *json {
+                emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
+            } else {
+                emit(&report.to_string())?;
+            }
+        }
+        Command::Operators { mesh: path, output } => {
+            use autorig::output::{npy_bytes, write_atomic};
+            let mesh = Mesh::load(path)?;
+            let c = autorig::mesh::clean::clean(&mesh);
+            let body = autorig::spectrum::component(&c, 0);
+            let (l, m, _) = autorig::geometry::laplacian_and_mass(&body.positions, &body.triangles);
+            std::fs::create_dir_all(output).map_err(|e| autorig::Error::Io {
+                path: output.clone(),
+                message: format!("cannot create folder: {e}"),
+            })?;
+            let flat_p: Vec<f32> = body.positions.iter().flatten().copied().collect();
+            let flat_t: Vec<u32> = body.triangles.iter().flatten().copied().collect();
+            let n = l.n;
+            write_atomic(&output.join("positions.npy"), &npy_bytes(&[n, 3], &flat_p))?;
+            write_atomic(
+                &output.join("triangles.npy"),
+                &npy_bytes(&[body.triangles.len(), 3], &flat_t),
+            )?;
+            write_atomic(
+                &output.join("L_indptr.npy"),
+                &npy_bytes(&[n + 1], &l.row_ptr),
+            )?;
+            write_atomic(
+                &output.join("L_indices.npy"),
+                &npy_bytes(&[l.nnz()], &l.col),
+            )?;
+            write_atomic(&output.join("L_data.npy"), &npy_bytes(&[l.nnz()], &l.val))?;
+            write_atomic(&output.join("M.npy"), &npy_bytes(&[n], &m))?;
+            if !cli.quiet {
+                eprintln!(
+                    "{}: main body of {} vertices, L with {} non-zeros",
+                    output.display(),
+                    n,
+                    l.nnz()
+                );
             }
         }
         Command::Refine {

@@ -48,3 +48,48 @@ pub fn ply_bytes(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Vec<u8> {
     }
     b
 }
+
+/// Element types the `.npy` encoder writes.
+pub trait NpyElement: bytemuck::Pod {
+    /// numpy's `descr` string.
+    const DESCR: &'static str;
+}
+impl NpyElement for f32 {
+    const DESCR: &'static str = "<f4";
+}
+impl NpyElement for f64 {
+    const DESCR: &'static str = "<f8";
+}
+impl NpyElement for u32 {
+    const DESCR: &'static str = "<u4";
+}
+
+/// Encodes `data` (row-major, of `shape`) as a numpy `.npy` file (format 1.0).
+pub fn npy_bytes<T: NpyElement>(shape: &[usize], data: &[T]) -> Vec<u8> {
+    assert_eq!(
+        shape.iter().product::<usize>(),
+        data.len(),
+        "shape matches data"
+    );
+    let dims: Vec<String> = shape.iter().map(|d| d.to_string()).collect();
+    let shape_txt = if dims.len() == 1 {
+        format!("({},)", dims[0])
+    } else {
+        format!("({})", dims.join(", "))
+    };
+    let mut header = format!(
+        "{{'descr': '{}', 'fortran_order': False, 'shape': {shape_txt}, }}",
+        T::DESCR
+    );
+    // Magic (6) + version (2) + length (2) + header, padded with spaces to 64 bytes, ending in \n.
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut b = Vec::with_capacity(10 + header.len() + std::mem::size_of_val(data));
+    b.extend_from_slice(b"\x93NUMPY\x01\x00");
+    b.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    b.extend_from_slice(header.as_bytes());
+    b.extend_from_slice(bytemuck::cast_slice(data));
+    b
+}

@@ -6,4 +6,5 @@ mod loaders;
 mod malformed;
 mod operators;
 mod shaders;
+mod spectral;
 mod support;

@@ -1,0 +1,298 @@
+//! The spectral core: the smallest eigenpairs of L φ = λ M φ and the GPS embedding.
+//!
+//! - [`eigs`] (CPU reference): shift-invert thick-restart Lanczos on a sparse Cholesky factor of
+//!   L + εM (faer), in the M-inner product, with the null space of L (one constant vector per
+//!   connected component) deflated exactly. Eigenvectors come out M-orthonormal.
+//! - [`dense_eigs`] (oracle for small meshes): the dense symmetric eigendecomposition of
+//!   M^{-1/2} L M^{-1/2}.
+//! - [`gps`]: GPSᵢ(p) = φᵢ(p)/√λᵢ over the first d non-zero eigenpairs.
+
+pub mod lanczos;
+
+use crate::error::{Error, Result};
+use crate::linalg::Csr;
+use faer::Mat;
+use lanczos::{KrylovBackend, LanczosInfo, LanczosParams};
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Parameters of [`eigs`].
+#[derive(Clone, Debug)]
+pub struct EigenParams {
+    /// Number of non-zero eigenpairs wanted (the zero modes of L are deflated, not counted).
+    pub k: usize,
+    /// Lanczos tolerance on the shift-inverted operator's Ritz residuals.
+    pub tol: f64,
+    /// Krylov subspace size (0 = automatic).
+    pub ncv: usize,
+}
+
+impl Default for EigenParams {
+    fn default() -> Self {
+        EigenParams {
+            k: 20,
+            tol: 1e-10,
+            ncv: 0,
+        }
+    }
+}
+
+/// Eigenpairs of L φ = λ M φ.
+#[derive(Clone, Debug)]
+pub struct Eigenpairs {
+    /// k non-zero eigenvalues, ascending.
+    pub values: Vec<f64>,
+    /// k eigenvectors, each #V long, M-orthonormal.
+    pub vectors: Vec<Vec<f64>>,
+    /// Number of zero eigenvalues (connected components), deflated exactly.
+    pub zero_modes: usize,
+    /// What was done.
+    pub info: EigenInfo,
+}
+
+/// Facts about an eigen-solve.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct EigenInfo {
+    /// `"cpu shift-invert Lanczos (faer Cholesky)"` or the like.
+    pub method: String,
+    /// The shift ε of L + εM.
+    pub shift: f64,
+    /// Per pair: ‖Lφ − λMφ‖ / (|λ|·‖Mφ‖).
+    pub residuals: Vec<f64>,
+    /// Lanczos counters.
+    pub lanczos: LanczosInfo,
+    /// Seconds: factorisation.
+    pub factor_s: f64,
+    /// Seconds: Lanczos iterations.
+    pub iterate_s: f64,
+}
+
+/// Per-vertex component ids → the M-weighted projector onto the complement of the
+/// component-constant vectors (the null space of L).
+struct NullSpace {
+    component: Vec<u32>,
+    count: usize,
+}
+
+impl NullSpace {
+    fn from_pattern(l: &Csr) -> NullSpace {
+        let n = l.n;
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn find(p: &mut [u32], mut x: u32) -> u32 {
+            while p[x as usize] != x {
+                p[x as usize] = p[p[x as usize] as usize];
+                x = p[x as usize];
+            }
+            x
+        }
+        for i in 0..n {
+            for &j in l.row(i).0 {
+                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+        let mut id = vec![u32::MAX; n];
+        let mut count = 0u32;
+        let mut component = vec![0u32; n];
+        for (i, c) in component.iter_mut().enumerate() {
+            let r = find(&mut parent, i as u32) as usize;
+            if id[r] == u32::MAX {
+                id[r] = count;
+                count += 1;
+            }
+            *c = id[r];
+        }
+        NullSpace {
+            component,
+            count: count as usize,
+        }
+    }
+
+    /// x ← x − Σ_c (⟨1_c, x⟩_M / ⟨1_c, 1_c⟩_M) 1_c.
+    fn project(&self, mass: &[f64], x: &mut [f64]) {
+        let mut num = vec![0f64; self.count];
+        let mut den = vec![0f64; self.count];
+        for ((&c, &m), &xi) in self.component.iter().zip(mass).zip(x.iter()) {
+            num[c as usize] += m * xi;
+            den[c as usize] += m;
+        }
+        for (xi, &c) in x.iter_mut().zip(&self.component) {
+            *xi -= num[c as usize] / den[c as usize];
+        }
+    }
+}
+
+/// CPU backend: T = (L + εM)⁻¹ M, M-inner product, vectors on the host in f64.
+struct ShiftInvertCpu<'a> {
+    llt: faer::sparse::linalg::solvers::Llt<u32, f64>,
+    mass: &'a [f64],
+    null: NullSpace,
+}
+
+impl KrylovBackend for ShiftInvertCpu<'_> {
+    type Vector = Vec<f64>;
+    fn n(&self) -> usize {
+        self.mass.len()
+    }
+    fn start(&mut self, seed: u64) -> Vec<f64> {
+        let mut r = crate::testing::Rng(seed);
+        (0..self.n()).map(|_| r.next_f32() as f64 - 0.5).collect()
+    }
+    fn apply(&mut self, x: &Vec<f64>) -> Vec<f64> {
+        use faer::linalg::solvers::Solve;
+        let mut rhs = Mat::<f64>::from_fn(x.len(), 1, |i, _| self.mass[i] * x[i]);
+        self.llt.solve_in_place(rhs.as_mut());
+        (0..x.len()).map(|i| rhs[(i, 0)]).collect()
+    }
+    fn deflate(&mut self, x: &mut Vec<f64>) {
+        self.null.project(self.mass, x);
+    }
+    fn dots(&mut self, basis: &[Vec<f64>], w: &Vec<f64>) -> Vec<f64> {
+        let m = self.mass;
+        basis
+            .par_iter()
+            .map(|v| v.iter().zip(w).zip(m).map(|((a, b), c)| a * b * c).sum())
+            .collect()
+    }
+    fn subtract(&mut self, basis: &[Vec<f64>], c: &[f64], w: &mut Vec<f64>) {
+        w.par_chunks_mut(4096).enumerate().for_each(|(blk, ch)| {
+            let o = blk * 4096;
+            for (v, &ci) in basis.iter().zip(c) {
+                for (k, x) in ch.iter_mut().enumerate() {
+                    *x -= ci * v[o + k];
+                }
+            }
+        });
+    }
+    fn scale(&mut self, a: f64, x: &mut Vec<f64>) {
+        x.par_iter_mut().for_each(|v| *v *= a);
+    }
+    fn combine(&mut self, basis: &[Vec<f64>], y: &Mat<f64>) -> Vec<Vec<f64>> {
+        (0..y.ncols())
+            .into_par_iter()
+            .map(|j| {
+                let mut out = vec![0f64; self.n()];
+                for (i, v) in basis.iter().enumerate() {
+                    let c = y[(i, j)];
+                    for (o, &x) in out.iter_mut().zip(v) {
+                        *o += c * x;
+                    }
+                }
+                out
+            })
+            .collect()
+    }
+}
+
+/// Relative residual ‖Lφ − λMφ‖ / (|λ|·‖Mφ‖) of each pair.
+pub fn residuals(l: &Csr, mass: &[f64], values: &[f64], vectors: &[Vec<f64>]) -> Vec<f64> {
+    values
+        .iter()
+        .zip(vectors)
+        .map(|(&lam, phi)| {
+            let mut lp = vec![0f64; l.n];
+            l.mul_vec(phi, &mut lp);
+            let (mut r2, mut m2) = (0f64, 0f64);
+            for i in 0..l.n {
+                let mp = mass[i] * phi[i];
+                r2 += (lp[i] - lam * mp).powi(2);
+                m2 += mp * mp;
+            }
+            r2.sqrt() / (lam.abs() * m2.sqrt()).max(1e-300)
+        })
+        .collect()
+}
+
+/// The k smallest non-zero eigenpairs of L φ = λ M φ on the CPU (see the module docs).
+/// `l`: #V × #V cotangent Laplacian; `mass`: #V lumped masses.
+pub fn eigs(l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
+    let n = l.n;
+    assert_eq!(mass.len(), n, "one mass per vertex");
+    let null = NullSpace::from_pattern(l);
+    if n <= null.count + p.k {
+        return Err(Error::numerical(format!(
+            "cannot compute {} eigenpairs of a mesh with {n} vertices and {} components",
+            p.k, null.count
+        )));
+    }
+    // ε: small against the low spectrum (λ₁ ~ 1/area), so the wanted λ map to well-separated
+    // large θ = 1/(λ + ε), yet L + εM is safely positive definite.
+    let area: f64 = mass.iter().sum();
+    let shift = 1e-6 / area.max(1e-300);
+    let t = Instant::now();
+    let mut val = l.val.clone();
+    for (i, &mi) in mass.iter().enumerate() {
+        let (c, _) = l.row(i);
+        let k = c.binary_search(&(i as u32)).expect("diagonal stored") + l.row_ptr[i] as usize;
+        val[k] += shift * mi;
+    }
+    // CSR of a symmetric matrix = CSC of the same matrix.
+    let sym = faer::sparse::SymbolicSparseColMatRef::new_checked(n, n, &l.row_ptr, None, &l.col);
+    let a = faer::sparse::SparseColMatRef::new(sym, &val);
+    let llt = a
+        .sp_cholesky(faer::Side::Lower)
+        .map_err(|e| Error::numerical(format!("Cholesky factorisation of L + εM failed: {e:?}")))?;
+    let factor_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut backend = ShiftInvertCpu { llt, mass, null };
+    let (theta, vectors, linfo) = lanczos::lanczos(
+        &mut backend,
+        &LanczosParams {
+            k: p.k,
+            ncv: p.ncv,
+            tol: p.tol,
+            ..Default::default()
+        },
+    );
+    let iterate_s = t.elapsed().as_secs_f64();
+    // θ descending ⇒ λ ascending.
+    let values: Vec<f64> = theta.iter().map(|&t| 1.0 / t - shift).collect();
+    let res = residuals(l, mass, &values, &vectors);
+    Ok(Eigenpairs {
+        zero_modes: backend.null.count,
+        info: EigenInfo {
+            method: "cpu: shift-invert thick-restart Lanczos on a faer sparse Cholesky factor"
+                .into(),
+            shift,
+            residuals: res,
+            lanczos: linfo,
+            factor_s,
+            iterate_s,
+        },
+        values,
+        vectors,
+    })
+}
+
+/// Oracle for small meshes: all eigenpairs of M^{-1/2} L M^{-1/2} (dense, f64), mapped back to
+/// φ = M^{-1/2} ψ. Returns (λ ascending, φ columns); zero modes included.
+pub fn dense_eigs(l: &Csr, mass: &[f64]) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let n = l.n;
+    let s: Vec<f64> = mass.iter().map(|m| 1.0 / m.sqrt()).collect();
+    let a = Mat::<f64>::from_fn(n, n, |i, j| l.get(i, j) * s[i] * s[j]);
+    let e = a
+        .self_adjoint_eigen(faer::Side::Lower)
+        .expect("dense symmetric eigendecomposition");
+    let vals: Vec<f64> = (0..n).map(|i| e.S().column_vector()[i]).collect();
+    let vecs = (0..n)
+        .map(|j| (0..n).map(|i| e.U()[(i, j)] * s[i]).collect())
+        .collect();
+    (vals, vecs)
+}
+
+/// GPS embedding (Rustamov 2007): #V × d, row-major, GPSᵢ(p) = φᵢ(p)/√λᵢ for the first d
+/// non-zero eigenpairs.
+pub fn gps(e: &Eigenpairs, d: usize) -> Vec<f32> {
+    let d = d.min(e.values.len());
+    let n = e.vectors.first().map_or(0, Vec::len);
+    let mut out = vec![0f32; n * d];
+    for (i, (lam, phi)) in e.values.iter().zip(&e.vectors).take(d).enumerate() {
+        let s = 1.0 / lam.sqrt();
+        for (p, &x) in phi.iter().enumerate() {
+            out[p * d + i] = (x * s) as f32;
+        }
+    }
+    out
+}
