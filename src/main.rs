@@ -40,6 +40,9 @@ enum Command {
         /// Number of non-zero eigenpairs.
         #[arg(short, long, default_value_t = 20)]
         k: usize,
+        /// Vectors solved together per pass over the Cholesky factor (block Lanczos).
+        #[arg(long, default_value_t = 1)]
+        block: usize,
         /// Print the report as JSON.
         #[arg(long)]
         json: bool,
@@ -109,6 +112,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Spectrum {
             mesh: path,
             k,
+            block,
             json,
         } => {
             let t = Instant::now();
@@ -119,7 +123,12 @@ fn run(cli: Cli) -> Result<()> {
                     "the GPU eigensolver is not built yet: use --backend cpu or auto for spectrum"
                 );
             }
-            let report = autorig::spectrum::spectrum(path, &mesh, load, *k)?;
+            let params = autorig::spectral::EigenParams {
+                k: *k,
+                block: (*block).max(1),
+                ..Default::default()
+            };
+            let report = autorig::spectrum::spectrum(path, &mesh, load, &params)?;
             if *json {
                 emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
             } else {

@@ -83,8 +83,14 @@ pub struct SpectrumTimings {
     pub iterate: f64,
 }
 
-/// Computes the spectrum of `mesh`'s main body (loaded from `path` in `load` seconds).
-pub fn spectrum(path: &Path, mesh: &Mesh, load: f64, k: usize) -> Result<SpectrumReport> {
+/// Computes the spectrum of `mesh`'s main body (loaded from `path` in `load` seconds) with the
+/// solver parameters `params`.
+pub fn spectrum(
+    path: &Path,
+    mesh: &Mesh,
+    load: f64,
+    params: &EigenParams,
+) -> Result<SpectrumReport> {
     let t = Instant::now();
     let cleaned = crate::mesh::clean::clean(mesh);
     if cleaned.triangles.is_empty() {
@@ -98,15 +104,7 @@ pub fn spectrum(path: &Path, mesh: &Mesh, load: f64, k: usize) -> Result<Spectru
     let t = Instant::now();
     let (l, m, _) = laplacian_and_mass(&body.positions, &body.triangles);
     let operators = t.elapsed().as_secs_f64();
-    let e = eigs(
-        &l,
-        &m,
-        &EigenParams {
-            k,
-            ..Default::default()
-        },
-    )
-    .map_err(|e| Error::InvalidMesh {
+    let e = eigs(&l, &m, params).map_err(|e| Error::InvalidMesh {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
@@ -139,14 +137,14 @@ impl fmt::Display for SpectrumReport {
         )?;
         writeln!(
             f,
-            "  solver      {} (shift ε = {:.3e})",
-            self.solver.method, self.solver.shift
+            "  solver      {} (shift ε = {:.3e}, AMD ordering, factor nnz {})",
+            self.solver.method, self.solver.shift, self.solver.factor_nnz
         )?;
         let l = &self.solver.lanczos;
         writeln!(
             f,
-            "  iterations  {} operator applications, {} restarts, converged: {}, orthogonality loss {:.1e}",
-            l.applications, l.restarts, l.converged, l.orthogonality_loss
+            "  iterations  {} operator applications in {} passes (block {}), {} restarts, converged: {}, orthogonality loss {:.1e}",
+            l.applications, l.passes, l.block, l.restarts, l.converged, l.orthogonality_loss
         )?;
         writeln!(f, "  zero modes  {}", self.zero_modes)?;
         writeln!(f, "     i  eigenvalue         rel. residual")?;

@@ -150,3 +150,37 @@ fn eigenvalues_agree_with_scipy_eigsh() {
         assert!(worst <= 1e-5, "{file}: {worst}");
     }
 }
+
+/// The block driver (several vectors per operator pass) finds the same pairs.
+#[test]
+fn block_lanczos_agrees_with_single_vector_lanczos() {
+    let c = clean(&Mesh::load(data("CesiumMan.glb")).unwrap());
+    let (l, m, _) = laplacian_and_mass(&c.positions, &c.triangles);
+    let one = eigs(
+        &l,
+        &m,
+        &EigenParams {
+            k: 12,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    for block in [2, 3, 5] {
+        let e = eigs(
+            &l,
+            &m,
+            &EigenParams {
+                k: 12,
+                block,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        assert!(e.info.lanczos.converged);
+        assert!(e.info.lanczos.passes < e.info.lanczos.applications);
+        for (a, b) in e.values.iter().zip(&one.values) {
+            assert!(rel(*a, *b) < 1e-10, "block {block}: {a} vs {b}");
+        }
+        assert!(e.info.residuals.iter().all(|&r| r < 1e-8));
+    }
+}

@@ -1,8 +1,13 @@
 #!/usr/bin/env bash
-# Peer comparison: autorig's CPU path against libigl (Python bindings) on the same meshes.
+# Peer comparisons on the same meshes, in one run:
+#   laplacian  autorig's L + M assembly against libigl's cotmatrix + massmatrix
+#   spectrum   autorig's CPU eigen-solve against SciPy eigsh (default SuperLU, and CHOLMOD)
 #
-#   benches/peers/run.sh            # 10k, 100k and 1M-vertex meshes
-#   SIZES="100k 1m" benches/peers/run.sh
+#   benches/peers/run.sh                       # both, on 10k, 100k and 1M-vertex meshes
+#   SIZES="100k 1m" KS=10,30 benches/peers/run.sh spectrum
+#
+# CHOLMOD needs Debian's libsuitesparse-dev (scikit-sparse 0.4.16 builds against its
+# SuiteSparse 5; 0.5 needs SuiteSparse 7); without it the CHOLMOD column reads nan.
 #
 # Meshes are the Armadillo scan from ../shared/data refined by longest-edge bisection
 # (`autorig refine`), or CesiumMan from tests/data when the scan is absent. The Python packages go
@@ -16,6 +21,8 @@ mkdir -p "$out"
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
   "$venv/bin/pip" install -q libigl numpy scipy
+  "$venv/bin/pip" install -q "scikit-sparse==0.4.16" ||
+    echo "scikit-sparse did not build (apt-get install libsuitesparse-dev): CHOLMOD skipped" >&2
 fi
 (cd "$root" && cargo build --release -q)
 bin="$root/target/release/autorig"
@@ -29,4 +36,10 @@ for s in ${SIZES:-10k 100k 1m}; do
   [ -f "$m" ] || "$bin" refine "$base" --vertices "$s" -o "$m"
   meshes+=("$m")
 done
-"$venv/bin/python" "$here/laplacian.py" "$bin" "${meshes[@]}"
+what=${1:-all}
+if [ "$what" = all ] || [ "$what" = laplacian ]; then
+  "$venv/bin/python" "$here/laplacian.py" "$bin" "${meshes[@]}"
+fi
+if [ "$what" = all ] || [ "$what" = spectrum ]; then
+  "$venv/bin/python" "$here/spectrum.py" "$bin" "${KS:-10,30}" "${meshes[@]}"
+fi

@@ -17,8 +17,8 @@ pub trait KrylovBackend {
     fn n(&self) -> usize;
     /// A deterministic pseudo-random start vector (already deflated is not required).
     fn start(&mut self, seed: u64) -> Self::Vector;
-    /// `y = T x`.
-    fn apply(&mut self, x: &Self::Vector) -> Self::Vector;
+    /// `T xᵢ` for each vector of the block (one pass over the operator for all of them).
+    fn apply(&mut self, x: &[&Self::Vector]) -> Vec<Self::Vector>;
     /// Removes the known invariant subspace (e.g. the null space of L) from `x`, in place.
     fn deflate(&mut self, x: &mut Self::Vector);
     /// ⟨vᵢ, w⟩ for every basis vector (one pass over `w`).
@@ -36,13 +36,17 @@ pub trait KrylovBackend {
 pub struct LanczosParams {
     /// Wanted eigenpairs (largest θ).
     pub k: usize,
-    /// Krylov subspace size before a restart (≥ k + 2); 0 picks max(2k + 1, k + 20).
+    /// Krylov subspace size before a restart; 0 picks max(2k + 1, k + 20) rounded up to whole
+    /// blocks.
     pub ncv: usize,
-    /// Converged when the residual estimate |β·yₘ| ≤ tol·|θ|.
+    /// Vectors the operator is applied to at once (block Lanczos); 1 is plain Lanczos. Larger
+    /// blocks make fewer passes over the operator (for a Cholesky factor, fewer reads of it).
+    pub block: usize,
+    /// Converged when the residual estimate ‖C y‖ ≤ tol·|θ|.
     pub tol: f64,
     /// Give up after this many restarts.
     pub max_restarts: usize,
-    /// Seed of the start vector.
+    /// Seed of the start vectors.
     pub seed: u64,
 }
 
@@ -51,6 +55,7 @@ impl Default for LanczosParams {
         LanczosParams {
             k: 20,
             ncv: 0,
+            block: 1,
             tol: 1e-10,
             max_restarts: 200,
             seed: 0x5eed,
@@ -61,107 +66,125 @@ impl Default for LanczosParams {
 /// What [`lanczos`] did.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct LanczosInfo {
-    /// Operator applications.
+    /// Operator applications (vectors, not blocks).
     pub applications: usize,
+    /// Block applications (passes over the operator).
+    pub passes: usize,
+    /// Block size.
+    pub block: usize,
     /// Restarts.
     pub restarts: usize,
     /// Whether all k pairs met the tolerance.
     pub converged: bool,
-    /// Largest |⟨vᵢ, vⱼ⟩ − δᵢⱼ| over the final basis (loss of orthogonality).
+    /// Largest |⟨vᵢ, vⱼ⟩ − δᵢⱼ| over the returned vectors (loss of orthogonality).
     pub orthogonality_loss: f64,
 }
 
 /// The k largest eigenpairs of the backend's operator: θ descending, and their vectors.
+///
+/// Block Krylov–Schur: the basis grows one vector per operator application, `T vⱼ` orthogonalised
+/// against every basis vector so far becomes `v_{j+b}`; the b applications of a block share one
+/// pass. The projected matrix H = VᵀMTV is read off the Gram–Schmidt coefficients; rows past m
+/// couple the basis to the b newest vectors and give each Ritz pair's residual.
 pub fn lanczos<B: KrylovBackend>(
     b: &mut B,
     p: &LanczosParams,
 ) -> (Vec<f64>, Vec<B::Vector>, LanczosInfo) {
     let n = b.n();
+    let bs = p.block.max(1);
     let k = p.k.min(n.saturating_sub(1)).max(1);
-    let m = if p.ncv == 0 {
+    let mut m = if p.ncv == 0 {
         (2 * k + 1).max(k + 20)
     } else {
         p.ncv
     }
-    .max(k + 2)
-    .min(n);
-    let mut info = LanczosInfo::default();
-    let mut basis: Vec<B::Vector> = Vec::with_capacity(m + 1);
-    let mut h = Mat::<f64>::zeros(m, m);
-    let mut v = b.start(p.seed);
-    b.deflate(&mut v);
-    normalize(b, &mut v, &[]);
-    basis.push(v);
-    let mut kept = 0usize; // basis vectors carried over from the last restart
-    let mut beta_last = 0.0;
+    .max(k + bs + 1);
+    m = m.div_ceil(bs) * bs;
+    m = m.min(n.saturating_sub(bs)).max(k + 1);
+    let mut info = LanczosInfo {
+        block: bs,
+        ..Default::default()
+    };
+    let mut basis: Vec<B::Vector> = Vec::with_capacity(m + bs);
+    // H is (m + bs) × m: column j holds T vⱼ's coefficients.
+    let mut h = Mat::<f64>::zeros(m + bs, m);
+    for s in 0..bs {
+        let mut v = b.start(p.seed.wrapping_add(s as u64));
+        b.deflate(&mut v);
+        orthonormalize(b, &basis, &mut v, p.seed.wrapping_add(1000 + s as u64));
+        basis.push(v);
+    }
+    let mut kept = 0usize;
     loop {
-        // Expand from `kept` (or 0) to m.
-        for j in basis.len() - 1..m {
-            let mut w = b.apply(&basis[j]);
-            info.applications += 1;
-            b.deflate(&mut w);
-            let mut c = b.dots(&basis, &w);
-            b.subtract(&basis, &c, &mut w);
-            let c2 = b.dots(&basis, &w);
-            b.subtract(&basis, &c2, &mut w);
-            for (a, d) in c.iter_mut().zip(&c2) {
-                *a += d;
-            }
-            for (i, &ci) in c.iter().enumerate() {
-                if i >= kept || i == j {
-                    h[(i, j)] = ci;
-                    h[(j, i)] = ci;
-                } else if j == kept {
-                    // The arrow row of a thick restart: couplings to the kept Ritz vectors.
-                    h[(i, j)] = ci;
-                    h[(j, i)] = ci;
+        // Expand: columns j = kept.. m-1, a block at a time.
+        let mut j = basis.len() - bs;
+        while j < m {
+            let hi = (j + bs).min(m);
+            let ws = {
+                let refs: Vec<&B::Vector> = basis[j..hi].iter().collect();
+                b.apply(&refs)
+            };
+            info.applications += hi - j;
+            info.passes += 1;
+            for (col, mut w) in (j..hi).zip(ws) {
+                b.deflate(&mut w);
+                let mut c = b.dots(&basis, &w);
+                b.subtract(&basis, &c, &mut w);
+                let c2 = b.dots(&basis, &w);
+                b.subtract(&basis, &c2, &mut w);
+                for (a, d) in c.iter_mut().zip(&c2) {
+                    *a += d;
+                }
+                for (i, &ci) in c.iter().enumerate() {
+                    // Columns of kept Ritz vectors are diagonal; their couplings to the vectors
+                    // that follow them are read in the first block after a restart.
+                    if i >= kept || col < kept + bs {
+                        h[(i, col)] = ci;
+                    }
+                }
+                let beta = b.dots(std::slice::from_ref(&w), &w)[0].max(0.0).sqrt();
+                let scale_ref = c[col].abs().max(1e-300);
+                if beta <= 1e-13 * scale_ref {
+                    // (Near-)invariant subspace: continue with a fresh random direction.
+                    let mut r = b.start(p.seed.wrapping_add(7 + info.applications as u64));
+                    b.deflate(&mut r);
+                    orthonormalize(
+                        b,
+                        &basis,
+                        &mut r,
+                        p.seed.wrapping_add(info.applications as u64),
+                    );
+                    basis.push(r);
+                } else {
+                    h[(basis.len(), col)] = beta;
+                    b.scale(1.0 / beta, &mut w);
+                    basis.push(w);
                 }
             }
-            let beta = b.dots(std::slice::from_ref(&w), &w)[0].max(0.0).sqrt();
-            if j + 1 < m {
-                h[(j + 1, j)] = beta;
-                h[(j, j + 1)] = beta;
-            }
-            beta_last = beta;
-            if beta <= 1e-14 * c[j].abs().max(1e-300) {
-                // Invariant subspace found: restart the direction randomly.
-                let mut r = b.start(p.seed.wrapping_add(info.applications as u64));
-                b.deflate(&mut r);
-                let cr = b.dots(&basis, &r);
-                b.subtract(&basis, &cr, &mut r);
-                normalize(b, &mut r, &[]);
-                if j + 1 < m {
-                    h[(j + 1, j)] = 0.0;
-                    h[(j, j + 1)] = 0.0;
-                }
-                beta_last = 0.0;
-                basis.push(r);
-            } else {
-                b.scale(1.0 / beta, &mut w);
-                basis.push(w);
-            }
+            j = hi;
         }
-        // Rayleigh–Ritz on the m × m projection.
-        let eig = h
-            .self_adjoint_eigen(faer::Side::Lower)
+        // Rayleigh–Ritz on the symmetrised m × m projection.
+        let hm = Mat::<f64>::from_fn(m, m, |r, c| if r <= c { h[(r, c)] } else { h[(c, r)] });
+        let eig = hm
+            .self_adjoint_eigen(faer::Side::Upper)
             .expect("small symmetric eigenproblem");
         let (s, u) = (eig.S().column_vector(), eig.U());
-        // Descending θ.
         let order: Vec<usize> = (0..m).rev().collect();
         let theta: Vec<f64> = order.iter().map(|&i| s[i]).collect();
+        // Residual of Ritz pair i: ‖H[m.., ..] yᵢ‖.
         let resid: Vec<f64> = order
             .iter()
-            .map(|&i| (beta_last * u[(m - 1, i)]).abs())
+            .map(|&i| {
+                (m..m + bs)
+                    .map(|r| (0..m).map(|c| h[(r, c)] * u[(c, i)]).sum::<f64>().powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
             .collect();
         let done = (0..k).all(|i| resid[i] <= p.tol * theta[i].abs());
         if done || info.restarts >= p.max_restarts {
             info.converged = done;
-            let mut y = Mat::<f64>::zeros(m, k);
-            for (c, &i) in order.iter().take(k).enumerate() {
-                for r in 0..m {
-                    y[(r, c)] = u[(r, i)];
-                }
-            }
+            let y = columns(u, &order[..k], m);
             let vecs = b.combine(&basis[..m], &y);
             let g: Vec<Vec<f64>> = vecs.iter().map(|w| b.dots(&vecs, w)).collect();
             info.orthogonality_loss = g
@@ -175,21 +198,15 @@ pub fn lanczos<B: KrylovBackend>(
                 .fold(0.0, f64::max);
             return (theta[..k].to_vec(), vecs, info);
         }
-        // Thick restart: keep the wanted Ritz vectors plus a few more, then the residual
-        // direction (the last basis vector) continues the expansion.
+        // Thick restart: keep the wanted Ritz vectors and a few more; the bs newest vectors
+        // (the residual directions) continue the expansion.
         info.restarts += 1;
-        let keep = (k + (m - k) / 2).min(m - 1);
-        let mut y = Mat::<f64>::zeros(m, keep);
-        for (c, &i) in order.iter().take(keep).enumerate() {
-            for r in 0..m {
-                y[(r, c)] = u[(r, i)];
-            }
-        }
+        let keep = (k + (m - k) / 2).min(m - bs);
+        let y = columns(u, &order[..keep], m);
         let mut next = b.combine(&basis[..m], &y);
-        let residual_dir = basis.pop().expect("basis has m + 1 vectors");
-        next.push(residual_dir);
+        next.extend(basis.drain(m..));
         basis = next;
-        h = Mat::zeros(m, m);
+        h = Mat::zeros(m + bs, m);
         for c in 0..keep {
             h[(c, c)] = theta[c];
         }
@@ -197,7 +214,26 @@ pub fn lanczos<B: KrylovBackend>(
     }
 }
 
-fn normalize<B: KrylovBackend>(b: &mut B, v: &mut B::Vector, _basis: &[B::Vector]) {
-    let nrm = b.dots(std::slice::from_ref(v), v)[0].max(1e-300).sqrt();
-    b.scale(1.0 / nrm, v);
+fn columns(u: faer::MatRef<'_, f64>, which: &[usize], m: usize) -> Mat<f64> {
+    Mat::from_fn(m, which.len(), |r, c| u[(r, which[c])])
+}
+
+/// Orthogonalises `v` against `basis` (twice) and normalises it; a vector that vanishes is
+/// replaced by a fresh random one.
+fn orthonormalize<B: KrylovBackend>(b: &mut B, basis: &[B::Vector], v: &mut B::Vector, seed: u64) {
+    for attempt in 0..4u64 {
+        for _ in 0..2 {
+            if !basis.is_empty() {
+                let c = b.dots(basis, v);
+                b.subtract(basis, &c, v);
+            }
+        }
+        let nrm = b.dots(std::slice::from_ref(v), v)[0].max(0.0).sqrt();
+        if nrm > 1e-12 {
+            b.scale(1.0 / nrm, v);
+            return;
+        }
+        *v = b.start(seed.wrapping_add(31 * (attempt + 1)));
+        b.deflate(v);
+    }
 }
