@@ -12,6 +12,7 @@
 //! checked against, and it runs everywhere: with no GPU adapter, [`pipeline::select_backend`]
 //! falls back to it with a notice.
 
+pub mod dims;
 pub mod error;
 pub mod geometry;
 pub mod gpu;
@@ -20,6 +21,7 @@ pub mod linalg;
 pub mod mesh;
 pub mod output;
 pub mod pipeline;
+pub mod segment;
 pub mod spectral;
 pub mod spectrum;
 pub mod testing;

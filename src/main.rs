@@ -47,6 +47,21 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The paper's GPS dimension study: k-means segmentations of the main body for d = 1..=D
+    /// GPS dimensions, each compared with d = D (area agreement, segment-centroid RMSE).
+    Dims {
+        /// Mesh file.
+        mesh: PathBuf,
+        /// Largest dimension (the reference).
+        #[arg(long, default_value_t = 20)]
+        max_d: usize,
+        /// Segments per clustering (6: head, torso, two arms, two legs).
+        #[arg(long, default_value_t = 6)]
+        clusters: usize,
+        /// Print the report as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write the main body's operators as numpy `.npy` files for other tools: positions (V×3 f32),
     /// triangles (F×3 u32), L in CSR (L_indptr, L_indices u32; L_data f64) and M (V f64).
     Operators {
@@ -129,6 +144,24 @@ fn run(cli: Cli) -> Result<()> {
                 ..Default::default()
             };
             let report = autorig::spectrum::spectrum(path, &mesh, load, &params)?;
+            if *json {
+                emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
+            } else {
+                emit(&report.to_string())?;
+            }
+        }
+        Command::Dims {
+            mesh: path,
+            max_d,
+            clusters,
+            json,
+        } => {
+            let mesh = Mesh::load(path)?;
+            anyhow::ensure!(
+                *max_d >= 1 && *clusters >= 1,
+                "--max-d and --clusters must be ≥ 1"
+            );
+            let report = autorig::dims::dimension_study(path, &mesh, *max_d, *clusters)?;
             if *json {
                 emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
             } else {

@@ -184,3 +184,16 @@ fn block_lanczos_agrees_with_single_vector_lanczos() {
         assert!(e.info.residuals.iter().all(|&r| r < 1e-8));
     }
 }
+
+#[test]
+fn dimension_study_reports_every_d_and_agrees_with_itself_at_d_max() {
+    let mesh = Mesh::load(data("CesiumMan.glb")).unwrap();
+    let r = autorig::dims::dimension_study(&data("CesiumMan.glb"), &mesh, 12, 6).unwrap();
+    assert_eq!(r.rows.len(), 12);
+    let last = r.rows.last().unwrap();
+    assert!((last.agreement - 1.0).abs() < 1e-12 && last.centroid_rmse == 0.0);
+    assert!(r.chosen_d >= 1 && r.chosen_d <= 12);
+    // One GPS coordinate cannot separate six parts as well as twelve do.
+    assert!(r.rows[0].agreement < 0.9, "{:?}", r.rows[0]);
+    report(&format!("dims: CesiumMan chosen d = {}", r.chosen_d));
+}
