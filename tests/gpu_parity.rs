@@ -134,3 +134,139 @@ fn spmv_dispatch_spills_into_y_beyond_65535_workgroups() {
         },
     );
 }
+
+fn noise(n: usize, seed: u64) -> Vec<f32> {
+    let mut r = Rng(seed);
+    (0..n).map(|_| r.next_f32() * 2.0 - 1.0).collect()
+}
+
+fn max_rel(a: &[f32], b: &[f32]) -> f32 {
+    let scale = b.iter().fold(0f32, |m, x| m.max(x.abs())).max(1e-30);
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0f32, f32::max)
+        / scale
+}
+
+#[test]
+fn spmm_matches_its_twin_and_n_spmvs() {
+    let Some(g) = gpu("spmm_matches_its_twin_and_n_spmvs") else {
+        return;
+    };
+    for (n, b) in [(63usize, 1usize), (64, 3), (65, 8), (1000, 5), (100_000, 8)] {
+        let (p, f) = mesh_with(n);
+        let (l, _, _) = laplacian_and_mass(&p, &f);
+        let vals = l.values_f32();
+        let x = noise(n * b, n as u64 + b as u64);
+        let dev = GpuCsr::upload(g, &l.row_ptr, &l.col, &vals).unwrap();
+        let xb = g.storage_from("x", &x).unwrap();
+        let yb = g.storage_zeroed::<f32>("y", n * b).unwrap();
+        let mut enc = g.encoder("spmm");
+        autorig::linalg::spmm::record(g, &mut enc, &dev, &xb, &yb, b).unwrap();
+        let y = g
+            .submit_and_read::<f32>("spmm", enc, &[(&yb, n * b)])
+            .unwrap()
+            .remove(0);
+        let mut twin = vec![0f32; n * b];
+        autorig::linalg::spmm::cpu(&l.row_ptr, &l.col, &vals, &x, b, &mut twin);
+        // Column c of the block equals an SpMV of column c.
+        let mut col_err = 0f32;
+        for c in 0..b {
+            let xc: Vec<f32> = (0..n).map(|i| x[i * b + c]).collect();
+            let mut yc = vec![0f32; n];
+            spmv::cpu(&l.row_ptr, &l.col, &vals, &xc, &mut yc);
+            let gc: Vec<f32> = (0..n).map(|i| y[i * b + c]).collect();
+            col_err = col_err.max(max_rel(&gc, &yc));
+        }
+        let e = max_rel(&y, &twin);
+        report(&format!(
+            "gpu parity [{}]: spmm n={n} cols={b}: max rel |Δ| vs twin {e:.2e}, vs column SpMVs {col_err:.2e}",
+            g.info.name
+        ));
+        assert!(e <= 1e-6 && col_err <= 1e-6, "n={n} b={b}: {e} {col_err}");
+    }
+}
+
+#[test]
+fn mdot_reduces_on_the_device_like_its_twin() {
+    let Some(g) = gpu("mdot_reduces_on_the_device_like_its_twin") else {
+        return;
+    };
+    for (n, b) in [
+        (1usize, 1usize),
+        (255, 2),
+        (256, 8),
+        (257, 3),
+        (65_537, 8),
+        (1_000_000, 4),
+        (3_000_000, 1),
+    ] {
+        let x = noise(n * b, 11 + n as u64);
+        let y = noise(n, 12 + n as u64);
+        let w: Vec<f32> = noise(n, 13).iter().map(|v| v.abs() + 0.1).collect();
+        let (xb, yb, wb) = (
+            g.storage_from("x", &x).unwrap(),
+            g.storage_from("y", &y).unwrap(),
+            g.storage_from("w", &w).unwrap(),
+        );
+        let got = autorig::linalg::mdot::run(g, &xb, &yb, &wb, n, b).unwrap();
+        let twin = autorig::linalg::mdot::cpu(&x, &y, &w, b);
+        // f64 oracle, and the scale that rounding is relative to (Σ|terms|).
+        let mut worst_twin = 0f64;
+        let mut worst_oracle = 0f64;
+        for c in 0..b {
+            let (mut exact, mut abs) = (0f64, 0f64);
+            for i in 0..n {
+                let t = x[i * b + c] as f64 * y[i] as f64 * w[i] as f64;
+                exact += t;
+                abs += t.abs();
+            }
+            worst_twin = worst_twin.max((got[c] - twin[c]).abs() as f64 / abs);
+            worst_oracle = worst_oracle.max((got[c] as f64 - exact).abs() / abs);
+        }
+        report(&format!(
+            "gpu parity [{}]: mdot n={n} cols={b}: |Δ| vs twin {worst_twin:.2e}, vs f64 {worst_oracle:.2e} (relative to Σ|terms|)",
+            g.info.name
+        ));
+        assert!(worst_twin <= 1e-6 && worst_oracle <= 1e-6, "n={n} b={b}");
+    }
+}
+
+#[test]
+fn block_axpy_matches_its_twin() {
+    let Some(g) = gpu("block_axpy_matches_its_twin") else {
+        return;
+    };
+    for (n, n_in, n_out, beta) in [
+        (1usize, 1usize, 1usize, 0.0f32),
+        (63, 8, 1, 1.0),
+        (64, 30, 8, -0.5),
+        (65, 1, 1, 2.0),
+        (100_000, 16, 4, 1.0),
+    ] {
+        let x = noise(n * n_in, 21);
+        let coef = noise(n_in * n_out, 22);
+        let y0 = noise(n * n_out, 23);
+        let (xb, cb, yb) = (
+            g.storage_from("x", &x).unwrap(),
+            g.storage_from("coef", &coef).unwrap(),
+            g.storage_from("y", &y0).unwrap(),
+        );
+        let mut enc = g.encoder("block_axpy");
+        autorig::linalg::block_axpy::record(g, &mut enc, &xb, &cb, &yb, n, n_in, n_out, beta)
+            .unwrap();
+        let got = g
+            .submit_and_read::<f32>("block_axpy", enc, &[(&yb, n * n_out)])
+            .unwrap()
+            .remove(0);
+        let mut twin = y0.clone();
+        autorig::linalg::block_axpy::cpu(&x, n_in, &coef, n_out, beta, &mut twin);
+        let e = max_rel(&got, &twin);
+        report(&format!(
+            "gpu parity [{}]: block_axpy n={n} {n_in}->{n_out} beta={beta}: max rel |Δ| vs twin {e:.2e}",
+            g.info.name
+        ));
+        assert!(e <= 1e-6, "n={n}: {e}");
+    }
+}

@@ -65,6 +65,10 @@ pub const KERNELS: &[&KernelDesc] = &[
     &crate::geometry::normals::KERNEL,
     &crate::geometry::ncv::KERNEL,
     &crate::linalg::spmv::KERNEL,
+    &crate::linalg::spmm::KERNEL,
+    &crate::linalg::mdot::KERNEL,
+    &crate::linalg::mdot_reduce::KERNEL,
+    &crate::linalg::block_axpy::KERNEL,
 ];
 
 /// Builds a [`ParamsLayout`] from a `#[repr(C)]` struct and its field names.

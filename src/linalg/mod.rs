@@ -1,6 +1,10 @@
 //! Sparse matrices and the kernels that the eigensolver and the skinning solver share.
 
+pub mod block_axpy;
 pub mod csr;
+pub mod mdot;
+pub mod mdot_reduce;
+pub mod spmm;
 pub mod spmv;
 
 pub use csr::Csr;

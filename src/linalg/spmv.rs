@@ -90,6 +90,11 @@ impl GpuCsr {
         })
     }
 
+    /// The device arrays `(row_ptr, col, val)`, for other kernels over the same matrix.
+    pub fn buffers(&self) -> (&wgpu::Buffer, &wgpu::Buffer, &wgpu::Buffer) {
+        (&self.row_ptr, &self.col, &self.val)
+    }
+
     /// Records `y = A x` into `encoder`; `x` and `y` are device buffers of n f32.
     pub fn record(
         &self,
