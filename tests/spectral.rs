@@ -197,3 +197,45 @@ fn dimension_study_reports_every_d_and_agrees_with_itself_at_d_max() {
     assert!(r.rows[0].agreement < 0.9, "{:?}", r.rows[0]);
     report(&format!("dims: CesiumMan chosen d = {}", r.chosen_d));
 }
+
+/// Eigenvector spans, cluster by cluster: Lanczos against the dense oracle, on a mesh with
+/// degenerate eigenvalues (the sphere's multiplets 3, 5, 7) and on CesiumMan.
+#[test]
+fn eigenvector_spans_agree_with_the_dense_oracle() {
+    use autorig::spectral::{clusters, principal_angles};
+    let sphere = icosphere(3);
+    let cesium = {
+        let c = clean(&Mesh::load(data("CesiumMan.glb")).unwrap());
+        (c.positions, c.triangles)
+    };
+    for (name, (p, f), k, gap) in [
+        ("sphere", sphere, 15, 1e-2),
+        ("CesiumMan", cesium, 20, 1e-3),
+    ] {
+        let (l, m, _) = laplacian_and_mass(&p, &f);
+        let e = eigs(
+            &l,
+            &m,
+            &EigenParams {
+                k,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let (dv, dvec) = dense_eigs(&l, &m);
+        // Normalise the oracle's vectors in the M-inner product (they are, up to rounding).
+        let dvec: Vec<Vec<f64>> = dvec[1..=k].to_vec();
+        let groups = clusters(&dv[1..=k], gap);
+        if name == "sphere" {
+            let sizes: Vec<usize> = groups.iter().map(|g| g.len()).collect();
+            assert_eq!(sizes, vec![3, 5, 7], "the sphere's multiplets");
+        }
+        let angles = principal_angles(&e.vectors, &dvec, &m, &groups);
+        let worst = angles.iter().copied().fold(0.0, f64::max);
+        report(&format!(
+            "spectral: {name}: {} eigenvalue clusters, largest principal angle vs dense oracle {worst:.2e} rad",
+            groups.len()
+        ));
+        assert!(worst <= 1e-6, "{name}: {angles:?}");
+    }
+}

@@ -390,3 +390,57 @@ pub fn gps(e: &Eigenpairs, d: usize) -> Vec<f32> {
     }
     out
 }
+
+/// Groups of consecutive eigenvalues closer than `gap` relative to each other
+/// (`λᵢ₊₁ − λᵢ ≤ gap·λᵢ₊₁`): within such a group the eigenvectors are only defined up to a
+/// rotation, so solvers are compared on the spans of groups, not on single vectors.
+pub fn clusters(values: &[f64], gap: f64) -> Vec<std::ops::Range<usize>> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for i in 1..=values.len() {
+        if i == values.len() || values[i] - values[i - 1] > gap * values[i].abs() {
+            out.push(start..i);
+            start = i;
+        }
+    }
+    out
+}
+
+/// For each group, the largest principal angle (radians) between span{aᵢ} and span{bᵢ} in the
+/// M-inner product. Both sets must be M-orthonormal (#V each). Computed from the sine side,
+/// sin θ_max = ‖(I − B BᵀM) A‖_M, which stays accurate for tiny angles.
+pub fn principal_angles(
+    a: &[Vec<f64>],
+    b: &[Vec<f64>],
+    mass: &[f64],
+    groups: &[std::ops::Range<usize>],
+) -> Vec<f64> {
+    let mdot = |x: &[f64], y: &[f64]| -> f64 {
+        x.iter().zip(y).zip(mass).map(|((p, q), m)| p * q * m).sum()
+    };
+    groups
+        .iter()
+        .map(|g| {
+            let residual: Vec<Vec<f64>> = g
+                .clone()
+                .map(|i| {
+                    let mut r = a[i].clone();
+                    for j in g.clone() {
+                        let c = mdot(&b[j], &a[i]);
+                        for (rv, bv) in r.iter_mut().zip(&b[j]) {
+                            *rv -= c * bv;
+                        }
+                    }
+                    r
+                })
+                .collect();
+            let c = residual.len();
+            let gram = Mat::<f64>::from_fn(c, c, |p, q| mdot(&residual[p], &residual[q]));
+            let top = gram
+                .self_adjoint_eigenvalues(faer::Side::Lower)
+                .map(|v| v.last().copied().unwrap_or(0.0))
+                .unwrap_or(f64::NAN);
+            top.max(0.0).sqrt().min(1.0).asin()
+        })
+        .collect()
+}
