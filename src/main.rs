@@ -133,17 +133,20 @@ fn run(cli: Cli) -> Result<()> {
             let t = Instant::now();
             let mesh = Mesh::load(path)?;
             let load = t.elapsed().as_secs_f64();
-            if cli.backend == BackendChoice::Gpu {
-                anyhow::bail!(
-                    "the GPU eigensolver is not built yet: use --backend cpu or auto for spectrum"
-                );
-            }
+            // The GPU eigensolver runs when asked for; `auto` keeps the CPU path, which is
+            // faster on every machine measured so far (see BENCHMARKS.md).
+            let backend = if cli.backend == BackendChoice::Gpu {
+                Some(self::backend(&cli)?)
+            } else {
+                None
+            };
             let params = autorig::spectral::EigenParams {
                 k: *k,
                 block: (*block).max(1),
                 ..Default::default()
             };
-            let report = autorig::spectrum::spectrum(path, &mesh, load, &params)?;
+            let gpu = backend.as_ref().and_then(|b| b.gpu.as_ref());
+            let report = autorig::spectrum::spectrum(path, &mesh, load, &params, gpu)?;
             if *json {
                 emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
             } else {

@@ -81,15 +81,19 @@ pub struct SpectrumTimings {
     pub factor: f64,
     /// Lanczos.
     pub iterate: f64,
+    /// Host refinement (GPU path).
+    pub refine: f64,
 }
 
 /// Computes the spectrum of `mesh`'s main body (loaded from `path` in `load` seconds) with the
 /// solver parameters `params`.
+/// With `gpu`, the device eigensolver ([`crate::spectral::gpu::eigs_gpu`]) is used.
 pub fn spectrum(
     path: &Path,
     mesh: &Mesh,
     load: f64,
     params: &EigenParams,
+    gpu: Option<&crate::gpu::GpuContext>,
 ) -> Result<SpectrumReport> {
     let t = Instant::now();
     let cleaned = crate::mesh::clean::clean(mesh);
@@ -104,10 +108,13 @@ pub fn spectrum(
     let t = Instant::now();
     let (l, m, _) = laplacian_and_mass(&body.positions, &body.triangles);
     let operators = t.elapsed().as_secs_f64();
-    let e = eigs(&l, &m, params).map_err(|e| Error::InvalidMesh {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    let e = match gpu {
+        Some(g) => crate::spectral::gpu::eigs_gpu(g, &l, &m, params)?,
+        None => eigs(&l, &m, params).map_err(|e| Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?,
+    };
     Ok(SpectrumReport {
         path: path.display().to_string(),
         vertices: cleaned.positions.len(),
@@ -122,6 +129,7 @@ pub fn spectrum(
             operators,
             factor: e.info.factor_s,
             iterate: e.info.iterate_s,
+            refine: e.info.refine_s,
         },
         solver: e.info,
     })
@@ -135,11 +143,15 @@ impl fmt::Display for SpectrumReport {
             "  body        {} of {} vertices embedded (component 0 of {}); {} vertices in other components not embedded",
             self.embedded_vertices, self.vertices, self.components, self.other_vertices
         )?;
-        writeln!(
-            f,
-            "  solver      {} (shift ε = {:.3e}, AMD ordering, factor nnz {})",
-            self.solver.method, self.solver.shift, self.solver.factor_nnz
-        )?;
+        if self.solver.factor_nnz > 0 {
+            writeln!(
+                f,
+                "  solver      {} (shift ε = {:.3e}, AMD ordering, factor nnz {})",
+                self.solver.method, self.solver.shift, self.solver.factor_nnz
+            )?;
+        } else {
+            writeln!(f, "  solver      {}", self.solver.method)?;
+        }
         let l = &self.solver.lanczos;
         writeln!(
             f,
@@ -159,8 +171,8 @@ impl fmt::Display for SpectrumReport {
         let t = &self.timings_s;
         writeln!(
             f,
-            "  time        load {:.3} s, clean {:.3} s, L+M {:.3} s, factor {:.3} s, Lanczos {:.3} s",
-            t.load, t.clean, t.operators, t.factor, t.iterate
+            "  time        load {:.3} s, clean {:.3} s, L+M {:.3} s, factor {:.3} s, Lanczos {:.3} s, refine {:.3} s",
+            t.load, t.clean, t.operators, t.factor, t.iterate, t.refine
         )
     }
 }

@@ -270,3 +270,91 @@ fn block_axpy_matches_its_twin() {
         assert!(e <= 1e-6, "n={n}: {e}");
     }
 }
+
+#[test]
+fn cheb_step_matches_its_twin() {
+    let Some(g) = gpu("cheb_step_matches_its_twin") else {
+        return;
+    };
+    use autorig::spectral::cheb_step;
+    for n in [3usize, 63, 64, 65, 1000, 100_000] {
+        let (p, f) = mesh_with(n);
+        let (l, m, _) = laplacian_and_mass(&p, &f);
+        let vals = l.values_f32();
+        let inv: Vec<f32> = m.iter().map(|&v| (1.0 / v) as f32).collect();
+        let (x, prev) = (noise(n, 31), noise(n, 32));
+        let coefs = (-0.37f32, 1.25f32, -1.0f32);
+        let dev = GpuCsr::upload(g, &l.row_ptr, &l.col, &vals).unwrap();
+        let (row_ptr, col, val) = dev.buffers();
+        let bufs = [
+            g.storage_from("inv", &inv).unwrap(),
+            g.storage_from("x", &x).unwrap(),
+            g.storage_from("prev", &prev).unwrap(),
+            g.storage_zeroed::<f32>("out", n).unwrap(),
+        ];
+        let k = g.kernel(&cheb_step::KERNEL).unwrap();
+        let params = g.uniform(
+            "p",
+            &cheb_step::Params {
+                n_rows: n as u32,
+                alpha: coefs.0,
+                beta: coefs.1,
+                gamma: coefs.2,
+            },
+        );
+        let mut enc = g.encoder("cheb_step");
+        g.dispatch(
+            &mut enc,
+            &k,
+            &[
+                &params, row_ptr, col, val, &bufs[0], &bufs[1], &bufs[2], &bufs[3],
+            ],
+            n,
+        );
+        let got = g
+            .submit_and_read::<f32>("cheb_step", enc, &[(&bufs[3], n)])
+            .unwrap()
+            .remove(0);
+        let mut twin = vec![0f32; n];
+        cheb_step::cpu(&l.row_ptr, &l.col, &vals, &inv, &x, &prev, coefs, &mut twin);
+        let e = max_rel(&got, &twin);
+        report(&format!(
+            "gpu parity [{}]: cheb_step n={n}: max rel |Δ| vs twin {e:.2e}",
+            g.info.name
+        ));
+        assert!(e <= 1e-6, "n={n}: {e}");
+    }
+}
+
+/// The GPU eigensolver against the CPU reference on CesiumMan: eigenvalues, residuals and the
+/// spans of matching eigenvalue clusters.
+#[test]
+fn gpu_eigensolver_matches_the_cpu_on_cesium_man() {
+    let Some(g) = gpu("gpu_eigensolver_matches_the_cpu_on_cesium_man") else {
+        return;
+    };
+    use autorig::spectral::{clusters, eigs, gpu::eigs_gpu, principal_angles, EigenParams};
+    let c = autorig::mesh::clean::clean(
+        &autorig::Mesh::load(crate::support::data("CesiumMan.glb")).unwrap(),
+    );
+    let (l, m, _) = laplacian_and_mass(&c.positions, &c.triangles);
+    let p = EigenParams::default();
+    let cpu = eigs(&l, &m, &p).unwrap();
+    let dev = eigs_gpu(g, &l, &m, &p).unwrap();
+    let rel = cpu
+        .values
+        .iter()
+        .zip(&dev.values)
+        .map(|(a, b)| (a - b).abs() / a)
+        .fold(0.0, f64::max);
+    let res = dev.info.residuals.iter().copied().fold(0.0, f64::max);
+    let groups = clusters(&cpu.values, 1e-3);
+    let angle = principal_angles(&dev.vectors, &cpu.vectors, &m, &groups)
+        .into_iter()
+        .fold(0.0, f64::max);
+    report(&format!(
+        "gpu parity [{}]: eigensolver CesiumMan k=20: max rel Δλ {rel:.2e}, max residual {res:.2e}, largest principal angle {angle:.2e} rad, orthogonality loss (f32 basis) {:.1e}; {}",
+        g.info.name, dev.info.lanczos.orthogonality_loss, dev.info.method
+    ));
+    assert!(rel <= 1e-4 && res <= 1e-4 && angle <= 1e-2);
+}

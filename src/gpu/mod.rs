@@ -69,6 +69,7 @@ pub const KERNELS: &[&KernelDesc] = &[
     &crate::linalg::mdot::KERNEL,
     &crate::linalg::mdot_reduce::KERNEL,
     &crate::linalg::block_axpy::KERNEL,
+    &crate::spectral::cheb_step::KERNEL,
 ];
 
 /// Builds a [`ParamsLayout`] from a `#[repr(C)]` struct and its field names.

@@ -109,22 +109,26 @@ pub fn cpu(x: &[f32], y: &[f32], w: &[f32], n_cols: usize) -> Vec<f32> {
     mdot_reduce::cpu(&cpu_partials(x, y, w, n_cols), n_cols)
 }
 
-/// Records both stages for the block `x` (n × n_cols), vector `y` and weights `w` on the device,
-/// submits, and reads back the n_cols results.
-pub fn run(
+/// Records both stages for the block `x` (n × n_cols), vector `y` and weights `w`; the n_cols
+/// results land in `out` starting at element `offset`.
+#[allow(clippy::too_many_arguments)]
+pub fn record(
     gpu: &GpuContext,
+    enc: &mut wgpu::CommandEncoder,
     x: &wgpu::Buffer,
     y: &wgpu::Buffer,
     w: &wgpu::Buffer,
     n: usize,
     n_cols: usize,
-) -> Result<Vec<f32>> {
+    out: &wgpu::Buffer,
+    offset: usize,
+) -> Result<()> {
     assert!((1..=8).contains(&n_cols), "1..=8 columns");
     let (per_thread, groups) = grouping(n);
     let k1 = gpu.kernel(&KERNEL)?;
     let k2 = gpu.kernel(&mdot_reduce::KERNEL)?;
     let partials = gpu.storage_zeroed::<f32>("mdot.partials", groups * n_cols)?;
-    let out = gpu.storage_zeroed::<f32>("mdot.out", n_cols)?;
+    let result = gpu.storage_zeroed::<f32>("mdot.out", n_cols)?;
     let p1 = gpu.uniform(
         "mdot.params",
         &Params {
@@ -142,9 +146,24 @@ pub fn run(
             ..Default::default()
         },
     );
+    gpu.dispatch(enc, &k1, &[&p1, x, y, w, &partials], groups * THREADS);
+    gpu.dispatch(enc, &k2, &[&p2, &partials, &result], n_cols * THREADS);
+    enc.copy_buffer_to_buffer(&result, 0, out, (4 * offset) as u64, (4 * n_cols) as u64);
+    Ok(())
+}
+
+/// Both stages for one block, submitted, with only the n_cols results read back.
+pub fn run(
+    gpu: &GpuContext,
+    x: &wgpu::Buffer,
+    y: &wgpu::Buffer,
+    w: &wgpu::Buffer,
+    n: usize,
+    n_cols: usize,
+) -> Result<Vec<f32>> {
+    let out = gpu.storage_zeroed::<f32>("mdot.results", n_cols)?;
     let mut enc = gpu.encoder("mdot");
-    gpu.dispatch(&mut enc, &k1, &[&p1, x, y, w, &partials], groups * THREADS);
-    gpu.dispatch(&mut enc, &k2, &[&p2, &partials, &out], n_cols * THREADS);
+    record(gpu, &mut enc, x, y, w, n, n_cols, &out, 0)?;
     Ok(gpu
         .submit_and_read::<f32>("mdot", enc, &[(&out, n_cols)])?
         .remove(0))

@@ -7,6 +7,8 @@
 //!   M^{-1/2} L M^{-1/2}.
 //! - [`gps`]: GPSᵢ(p) = φᵢ(p)/√λᵢ over the first d non-zero eigenpairs.
 
+pub mod cheb_step;
+pub mod gpu;
 pub mod lanczos;
 
 use crate::error::{Error, Result};
@@ -69,8 +71,10 @@ pub struct EigenInfo {
     pub residuals: Vec<f64>,
     /// Lanczos counters.
     pub lanczos: LanczosInfo,
-    /// Seconds: factorisation.
+    /// Seconds: factorisation (CPU path).
     pub factor_s: f64,
+    /// Seconds: host f64 refinement (GPU path).
+    pub refine_s: f64,
     /// Seconds: Lanczos iterations.
     pub iterate_s: f64,
 }
@@ -353,6 +357,7 @@ pub fn eigs(l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
             residuals: res,
             lanczos: linfo,
             factor_s,
+            refine_s: 0.0,
             iterate_s,
         },
         values,
