@@ -31,14 +31,56 @@ struct FilteredGpu<'a> {
     inv_mass: wgpu::Buffer,
     mass: wgpu::Buffer,
     ones: wgpu::Buffer,
-    total_mass: f64,
-    /// (centre c, half-width e) of [a, b]; degree.
-    c: f64,
-    e: f64,
+    /// Every entry −1/ΣM: deflation adds this times ⟨1, x⟩_M without a readback.
+    neg_inv_total: wgpu::Buffer,
+    /// Filter degree, and the `cheb_step` params of its first and of its later steps.
     degree: usize,
+    first_step: wgpu::Buffer,
+    next_step: wgpu::Buffer,
 }
 
-impl FilteredGpu<'_> {
+impl<'a> FilteredGpu<'a> {
+    /// Uploads L (f32), M, 1/M and the constant vectors once; [`Self::set_filter`] chooses the
+    /// polynomial.
+    fn new(gpu: &'a GpuContext, l: &Csr, mass: &[f64]) -> Result<Self> {
+        let n = l.n;
+        let total: f64 = mass.iter().sum();
+        let inv: Vec<f32> = mass.iter().map(|&m| (1.0 / m) as f32).collect();
+        let m32: Vec<f32> = mass.iter().map(|&m| m as f32).collect();
+        let placeholder = gpu.uniform("cheb.params", &cheb_step::Params::default());
+        Ok(FilteredGpu {
+            gpu,
+            n,
+            a: GpuCsr::upload(gpu, &l.row_ptr, &l.col, &l.values_f32())?,
+            inv_mass: gpu.storage_from("inv_mass", &inv)?,
+            mass: gpu.storage_from("mass", &m32)?,
+            ones: gpu.storage_from("ones", &vec![1f32; n])?,
+            neg_inv_total: gpu.storage_from("neg_inv_total", &vec![(-1.0 / total) as f32; n])?,
+            degree: 1,
+            first_step: placeholder.clone(),
+            next_step: placeholder,
+        })
+    }
+
+    /// The Chebyshev filter of degree `degree` for the interval [cut, b]: with centre c and
+    /// half-width e, y₁ = (c x − A x)/e and y_{j+1} = 2(c y_j − A y_j)/e − y_{j−1}.
+    fn set_filter(&mut self, cut: f64, b: f64, degree: usize) {
+        let (c, e) = ((b + cut) / 2.0, (b - cut) / 2.0);
+        let params = |alpha: f64, beta: f64, gamma: f32| cheb_step::Params {
+            n_rows: self.n as u32,
+            alpha: alpha as f32,
+            beta: beta as f32,
+            gamma,
+        };
+        self.first_step = self
+            .gpu
+            .uniform("cheb.first", &params(-1.0 / e, c / e, 0.0));
+        self.next_step = self
+            .gpu
+            .uniform("cheb.next", &params(-2.0 / e, 2.0 * c / e, -1.0));
+        self.degree = degree;
+    }
+
     fn coef(&self, values: &[f32]) -> Result<wgpu::Buffer> {
         self.gpu.storage_from("coef", values)
     }
@@ -73,31 +115,20 @@ impl KrylovBackend for FilteredGpu<'_> {
                     .map(|_| Self::must(g.storage_zeroed::<f32>("cheb", self.n)))
                     .collect();
                 let mut enc = g.encoder("cheb");
-                // y1 = (c x − A x)/e; y_{j+1} = 2(c y_j − A y_j)/e − y_{j−1}.
-                let (c, e) = (self.c, self.e);
                 let step = |enc: &mut wgpu::CommandEncoder,
                             x: &wgpu::Buffer,
                             prev: &wgpu::Buffer,
                             out: &wgpu::Buffer,
                             first: bool| {
-                    let (alpha, beta, gamma) = if first {
-                        (-1.0 / e, c / e, 0.0)
+                    let p = if first {
+                        &self.first_step
                     } else {
-                        (-2.0 / e, 2.0 * c / e, -1.0)
+                        &self.next_step
                     };
-                    let p = g.uniform(
-                        "cheb.params",
-                        &cheb_step::Params {
-                            n_rows: self.n as u32,
-                            alpha: alpha as f32,
-                            beta: beta as f32,
-                            gamma,
-                        },
-                    );
                     g.dispatch(
                         enc,
                         &k,
-                        &[&p, row_ptr, col, val, &self.inv_mass, x, prev, out],
+                        &[p, row_ptr, col, val, &self.inv_mass, x, prev, out],
                         self.n,
                     );
                 };
@@ -122,14 +153,26 @@ impl KrylovBackend for FilteredGpu<'_> {
     }
 
     fn deflate(&mut self, x: &mut wgpu::Buffer) {
-        let mean = Self::must(mdot::run(self.gpu, &self.ones, x, &self.mass, self.n, 1))[0] as f64
-            / self.total_mass;
-        let coef = Self::must(self.coef(&[-mean as f32]));
-        let mut enc = self.gpu.encoder("deflate");
-        Self::must(block_axpy::record(
-            self.gpu, &mut enc, &self.ones, &coef, x, self.n, 1, 1, 1.0,
+        // x ← x − (⟨1, x⟩_M / ΣM)·1, all on the device: the inner product lands in `mean` and
+        // is the coefficient of the constant vector −1/ΣM.
+        let g = self.gpu;
+        let mean = Self::must(g.storage_zeroed::<f32>("deflate.mean", 1));
+        let mut enc = g.encoder("deflate");
+        Self::must(mdot::record(
+            g, &mut enc, &self.ones, x, &self.mass, self.n, 1, &mean, 0,
         ));
-        self.gpu.queue.submit([enc.finish()]);
+        Self::must(block_axpy::record(
+            g,
+            &mut enc,
+            &self.neg_inv_total,
+            &mean,
+            x,
+            self.n,
+            1,
+            1,
+            1.0,
+        ));
+        g.queue.submit([enc.finish()]);
     }
 
     fn dots(&mut self, basis: &[wgpu::Buffer], w: &wgpu::Buffer) -> Vec<f64> {
@@ -269,33 +312,11 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
     let extra = (k / 2).max(5);
     let mut cut = 2.0 * 4.0 * std::f64::consts::PI * (k + extra) as f64 / area;
     let t0 = Instant::now();
-    let upload = |g: &GpuContext| -> Result<(GpuCsr, wgpu::Buffer, wgpu::Buffer, wgpu::Buffer)> {
-        let a = GpuCsr::upload(g, &l.row_ptr, &l.col, &l.values_f32())?;
-        let inv: Vec<f32> = mass.iter().map(|&m| (1.0 / m) as f32).collect();
-        let m32: Vec<f32> = mass.iter().map(|&m| m as f32).collect();
-        Ok((
-            a,
-            g.storage_from("inv_mass", &inv)?,
-            g.storage_from("mass", &m32)?,
-            g.storage_from("ones", &vec![1f32; n])?,
-        ))
-    };
+    let mut backend = FilteredGpu::new(gpu, l, mass)?;
     for _attempt in 0..4 {
-        let (a, inv_mass, mass_buf, ones) = upload(gpu)?;
         let t = ((b + cut) / (b - cut)).acosh();
         let degree = ((12.0 / t).ceil() as usize).clamp(4, 2000);
-        let mut backend = FilteredGpu {
-            gpu,
-            n,
-            a,
-            inv_mass,
-            mass: mass_buf,
-            ones,
-            total_mass: area,
-            c: (b + cut) / 2.0,
-            e: (b - cut) / 2.0,
-            degree,
-        };
+        backend.set_filter(cut, b, degree);
         let params = LanczosParams {
             k: k + 2,
             tol: 1e-5,
