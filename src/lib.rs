@@ -25,6 +25,7 @@ pub mod segment;
 pub mod spectral;
 pub mod spectrum;
 pub mod testing;
+pub mod union_find;
 
 pub use error::{Error, Result};
 pub use geometry::Operators;

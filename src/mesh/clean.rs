@@ -10,6 +10,7 @@
 //! - **Components**: connected through shared vertices; numbered by decreasing vertex count.
 
 use super::{Mesh, VertexOrigin};
+use crate::union_find::UnionFind;
 use rayon::prelude::*;
 use rustc_hash::FxHashMap as HashMap;
 
@@ -279,25 +280,13 @@ fn count_runs(keys: &[(u64, u32)]) -> (usize, usize, usize) {
 
 /// Component id per vertex (0 = largest) and the component sizes, largest first.
 pub fn components(n: usize, triangles: &[[u32; 3]]) -> (Vec<u32>, Vec<usize>) {
-    let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let p = parent[x as usize];
-            parent[x as usize] = parent[p as usize];
-            x = p;
-        }
-        x
-    }
+    let mut sets = UnionFind::new(n);
     for t in triangles {
-        for (a, b) in [(t[0], t[1]), (t[1], t[2])] {
-            let (ra, rb) = (find(&mut parent, a), find(&mut parent, b));
-            if ra != rb {
-                parent[ra.max(rb) as usize] = ra.min(rb);
-            }
-        }
+        sets.union(t[0], t[1]);
+        sets.union(t[1], t[2]);
     }
     let mut root_size: HashMap<u32, usize> = HashMap::default();
-    let roots: Vec<u32> = (0..n as u32).map(|v| find(&mut parent, v)).collect();
+    let roots: Vec<u32> = (0..n as u32).map(|v| sets.find(v)).collect();
     for &r in &roots {
         *root_size.entry(r).or_default() += 1;
     }
@@ -325,33 +314,22 @@ pub fn non_manifold_vertices(n: usize, triangles: &[[u32; 3]]) -> usize {
                 return false;
             }
             // Union-find over the incident faces, joined through shared other vertices.
-            let mut parent: Vec<usize> = (0..faces.len()).collect();
-            fn find(p: &mut [usize], mut x: usize) -> usize {
-                while p[x] != x {
-                    p[x] = p[p[x]];
-                    x = p[x];
-                }
-                x
-            }
-            let mut owner: Vec<(u32, usize)> = Vec::with_capacity(2 * faces.len());
+            let mut fans = UnionFind::new(faces.len());
+            let mut owner: Vec<(u32, u32)> = Vec::with_capacity(2 * faces.len());
             for (k, &f) in faces.iter().enumerate() {
                 for &w in &triangles[f as usize] {
                     if w as usize != v {
-                        owner.push((w, k));
+                        owner.push((w, k as u32));
                     }
                 }
             }
             owner.sort_unstable();
             for pair in owner.windows(2) {
                 if pair[0].0 == pair[1].0 {
-                    let (a, b) = (find(&mut parent, pair[0].1), find(&mut parent, pair[1].1));
-                    parent[a] = b;
+                    fans.union(pair[0].1, pair[1].1);
                 }
             }
-            (0..faces.len())
-                .filter(|&k| find(&mut parent, k) == k)
-                .count()
-                > 1
+            fans.count() > 1
         })
         .count()
 }
@@ -362,23 +340,11 @@ pub fn edge_components(triangles: &[[u32; 3]]) -> usize {
 }
 
 fn edge_components_of(n_faces: usize, keys: &[(u64, u32)]) -> usize {
-    let mut parent: Vec<u32> = (0..n_faces as u32).collect();
-    fn find(p: &mut [u32], mut x: u32) -> u32 {
-        while p[x as usize] != x {
-            p[x as usize] = p[p[x as usize] as usize];
-            x = p[x as usize];
-        }
-        x
-    }
+    let mut sets = UnionFind::new(n_faces);
     for w in keys.windows(2) {
         if w[0].0 == w[1].0 {
-            let (a, b) = (find(&mut parent, w[0].1), find(&mut parent, w[1].1));
-            if a != b {
-                parent[a.max(b) as usize] = a.min(b);
-            }
+            sets.union(w[0].1, w[1].1);
         }
     }
-    (0..n_faces as u32)
-        .filter(|&f| find(&mut parent, f) == f)
-        .count()
+    sets.count()
 }

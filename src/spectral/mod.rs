@@ -89,27 +89,17 @@ struct NullSpace {
 impl NullSpace {
     fn from_pattern(l: &Csr) -> NullSpace {
         let n = l.n;
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn find(p: &mut [u32], mut x: u32) -> u32 {
-            while p[x as usize] != x {
-                p[x as usize] = p[p[x as usize] as usize];
-                x = p[x as usize];
-            }
-            x
-        }
+        let mut sets = crate::union_find::UnionFind::new(n);
         for i in 0..n {
             for &j in l.row(i).0 {
-                let (a, b) = (find(&mut parent, i as u32), find(&mut parent, j));
-                if a != b {
-                    parent[a.max(b) as usize] = a.min(b);
-                }
+                sets.union(i as u32, j);
             }
         }
         let mut id = vec![u32::MAX; n];
         let mut count = 0u32;
         let mut component = vec![0u32; n];
         for (i, c) in component.iter_mut().enumerate() {
-            let r = find(&mut parent, i as u32) as usize;
+            let r = sets.find(i as u32) as usize;
             if id[r] == u32::MAX {
                 id[r] = count;
                 count += 1;
