@@ -8,7 +8,6 @@
 //! box diagonal.
 
 use crate::error::{Error, Result};
-use crate::geometry::laplacian_and_mass;
 use crate::mesh::Mesh;
 use crate::segment::kmeans::{kmeans, Clustering, KmeansParams};
 use crate::spectral::{eigs, gps, EigenParams};
@@ -50,9 +49,12 @@ pub fn dimension_study(
     d_max: usize,
     clusters: usize,
 ) -> Result<DimsReport> {
-    let cleaned = crate::mesh::clean::clean(mesh);
-    let body = crate::spectrum::component(&cleaned, 0);
-    let (l, m, _) = laplacian_and_mass(&body.positions, &body.triangles);
+    let crate::spectrum::MainBody {
+        body,
+        laplacian: l,
+        mass: m,
+        ..
+    } = crate::spectrum::main_body(path, mesh)?;
     let e = eigs(
         &l,
         &m,

@@ -118,11 +118,7 @@ fn run(cli: Cli) -> Result<()> {
             let load = t.elapsed().as_secs_f64();
             let backend = backend(&cli)?;
             let report = autorig::info::info(path, &mesh, load, backend.gpu.as_ref())?;
-            if *json {
-                emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
-            } else {
-                emit(&report.to_string())?;
-            }
+            emit_report(&report, *json)?;
         }
         Command::Spectrum {
             mesh: path,
@@ -147,11 +143,7 @@ fn run(cli: Cli) -> Result<()> {
             };
             let gpu = backend.as_ref().and_then(|b| b.gpu.as_ref());
             let report = autorig::spectrum::spectrum(path, &mesh, load, &params, gpu)?;
-            if *json {
-                emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
-            } else {
-                emit(&report.to_string())?;
-            }
+            emit_report(&report, *json)?;
         }
         Command::Dims {
             mesh: path,
@@ -165,18 +157,17 @@ fn run(cli: Cli) -> Result<()> {
                 "--max-d and --clusters must be ≥ 1"
             );
             let report = autorig::dims::dimension_study(path, &mesh, *max_d, *clusters)?;
-            if *json {
-                emit(&format!("{}\n", serde_json::to_string_pretty(&report)?))?;
-            } else {
-                emit(&report.to_string())?;
-            }
+            emit_report(&report, *json)?;
         }
         Command::Operators { mesh: path, output } => {
             use autorig::output::{npy_bytes, write_atomic};
             let mesh = Mesh::load(path)?;
-            let c = autorig::mesh::clean::clean(&mesh);
-            let body = autorig::spectrum::component(&c, 0);
-            let (l, m, _) = autorig::geometry::laplacian_and_mass(&body.positions, &body.triangles);
+            let autorig::spectrum::MainBody {
+                body,
+                laplacian: l,
+                mass: m,
+                ..
+            } = autorig::spectrum::main_body(path, &mesh)?;
             std::fs::create_dir_all(output).map_err(|e| autorig::Error::Io {
                 path: output.clone(),
                 message: format!("cannot create folder: {e}"),
@@ -231,6 +222,15 @@ fn run(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// Prints a report as pretty JSON or as its text form.
+fn emit_report<R: serde::Serialize + std::fmt::Display>(report: &R, json: bool) -> Result<()> {
+    if json {
+        emit(&format!("{}\n", serde_json::to_string_pretty(report)?))
+    } else {
+        emit(&report.to_string())
+    }
 }
 
 /// Writes to stdout; a closed pipe (`autorig info x | head`) ends output quietly.

@@ -45,6 +45,47 @@ pub fn component(cleaned: &Cleaned, c: u32) -> Submesh {
     }
 }
 
+/// The main body of a mesh with its operators: what every spectral command starts from.
+pub struct MainBody {
+    /// The cleaned mesh (all components).
+    pub cleaned: Cleaned,
+    /// Component 0 as its own mesh.
+    pub body: Submesh,
+    /// Its cotangent Laplacian.
+    pub laplacian: crate::linalg::Csr,
+    /// Its lumped masses.
+    pub mass: Vec<f64>,
+    /// Seconds to clean and extract the body.
+    pub clean_s: f64,
+    /// Seconds to assemble L and M.
+    pub operators_s: f64,
+}
+
+/// Cleans `mesh` (read from `path`), extracts its largest component and assembles L and M there.
+/// Fails with a message naming `path` when cleaning leaves no faces.
+pub fn main_body(path: &Path, mesh: &Mesh) -> Result<MainBody> {
+    let t = Instant::now();
+    let cleaned = crate::mesh::clean::clean(mesh);
+    if cleaned.triangles.is_empty() {
+        return Err(Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: "no faces left after dropping degenerate ones".into(),
+        });
+    }
+    let body = component(&cleaned, 0);
+    let clean_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let (laplacian, mass, _) = laplacian_and_mass(&body.positions, &body.triangles);
+    Ok(MainBody {
+        cleaned,
+        body,
+        laplacian,
+        mass,
+        clean_s,
+        operators_s: t.elapsed().as_secs_f64(),
+    })
+}
+
 /// What `autorig spectrum` reports (its `--json` output).
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct SpectrumReport {
@@ -95,19 +136,14 @@ pub fn spectrum(
     params: &EigenParams,
     gpu: Option<&crate::gpu::GpuContext>,
 ) -> Result<SpectrumReport> {
-    let t = Instant::now();
-    let cleaned = crate::mesh::clean::clean(mesh);
-    if cleaned.triangles.is_empty() {
-        return Err(Error::InvalidMesh {
-            path: path.to_path_buf(),
-            message: "no faces left after dropping degenerate ones".into(),
-        });
-    }
-    let body = component(&cleaned, 0);
-    let clean = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let (l, m, _) = laplacian_and_mass(&body.positions, &body.triangles);
-    let operators = t.elapsed().as_secs_f64();
+    let MainBody {
+        cleaned,
+        body,
+        laplacian: l,
+        mass: m,
+        clean_s: clean,
+        operators_s: operators,
+    } = main_body(path, mesh)?;
     let e = match gpu {
         Some(g) => crate::spectral::gpu::eigs_gpu(g, &l, &m, params)?,
         None => eigs(&l, &m, params).map_err(|e| Error::InvalidMesh {
