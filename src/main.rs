@@ -40,8 +40,9 @@ enum Command {
         /// Number of non-zero eigenpairs.
         #[arg(short, long, default_value_t = 20)]
         k: usize,
-        /// Vectors solved together per pass over the Cholesky factor (block Lanczos).
-        #[arg(long, default_value_t = 1)]
+        /// Vectors solved together per pass over the Cholesky factor (block Lanczos), each on
+        /// its own thread (CPU path).
+        #[arg(long, default_value_t = 2)]
         block: usize,
         /// Print the report as JSON.
         #[arg(long)]

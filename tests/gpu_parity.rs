@@ -326,21 +326,18 @@ fn cheb_step_matches_its_twin() {
     }
 }
 
-/// The GPU eigensolver against the CPU reference on CesiumMan: eigenvalues, residuals and the
-/// spans of matching eigenvalue clusters.
-#[test]
-fn gpu_eigensolver_matches_the_cpu_on_cesium_man() {
-    let Some(g) = gpu("gpu_eigensolver_matches_the_cpu_on_cesium_man") else {
-        return;
-    };
+/// The GPU eigensolver against the CPU reference on the main body of `path`: eigenvalues,
+/// residuals and the spans of matching eigenvalue clusters (issue 3's acceptance figures).
+fn check_eigensolver(g: &autorig::gpu::GpuContext, name: &str, path: &std::path::Path) {
     use autorig::spectral::{clusters, eigs, gpu::eigs_gpu, principal_angles, EigenParams};
-    let c = autorig::mesh::clean::clean(
-        &autorig::Mesh::load(crate::support::data("CesiumMan.glb")).unwrap(),
-    );
-    let (l, m, _) = laplacian_and_mass(&c.positions, &c.triangles);
+    let mesh = autorig::Mesh::load(path).unwrap();
+    let body = autorig::spectrum::main_body(path, &mesh).unwrap();
+    let (l, m) = (&body.laplacian, &body.mass);
     let p = EigenParams::default();
-    let cpu = eigs(&l, &m, &p).unwrap();
-    let dev = eigs_gpu(g, &l, &m, &p).unwrap();
+    let cpu = eigs(l, m, &p).unwrap();
+    let t = std::time::Instant::now();
+    let dev = eigs_gpu(g, l, m, &p).unwrap();
+    let secs = t.elapsed().as_secs_f64();
     let rel = cpu
         .values
         .iter()
@@ -349,12 +346,60 @@ fn gpu_eigensolver_matches_the_cpu_on_cesium_man() {
         .fold(0.0, f64::max);
     let res = dev.info.residuals.iter().copied().fold(0.0, f64::max);
     let groups = clusters(&cpu.values, 1e-3);
-    let angle = principal_angles(&dev.vectors, &cpu.vectors, &m, &groups)
+    let angle = principal_angles(&dev.vectors, &cpu.vectors, m, &groups)
         .into_iter()
         .fold(0.0, f64::max);
     report(&format!(
-        "gpu parity [{}]: eigensolver CesiumMan k=20: max rel Δλ {rel:.2e}, max residual {res:.2e}, largest principal angle {angle:.2e} rad, orthogonality loss (f32 basis) {:.1e}; {}",
-        g.info.name, dev.info.lanczos.orthogonality_loss, dev.info.method
+        "gpu parity [{}]: eigensolver {name} ({} vertices) k=20: max rel Δλ {rel:.2e}, max residual {res:.2e}, largest principal angle {angle:.2e} rad, orthogonality loss (f32 basis) {:.1e}; device {:.1} s, host refinement {:.2} s, total {secs:.1} s; {}",
+        g.info.name, l.n, dev.info.lanczos.orthogonality_loss, dev.info.iterate_s, dev.info.refine_s, dev.info.method
     ));
-    assert!(rel <= 1e-4 && res <= 1e-4 && angle <= 1e-2);
+    assert!(rel <= 1e-4 && res <= 1e-4 && angle <= 1e-2, "{name}");
+}
+
+#[test]
+fn gpu_eigensolver_matches_the_cpu_on_cesium_man() {
+    let Some(g) = gpu("gpu_eigensolver_matches_the_cpu_on_cesium_man") else {
+        return;
+    };
+    check_eigensolver(g, "CesiumMan", &crate::support::data("CesiumMan.glb"));
+}
+
+/// The larger acceptance meshes take minutes on a software GPU, so they run when asked for
+/// (`AUTORIG_GPU_LONG=1`) and report themselves skipped otherwise.
+fn long(test: &str) -> bool {
+    let on = std::env::var("AUTORIG_GPU_LONG").is_ok_and(|v| v == "1");
+    if !on {
+        report(&format!(
+            "SKIPPED {test}: minutes on a software GPU; set AUTORIG_GPU_LONG=1"
+        ));
+    }
+    on
+}
+
+#[test]
+fn gpu_eigensolver_matches_the_cpu_on_the_makehuman_body() {
+    let name = "gpu_eigensolver_matches_the_cpu_on_the_makehuman_body";
+    let Some(g) = gpu(name) else { return };
+    if long(name) {
+        check_eigensolver(
+            g,
+            "MakeHuman body",
+            &crate::support::data("makehuman-base.obj"),
+        );
+    }
+}
+
+#[test]
+fn gpu_eigensolver_matches_the_cpu_on_the_armadillo() {
+    let name = "gpu_eigensolver_matches_the_cpu_on_the_armadillo";
+    let Some(g) = gpu(name) else { return };
+    let Some(path) = crate::support::shared("scans/armadillo.obj") else {
+        report(&format!(
+            "SKIPPED {name}: ../shared/data/scans/armadillo.obj is not here"
+        ));
+        return;
+    };
+    if long(name) {
+        check_eigensolver(g, "Armadillo", &path);
+    }
 }

@@ -9,10 +9,11 @@
 //!    filter is d `cheb_step` dispatches, inner products are `mdot` with an on-device reduction,
 //!    updates are `block_axpy`; only the small Gram–Schmidt coefficients come back.
 //! 2. f32 vectors limit the relative residual to about ε₃₂·λ_max/λ (measured λ_max/λ₁: 9e4 on
-//!    CesiumMan, 1.3e7 on the MakeHuman body), far above 1e-4. So the k Ritz vectors are read
-//!    back once and refined on the host in f64: damped smoothing x ← x − Ax/b (which removes the
-//!    rounding noise, a high-frequency signal, and barely touches the low modes), then an
-//!    M-orthonormal Rayleigh–Ritz with L, repeated until the residuals are small.
+//!    CesiumMan, 1.3e7 on the MakeHuman body), far above 1e-4. So the k + 2 Ritz vectors are
+//!    read back once and polished on the host in f64 by LOBPCG with a Jacobi (diag L)
+//!    preconditioner ([`refine`]): the device's error is rounding noise, largest on the vertices
+//!    with tiny mass, which the diagonal scaling removes locally in a few steps (16 on
+//!    CesiumMan, 0.3 s; the global smoothing x ← x − M⁻¹Lx/λ_max used before took 3 025 steps).
 
 use super::cheb_step;
 use super::lanczos::{self, KrylovBackend, LanczosParams};
@@ -229,73 +230,127 @@ impl KrylovBackend for FilteredGpu<'_> {
     }
 }
 
-/// Host f64 refinement of a subspace: smoothing steps x ← x − M⁻¹Lx/b, M-orthonormalisation and
-/// Rayleigh–Ritz, until every relative residual is ≤ `tol` (or `max_steps`). Returns
-/// (values ascending, vectors, smoothing steps).
+/// `L·Xⱼ` for every column of `x`.
+fn apply_l(l: &Csr, x: &Mat<f64>) -> Mat<f64> {
+    use rayon::prelude::*;
+    let cols: Vec<Vec<f64>> = (0..x.ncols())
+        .into_par_iter()
+        .map(|j| {
+            let xj: Vec<f64> = x.col(j).iter().copied().collect();
+            let mut o = vec![0f64; l.n];
+            l.mul_vec(&xj, &mut o);
+            o
+        })
+        .collect();
+    Mat::from_fn(l.n, x.ncols(), |i, j| cols[j][i])
+}
+
+/// M-orthonormal basis of the columns of `s` (SVQB, twice): columns that are numerically
+/// dependent on the others are dropped.
+fn m_orthonormalize(s: &Mat<f64>, mass: &[f64]) -> Mat<f64> {
+    let mut s = s.clone();
+    for _ in 0..2 {
+        let ms = Mat::from_fn(s.nrows(), s.ncols(), |i, j| mass[i] * s[(i, j)]);
+        let g = s.transpose() * &ms;
+        let d: Vec<f64> = (0..g.ncols())
+            .map(|i| 1.0 / g[(i, i)].max(1e-300).sqrt())
+            .collect();
+        let gs = Mat::from_fn(g.nrows(), g.ncols(), |i, j| d[i] * g[(i, j)] * d[j]);
+        let eig = gs
+            .self_adjoint_eigen(faer::Side::Lower)
+            .expect("small symmetric eigenproblem");
+        let (ev, u) = (eig.S().column_vector(), eig.U());
+        let top = (0..ev.nrows()).map(|i| ev[i]).fold(0.0, f64::max);
+        let keep: Vec<usize> = (0..ev.nrows()).filter(|&i| ev[i] > 1e-12 * top).collect();
+        let c = Mat::from_fn(s.ncols(), keep.len(), |i, j| {
+            d[i] * u[(i, keep[j])] / ev[keep[j]].sqrt()
+        });
+        s = &s * &c;
+    }
+    s
+}
+
+/// Host f64 refinement of a subspace by LOBPCG with a Jacobi preconditioner: each step, the
+/// Rayleigh–Ritz of L in span{X, W, P} (W = D⁻¹(LX − MXΘ), D = diag L, P the previous update),
+/// until the k lowest relative residuals are ≤ `tol` or `max_steps` steps. The diagonal
+/// preconditioner is what makes this work where the f32 device vectors stop: their error is
+/// rounding noise concentrated on the few vertices with tiny mass and large stiffness, which
+/// D⁻¹ scales down locally, while a global step (1/λ_max) barely moves the rest.
+/// Returns (values ascending, vectors, steps).
 fn refine(
     l: &Csr,
     mass: &[f64],
-    b: f64,
-    mut x: Vec<Vec<f64>>,
+    x: Vec<Vec<f64>>,
     k: usize,
     tol: f64,
     max_steps: usize,
 ) -> (Vec<f64>, Vec<Vec<f64>>, usize) {
     let n = l.n;
+    let diag: Vec<f64> = (0..n)
+        .map(|i| {
+            let (c, v) = l.row(i);
+            let d = c
+                .iter()
+                .zip(v)
+                .find(|(&j, _)| j as usize == i)
+                .map_or(0.0, |(_, &v)| v);
+            d.max(1e-300)
+        })
+        .collect();
+    let total: f64 = mass.iter().sum();
+    let p = x.len();
+    let mut basis = Mat::from_fn(n, p, |i, j| x[j][i]);
+    let mut prev: Option<Mat<f64>> = None;
     let mut steps = 0;
-    let mut y = vec![0f64; n];
     loop {
-        // M-orthonormalise (modified Gram–Schmidt in f64) and Rayleigh–Ritz with L.
-        for i in 0..x.len() {
-            for j in 0..i {
-                let c: f64 = (0..n).map(|t| x[i][t] * x[j][t] * mass[t]).sum();
-                let (head, tail) = x.split_at_mut(i);
-                for t in 0..n {
-                    tail[0][t] -= c * head[j][t];
-                }
-            }
-            let nrm: f64 = (0..n)
-                .map(|t| x[i][t] * x[i][t] * mass[t])
-                .sum::<f64>()
-                .sqrt();
-            x[i].iter_mut().for_each(|v| *v /= nrm.max(1e-300));
-        }
-        let lx: Vec<Vec<f64>> = x
-            .iter()
-            .map(|v| {
-                let mut o = vec![0f64; n];
-                l.mul_vec(v, &mut o);
-                o
-            })
-            .collect();
-        let p = x.len();
-        let h = Mat::<f64>::from_fn(p, p, |i, j| (0..n).map(|t| x[i][t] * lx[j][t]).sum());
+        // Rayleigh–Ritz in the current search space.
+        let s = m_orthonormalize(&basis, mass);
+        let ls = apply_l(l, &s);
+        let h = s.transpose() * &ls;
         let eig = h
             .self_adjoint_eigen(faer::Side::Lower)
             .expect("small symmetric eigenproblem");
-        let (s, u) = (eig.S().column_vector(), eig.U());
-        let vals: Vec<f64> = (0..k).map(|i| s[i]).collect();
+        let (ev, u) = (eig.S().column_vector(), eig.U());
+        let take = p.min(s.ncols());
+        let u_p = Mat::from_fn(s.ncols(), take, |i, j| u[(i, j)]);
+        let xs = &s * &u_p;
+        let lxs = &ls * &u_p;
+        let theta: Vec<f64> = (0..take).map(|j| ev[j]).collect();
         let vecs: Vec<Vec<f64>> = (0..k)
-            .map(|i| {
-                (0..n)
-                    .map(|t| (0..p).map(|j| u[(j, i)] * x[j][t]).sum())
-                    .collect()
-            })
+            .map(|j| xs.col(j).iter().copied().collect())
             .collect();
-        let res = residuals(l, mass, &vals, &vecs);
+        let res = residuals(l, mass, &theta[..k], &vecs);
         if res.iter().all(|&r| r <= tol) || steps >= max_steps {
-            return (vals, vecs, steps);
+            return (theta[..k].to_vec(), vecs, steps);
         }
-        // 25 smoothing steps on every vector of the subspace.
-        for v in x.iter_mut() {
-            for _ in 0..25 {
-                l.mul_vec(v, &mut y);
-                for t in 0..n {
-                    v[t] -= y[t] / (mass[t] * b);
-                }
+        steps += 1;
+        // The update direction: the part of the new X that did not come from the old X.
+        if steps > 1 {
+            let old = basis.subcols(0, take);
+            let mx = Mat::from_fn(n, take, |i, j| mass[i] * xs[(i, j)]);
+            prev = Some(&xs - old * (old.transpose() * &mx));
+        }
+        let mut w = Mat::from_fn(n, take, |i, j| {
+            (lxs[(i, j)] - theta[j] * mass[i] * xs[(i, j)]) / diag[i]
+        });
+        // Keep the search space M-orthogonal to the constant (the zero mode, deflated).
+        for j in 0..take {
+            let c: f64 = (0..n).map(|i| mass[i] * w[(i, j)]).sum::<f64>() / total;
+            for i in 0..n {
+                w[(i, j)] -= c;
             }
         }
-        steps += 25;
+        let mut cols = take + w.ncols() + prev.as_ref().map_or(0, |q| q.ncols());
+        cols = cols.min(n);
+        let mut next = Mat::<f64>::zeros(n, cols);
+        next.subcols_mut(0, take).copy_from(&xs);
+        next.subcols_mut(take, w.ncols()).copy_from(&w);
+        if let Some(q) = &prev {
+            let c = q.ncols().min(cols - take - w.ncols());
+            next.subcols_mut(take + w.ncols(), c)
+                .copy_from(q.subcols(0, c));
+        }
+        basis = next;
     }
 }
 
@@ -346,7 +401,7 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
         };
         let iterate_s = t0.elapsed().as_secs_f64();
         let t1 = Instant::now();
-        let (values, vectors, steps) = refine(l, mass, b, host, k, 1e-5, 4000);
+        let (values, vectors, steps) = refine(l, mass, host, k, 1e-5, 500);
         let refine_s = t1.elapsed().as_secs_f64();
         if values[k - 1] > 0.8 * cut {
             cut *= 2.0; // the filter's cut was too low for the wanted pairs: widen and redo
@@ -359,7 +414,7 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
             zero_modes: 1,
             info: EigenInfo {
                 method: format!(
-                    "gpu ({}): Chebyshev-filtered Lanczos in f32 (degree {degree}, cut {cut:.3e}, bound {b:.3e}), then {steps} host f64 smoothing steps and Rayleigh–Ritz",
+                    "gpu ({}): Chebyshev-filtered Lanczos in f32 (degree {degree}, cut {cut:.3e}, bound {b:.3e}), then {steps} host f64 Jacobi-preconditioned LOBPCG steps",
                     gpu.info.name
                 ),
                 shift: 0.0,
@@ -375,4 +430,68 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
     Err(Error::numerical(
         "GPU eigensolver: the filter cut could not be placed above the wanted eigenvalues",
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::laplacian::laplacian_and_mass;
+
+    /// The host polish recovers f64-accurate pairs from f32-rounded, noisy vectors on a mesh
+    /// made ill-conditioned on purpose (a few vertices pushed next to a neighbour), where the
+    /// noise sits on the tiny-mass vertices as it does after the device solve.
+    #[test]
+    fn refine_reaches_f64_residuals_from_noisy_f32_vectors() {
+        let (mut p, f) = crate::testing::icosphere(3);
+        for a in [20usize, 100, 300, 500] {
+            // Move vertex a 99.9% of the way towards one of its neighbours.
+            let nb = f.iter().find(|t| t.contains(&(a as u32))).unwrap();
+            let o = nb.iter().map(|&v| v as usize).find(|&v| v != a).unwrap();
+            let (pa, po) = (p[a], p[o]);
+            p[a] = std::array::from_fn(|c| po[c] + 0.001 * (pa[c] - po[c]));
+        }
+        let (l, mass, _) = laplacian_and_mass(&p, &f);
+        let (vals, vecs) = crate::spectral::dense_eigs(&l, &mass);
+        let ratio = vals[vals.len() - 1] / vals[1];
+        assert!(
+            ratio > 1e5,
+            "fixture should be ill-conditioned, λmax/λ1 = {ratio:.1e}"
+        );
+        let k = 10;
+        let mut rng = crate::testing::Rng(7);
+        // k + 2 vectors: exact ones mixed a little, rounded to f32, plus f32-level noise.
+        let x: Vec<Vec<f64>> = (1..k + 3)
+            .map(|j| {
+                (0..l.n)
+                    .map(|i| {
+                        let mix = 1e-3 * vecs[j % (k + 2) + 1][i];
+                        let v = (vecs[j][i] + mix) as f32;
+                        (v * (1.0 + 1e-6 * (rng.next_f32() - 0.5))) as f64
+                    })
+                    .collect()
+            })
+            .collect();
+        let before = crate::spectral::residuals(&l, &mass, &vals[1..k + 1], &x[..k]);
+        let (got, v, steps) = refine(&l, &mass, x, k, 1e-7, 200);
+        let after = crate::spectral::residuals(&l, &mass, &got, &v);
+        for i in 0..k {
+            let rel = (got[i] - vals[i + 1]).abs() / vals[i + 1];
+            assert!(
+                rel < 1e-10,
+                "λ{}: {} vs {} ({rel:.1e})",
+                i + 1,
+                got[i],
+                vals[i + 1]
+            );
+        }
+        let worst = after.iter().cloned().fold(0.0, f64::max);
+        let first = before.iter().cloned().fold(0.0, f64::max);
+        assert!(
+            worst <= 1e-7,
+            "residual {worst:.1e} after {steps} steps (from {first:.1e})"
+        );
+        eprintln!(
+            "refine: residual {first:.1e} -> {worst:.1e} in {steps} steps, λmax/λ1 {ratio:.1e}"
+        );
+    }
 }

@@ -29,6 +29,20 @@ pub trait KrylovBackend {
     fn scale(&mut self, a: f64, x: &mut Self::Vector);
     /// The vectors `V·Y[:, j]` for each column j of `y` (`y` is #basis × p).
     fn combine(&mut self, basis: &[Self::Vector], y: &Mat<f64>) -> Vec<Self::Vector>;
+    /// Classical Gram–Schmidt twice: `w ← (I − VVᵀM)² w`; returns the summed coefficients of
+    /// both passes and ‖w‖ afterwards. A backend may fuse the passes (the CPU one reads the basis
+    /// three times instead of four, in cache-sized row blocks).
+    fn reorthogonalize(&mut self, basis: &[Self::Vector], w: &mut Self::Vector) -> (Vec<f64>, f64) {
+        let mut c = self.dots(basis, w);
+        self.subtract(basis, &c, w);
+        let c2 = self.dots(basis, w);
+        self.subtract(basis, &c2, w);
+        for (a, d) in c.iter_mut().zip(&c2) {
+            *a += d;
+        }
+        let beta = self.dots(std::slice::from_ref(w), w)[0].max(0.0).sqrt();
+        (c, beta)
+    }
 }
 
 /// Parameters of [`lanczos`].
@@ -128,13 +142,7 @@ pub fn lanczos<B: KrylovBackend>(
             info.passes += 1;
             for (col, mut w) in (j..hi).zip(ws) {
                 b.deflate(&mut w);
-                let mut c = b.dots(&basis, &w);
-                b.subtract(&basis, &c, &mut w);
-                let c2 = b.dots(&basis, &w);
-                b.subtract(&basis, &c2, &mut w);
-                for (a, d) in c.iter_mut().zip(&c2) {
-                    *a += d;
-                }
+                let (c, beta) = b.reorthogonalize(&basis, &mut w);
                 for (i, &ci) in c.iter().enumerate() {
                     // Columns of kept Ritz vectors are diagonal; their couplings to the vectors
                     // that follow them are read in the first block after a restart.
@@ -142,7 +150,6 @@ pub fn lanczos<B: KrylovBackend>(
                         h[(i, col)] = ci;
                     }
                 }
-                let beta = b.dots(std::slice::from_ref(&w), &w)[0].max(0.0).sqrt();
                 let scale_ref = c[col].abs().max(1e-300);
                 if beta <= 1e-13 * scale_ref {
                     // (Near-)invariant subspace: continue with a fresh random direction.

@@ -27,10 +27,10 @@ pub struct EigenParams {
     pub tol: f64,
     /// Krylov subspace size (0 = automatic).
     pub ncv: usize,
-    /// Vectors solved together per pass over the Cholesky factor (block Lanczos). Measured on
-    /// 2 cores at 100k vertices, k = 10: block 1 needs 40 solves (0.94 s of iterations), block 2
-    /// 50 solves in 25 passes (1.00 s), block 4 76 in 20 (1.27 s): a sequential multi-column
-    /// solve saves less than the extra iterations cost, so the CPU path uses 1.
+    /// Vectors solved together per pass over the Cholesky factor (block Lanczos); the columns
+    /// of a pass are solved on separate threads. Measured on 2 cores at 1M vertices: k = 10,
+    /// block 1 needs 40 passes (9.3 s of iterations), block 2 25 passes of 2 (7.4 s); k = 30,
+    /// 93 passes (25.7 s) against 63 of 2 (24.2 s). At 100k, k = 10: 0.86 s against 0.67 s.
     pub block: usize,
 }
 
@@ -40,7 +40,7 @@ impl Default for EigenParams {
             k: 20,
             tol: 1e-10,
             ncv: 0,
-            block: 1,
+            block: 2,
         }
     }
 }
@@ -177,13 +177,30 @@ impl Factor {
         Ok(Factor { symbolic, values })
     }
 
-    /// Solves in place for every column of `rhs`.
+    /// Solves in place for every column of `rhs`, the columns split across the rayon threads.
     ///
-    /// Sequential on purpose: measured on 2 cores at 100k vertices, faer 0.24's parallel
-    /// supernodal solve takes 195 ms for 2 right-hand sides against 24 ms sequentially
-    /// (15 ms for one either way); parallelism pays in the factorisation, not here.
+    /// Each thread runs faer's *sequential* supernodal solve on its own columns. Measured on 2
+    /// cores at 1M vertices (52.6M-entry factor): one column 0.185 s; two threads with one
+    /// column each 0.212 s; faer's own parallel solve took 3.6 s for 2 columns. A multi-column
+    /// sequential solve amortises the pass over the factor (0.29 s for 2, 0.38 s for 4).
     fn solve(&self, rhs: faer::MatMut<'_, f64>) {
+        let threads = rayon::current_num_threads().max(1);
+        self.solve_split(rhs, threads);
+    }
+
+    fn solve_split(&self, rhs: faer::MatMut<'_, f64>, threads: usize) {
         use faer::dyn_stack::{MemBuffer, MemStack};
+        if threads > 1 && rhs.ncols() > 1 {
+            let mid = rhs.ncols() * (threads / 2) / threads;
+            let mid = mid.clamp(1, rhs.ncols() - 1);
+            let (a, b) = rhs.split_at_col_mut(mid);
+            let ta = threads / 2;
+            rayon::join(
+                || self.solve_split(a, ta),
+                || self.solve_split(b, threads - ta),
+            );
+            return;
+        }
         let par = faer::Par::Seq;
         let mut mem = MemBuffer::new(
             self.symbolic
@@ -222,15 +239,14 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
         self.null.project(self.mass, x);
     }
     fn dots(&mut self, basis: &[Vec<f64>], w: &Vec<f64>) -> Vec<f64> {
-        let mw: Vec<f64> = w.par_iter().zip(self.mass).map(|(a, m)| a * m).collect();
-        basis.par_iter().map(|v| dot(v, &mw)).collect()
+        blocked_dots(basis, self.mass, w)
     }
     fn subtract(&mut self, basis: &[Vec<f64>], c: &[f64], w: &mut Vec<f64>) {
-        w.par_chunks_mut(4096).enumerate().for_each(|(blk, ch)| {
-            let o = blk * 4096;
+        w.par_chunks_mut(ROWS).enumerate().for_each(|(blk, ch)| {
+            let (o, len) = (blk * ROWS, ch.len());
             for (v, &ci) in basis.iter().zip(c) {
-                for (k, x) in ch.iter_mut().enumerate() {
-                    *x -= ci * v[o + k];
+                for (x, &vi) in ch.iter_mut().zip(&v[o..o + len]) {
+                    *x -= ci * vi;
                 }
             }
         });
@@ -239,20 +255,113 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
         x.par_iter_mut().for_each(|v| *v *= a);
     }
     fn combine(&mut self, basis: &[Vec<f64>], y: &Mat<f64>) -> Vec<Vec<f64>> {
-        (0..y.ncols())
+        // Row blocks outermost, so each basis vector is read from memory once for all outputs.
+        let n = self.n();
+        let mut out: Vec<Vec<f64>> = (0..y.ncols()).map(|_| vec![0f64; n]).collect();
+        let mut blocks: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(ROWS)).map(|_| Vec::new()).collect();
+        for o in out.iter_mut() {
+            for (blk, ch) in o.chunks_mut(ROWS).enumerate() {
+                blocks[blk].push(ch);
+            }
+        }
+        blocks
             .into_par_iter()
-            .map(|j| {
-                let mut out = vec![0f64; self.n()];
+            .enumerate()
+            .for_each(|(blk, mut chs)| {
+                let o = blk * ROWS;
                 for (i, v) in basis.iter().enumerate() {
-                    let c = y[(i, j)];
-                    for (o, &x) in out.iter_mut().zip(v) {
-                        *o += c * x;
+                    let vb = &v[o..o + chs[0].len()];
+                    for (j, ch) in chs.iter_mut().enumerate() {
+                        let c = y[(i, j)];
+                        for (x, &vi) in ch.iter_mut().zip(vb) {
+                            *x += c * vi;
+                        }
                     }
                 }
-                out
-            })
-            .collect()
+            });
+        out
     }
+    fn reorthogonalize(&mut self, basis: &[Vec<f64>], w: &mut Vec<f64>) -> (Vec<f64>, f64) {
+        // Three passes over the basis instead of four: dots; subtract fused with the second
+        // pass's dots (a row block of w is updated, then dotted while it is in cache); subtract
+        // fused with the norm.
+        let mass = self.mass;
+        let mut c = blocked_dots(basis, mass, w);
+        let c2 = subtract_then_dots(basis, mass, &c, w, false);
+        let nrm2 = subtract_then_dots(basis, mass, &c2[..basis.len()], w, true);
+        for (a, d) in c.iter_mut().zip(&c2) {
+            *a += d;
+        }
+        (c, nrm2[0].max(0.0).sqrt())
+    }
+}
+
+/// Rows per block of the CPU backend's vector kernels (a block of ~30 basis vectors stays in
+/// L2 cache).
+const ROWS: usize = 4096;
+
+/// ⟨vᵢ, w⟩_M for every basis vector, one pass over the basis in row blocks.
+fn blocked_dots(basis: &[Vec<f64>], mass: &[f64], w: &[f64]) -> Vec<f64> {
+    let nb = basis.len();
+    w.par_chunks(ROWS)
+        .enumerate()
+        .map(|(blk, ch)| {
+            let o = blk * ROWS;
+            let mw: Vec<f64> = ch.iter().zip(&mass[o..]).map(|(a, m)| a * m).collect();
+            basis
+                .iter()
+                .map(|v| dot(&v[o..o + ch.len()], &mw))
+                .collect::<Vec<f64>>()
+        })
+        .reduce(
+            || vec![0f64; nb],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                a
+            },
+        )
+}
+
+/// `w ← w − Σ cᵢ vᵢ`, then either ⟨vᵢ, w⟩_M for every i or (`norm_only`) just ⟨w, w⟩_M,
+/// in one pass over the basis.
+fn subtract_then_dots(
+    basis: &[Vec<f64>],
+    mass: &[f64],
+    c: &[f64],
+    w: &mut [f64],
+    norm_only: bool,
+) -> Vec<f64> {
+    let nout = if norm_only { 1 } else { basis.len() };
+    w.par_chunks_mut(ROWS)
+        .enumerate()
+        .map(|(blk, ch)| {
+            let (o, len) = (blk * ROWS, ch.len());
+            for (v, &ci) in basis.iter().zip(c) {
+                for (x, &vi) in ch.iter_mut().zip(&v[o..o + len]) {
+                    *x -= ci * vi;
+                }
+            }
+            let mw: Vec<f64> = ch.iter().zip(&mass[o..]).map(|(a, m)| a * m).collect();
+            if norm_only {
+                vec![dot(ch, &mw)]
+            } else {
+                basis
+                    .iter()
+                    .map(|v| dot(&v[o..o + ch.len()], &mw))
+                    .collect()
+            }
+        })
+        .reduce(
+            || vec![0f64; nout],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                a
+            },
+        )
 }
 
 /// Dot product in 8 independent lanes, so the compiler can vectorise it.
