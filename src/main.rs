@@ -72,6 +72,36 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Rig a humanoid mesh: a named skeleton inside the body, written as JSON (glTF export comes
+    /// with skinning). Refuses non-humanoid input unless --force.
+    Rig {
+        /// Mesh file.
+        mesh: PathBuf,
+        /// Output skeleton file (.json).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Also write the report (checks, confidence, timings) as JSON here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// GPS dimensions for the segmentation.
+        #[arg(long, default_value_t = 8)]
+        dims: usize,
+        /// Write the rig even when the mesh does not look like a humanoid (flagged in the
+        /// report).
+        #[arg(long)]
+        force: bool,
+    },
+    /// Score a skeleton against a reference rig: CD-J2J, CD-J2B, CD-B2B (RigNet, divided by the
+    /// reference's bounding-box maximum dimension), per-named-joint error, joints inside.
+    Eval {
+        /// Predicted rig (.json from `autorig rig`, or a skinned .glb/.gltf).
+        pred: PathBuf,
+        /// Reference rig (a ground-truth .json with its mesh, or a skinned .glb/.gltf).
+        reference: PathBuf,
+        /// Print the scores as JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// Make a larger test mesh: clean MESH, then bisect its longest edges until it has exactly
     /// N vertices (conforming, angles bounded), and write it as binary PLY.
     Refine {
@@ -198,6 +228,89 @@ fn run(cli: Cli) -> Result<()> {
                     n,
                     l.nnz()
                 );
+            }
+        }
+        Command::Rig {
+            mesh: path,
+            output,
+            report,
+            dims,
+            force,
+        } => {
+            use autorig::output::write_atomic;
+            anyhow::ensure!(
+                *dims >= 3,
+                "--dims must be at least 3 (six segments need it)"
+            );
+            let mesh = Mesh::load(path)?;
+            let params = autorig::rig::RigParams {
+                humanoid: autorig::skeleton::humanoid::HumanoidParams {
+                    d: *dims,
+                    ..Default::default()
+                },
+                force: *force,
+            };
+            let r = autorig::rig::rig(path, &mesh, &params)?;
+            write_atomic(
+                output,
+                serde_json::to_string_pretty(&r.skeleton)?.as_bytes(),
+            )?;
+            if let Some(rp) = report {
+                write_atomic(rp, serde_json::to_string_pretty(&r.report)?.as_bytes())?;
+            }
+            if !cli.quiet {
+                let h = &r.report.humanoid;
+                eprintln!(
+                    "{}: {} joints, confidence {:.2}{}",
+                    output.display(),
+                    r.skeleton.joints.len(),
+                    h.confidence,
+                    if h.reasons.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", h.reasons.join("; "))
+                    }
+                );
+            }
+        }
+        Command::Eval {
+            pred,
+            reference,
+            json,
+        } => {
+            use autorig::skeleton::eval::{evaluate, load_rig};
+            let p = load_rig(pred)?;
+            let r = load_rig(reference)?;
+            let s = evaluate(&p.skeleton, &r);
+            if *json {
+                emit(&format!("{}\n", serde_json::to_string_pretty(&s)?))?;
+            } else {
+                let mut t = format!(
+                    "{} against {}\n  joints      {} predicted, {} reference\n  CD-J2J      {:.4}\n  CD-J2B      {:.4}\n  CD-B2B      {:.4}\n",
+                    pred.display(),
+                    reference.display(),
+                    s.predicted_joints,
+                    s.reference_joints,
+                    s.cd_j2j,
+                    s.cd_j2b,
+                    s.cd_b2b
+                );
+                t += &format!(
+                    "  named       {} matched, mean {:.4}, max {:.4}\n",
+                    s.named.len(),
+                    s.named_mean,
+                    s.named_max
+                );
+                for e in &s.named {
+                    t += &format!("    {:<18} {:.4}\n", e.name, e.error);
+                }
+                if !s.missing.is_empty() {
+                    t += &format!("  missing     {}\n", s.missing.join(", "));
+                }
+                if let Some(f) = s.inside_fraction {
+                    t += &format!("  inside      {:.0}% of predicted joints\n", 100.0 * f);
+                }
+                emit(&t)?;
             }
         }
         Command::Refine {

@@ -6,5 +6,6 @@ mod loaders;
 mod malformed;
 mod operators;
 mod shaders;
+mod skeleton;
 mod spectral;
 mod support;

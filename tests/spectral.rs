@@ -161,6 +161,7 @@ fn block_lanczos_agrees_with_single_vector_lanczos() {
         &m,
         &EigenParams {
             k: 12,
+            block: 1,
             ..Default::default()
         },
     )
@@ -181,7 +182,9 @@ fn block_lanczos_agrees_with_single_vector_lanczos() {
         for (a, b) in e.values.iter().zip(&one.values) {
             assert!(rel(*a, *b) < 1e-10, "block {block}: {a} vs {b}");
         }
-        assert!(e.info.residuals.iter().all(|&r| r < 1e-8));
+        // Lanczos stops once its Ritz estimates meet tol = 1e-10 (of the shift-inverted
+        // operator); in ‖Lφ − λMφ‖/(λ‖Mφ‖) that is 1.7e-9 (block 1) to 1.8e-8 (block 5) here.
+        assert!(e.info.residuals.iter().all(|&r| r < 1e-7), "block {block}");
     }
 }
 

@@ -169,47 +169,27 @@ pub fn lanczos<B: KrylovBackend>(
                 }
             }
             j = hi;
+            // Converged before the basis is full (a good start vector, or an easy spectrum):
+            // stop here rather than expanding to m and restarting.
+            if j < m && j >= k + bs {
+                let (theta, u, resid) = ritz(&h, j, bs);
+                if (0..k).all(|i| resid[i] <= p.tol * theta[i].abs()) {
+                    info.converged = true;
+                    return finish(b, &basis[..j], &u, &theta, k, info);
+                }
+            }
         }
-        // Rayleigh–Ritz on the symmetrised m × m projection.
-        let hm = Mat::<f64>::from_fn(m, m, |r, c| if r <= c { h[(r, c)] } else { h[(c, r)] });
-        let eig = hm
-            .self_adjoint_eigen(faer::Side::Upper)
-            .expect("small symmetric eigenproblem");
-        let (s, u) = (eig.S().column_vector(), eig.U());
-        let order: Vec<usize> = (0..m).rev().collect();
-        let theta: Vec<f64> = order.iter().map(|&i| s[i]).collect();
-        // Residual of Ritz pair i: ‖H[m.., ..] yᵢ‖.
-        let resid: Vec<f64> = order
-            .iter()
-            .map(|&i| {
-                (m..m + bs)
-                    .map(|r| (0..m).map(|c| h[(r, c)] * u[(c, i)]).sum::<f64>().powi(2))
-                    .sum::<f64>()
-                    .sqrt()
-            })
-            .collect();
+        let (theta, u, resid) = ritz(&h, m, bs);
         let done = (0..k).all(|i| resid[i] <= p.tol * theta[i].abs());
         if done || info.restarts >= p.max_restarts {
             info.converged = done;
-            let y = columns(u, &order[..k], m);
-            let vecs = b.combine(&basis[..m], &y);
-            let g: Vec<Vec<f64>> = vecs.iter().map(|w| b.dots(&vecs, w)).collect();
-            info.orthogonality_loss = g
-                .iter()
-                .enumerate()
-                .flat_map(|(i, row)| {
-                    row.iter()
-                        .enumerate()
-                        .map(move |(j, &x)| (x - if i == j { 1.0 } else { 0.0 }).abs())
-                })
-                .fold(0.0, f64::max);
-            return (theta[..k].to_vec(), vecs, info);
+            return finish(b, &basis[..m], &u, &theta, k, info);
         }
         // Thick restart: keep the wanted Ritz vectors and a few more; the bs newest vectors
         // (the residual directions) continue the expansion.
         info.restarts += 1;
         let keep = (k + (m - k) / 2).min(m - bs);
-        let y = columns(u, &order[..keep], m);
+        let y = Mat::from_fn(m, keep, |r, c| u[(r, c)]);
         let mut next = b.combine(&basis[..m], &y);
         next.extend(basis.drain(m..));
         basis = next;
@@ -221,8 +201,49 @@ pub fn lanczos<B: KrylovBackend>(
     }
 }
 
-fn columns(u: faer::MatRef<'_, f64>, which: &[usize], m: usize) -> Mat<f64> {
-    Mat::from_fn(m, which.len(), |r, c| u[(r, which[c])])
+/// Rayleigh–Ritz on the symmetrised leading j × j block of H: (θ descending, their vectors as
+/// the columns of U in the same order, each pair's residual estimate ‖H[j..j+bs, ..j] y‖).
+fn ritz(h: &Mat<f64>, j: usize, bs: usize) -> (Vec<f64>, Mat<f64>, Vec<f64>) {
+    let hm = Mat::<f64>::from_fn(j, j, |r, c| if r <= c { h[(r, c)] } else { h[(c, r)] });
+    let eig = hm
+        .self_adjoint_eigen(faer::Side::Upper)
+        .expect("small symmetric eigenproblem");
+    let (s, u) = (eig.S().column_vector(), eig.U());
+    let theta: Vec<f64> = (0..j).rev().map(|i| s[i]).collect();
+    let u = Mat::from_fn(j, j, |r, c| u[(r, j - 1 - c)]);
+    let resid: Vec<f64> = (0..j)
+        .map(|i| {
+            (j..j + bs)
+                .map(|r| (0..j).map(|c| h[(r, c)] * u[(c, i)]).sum::<f64>().powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .collect();
+    (theta, u, resid)
+}
+
+/// The k wanted Ritz vectors V·U[:, ..k] and the loss of orthogonality among them.
+fn finish<B: KrylovBackend>(
+    b: &mut B,
+    basis: &[B::Vector],
+    u: &Mat<f64>,
+    theta: &[f64],
+    k: usize,
+    mut info: LanczosInfo,
+) -> (Vec<f64>, Vec<B::Vector>, LanczosInfo) {
+    let y = Mat::from_fn(basis.len(), k, |r, c| u[(r, c)]);
+    let vecs = b.combine(basis, &y);
+    let g: Vec<Vec<f64>> = vecs.iter().map(|w| b.dots(&vecs, w)).collect();
+    info.orthogonality_loss = g
+        .iter()
+        .enumerate()
+        .flat_map(|(i, row)| {
+            row.iter()
+                .enumerate()
+                .map(move |(j, &x)| (x - if i == j { 1.0 } else { 0.0 }).abs())
+        })
+        .fold(0.0, f64::max);
+    (theta[..k].to_vec(), vecs, info)
 }
 
 /// Orthogonalises `v` against `basis` (twice) and normalises it; a vector that vanishes is

@@ -1,0 +1,120 @@
+//! `autorig rig`: mesh → main body → eigenpairs → GPS → humanoid skeleton.
+
+use crate::error::{Error, Result};
+use crate::mesh::Mesh;
+use crate::skeleton::humanoid::{self, HumanoidParams, HumanoidReport};
+use crate::skeleton::Skeleton;
+use crate::spectral::{eigs, gps, EigenParams};
+use std::path::Path;
+use std::time::Instant;
+
+/// Parameters of [`rig`].
+#[derive(Clone, Debug, Default)]
+pub struct RigParams {
+    /// Segmentation parameters (GPS dimensions, ...).
+    pub humanoid: HumanoidParams,
+    /// Write a rig even when the humanoid checks fail (it is flagged in the report).
+    pub force: bool,
+}
+
+/// What `autorig rig --report` writes.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RigReport {
+    /// The input file.
+    pub path: String,
+    /// Skeleton method.
+    pub method: String,
+    /// Vertices of the main body rigged, and of the whole cleaned mesh.
+    pub body_vertices: usize,
+    /// All cleaned vertices.
+    pub vertices: usize,
+    /// The humanoid checks.
+    pub humanoid: HumanoidReport,
+    /// Seconds per step.
+    pub timings_s: RigTimings,
+}
+
+/// Seconds per step of [`rig`].
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RigTimings {
+    /// Cleaning and main-body extraction.
+    pub clean: f64,
+    /// L and M.
+    pub operators: f64,
+    /// Eigen-solve.
+    pub eigs: f64,
+    /// Segmentation and joints.
+    pub skeleton: f64,
+}
+
+/// The rig of a mesh and its report.
+pub struct Rigged {
+    /// Joints in the mesh's space.
+    pub skeleton: Skeleton,
+    /// Figures and checks.
+    pub report: RigReport,
+    /// The main body's stage-1 segment per vertex (for previews and tests).
+    pub segment: Vec<u32>,
+    /// The main body as rigged (positions, triangles).
+    pub body: (Vec<[f32; 3]>, Vec<[u32; 3]>),
+}
+
+/// Rigs `mesh` (read from `path`). Fails, naming `path`, when the humanoid checks fail and
+/// `force` is off.
+pub fn rig(path: &Path, mesh: &Mesh, p: &RigParams) -> Result<Rigged> {
+    let body = crate::spectrum::main_body(path, mesh)?;
+    let d = p.humanoid.d.max(1);
+    let t = Instant::now();
+    let e = eigs(
+        &body.laplacian,
+        &body.mass,
+        &EigenParams {
+            k: d,
+            ..Default::default()
+        },
+    )?;
+    let eigs_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let g = gps(&e, d);
+    let declared_up = match mesh.source.up_axis {
+        crate::mesh::UpAxis::PlusY => Some([0.0, 1.0, 0.0]),
+        crate::mesh::UpAxis::Unspecified => None,
+    };
+    let h = humanoid::rig(
+        &body.body.positions,
+        &body.body.triangles,
+        &g,
+        d,
+        declared_up,
+        &p.humanoid,
+    );
+    let skeleton_s = t.elapsed().as_secs_f64();
+    if h.report.confidence < 0.5 && !p.force {
+        return Err(Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: format!(
+                "not a humanoid (confidence {:.2}: {}); --force writes the rig anyway",
+                h.report.confidence,
+                h.report.reasons.join("; ")
+            ),
+        });
+    }
+    Ok(Rigged {
+        skeleton: h.skeleton,
+        report: RigReport {
+            path: path.display().to_string(),
+            method: format!("gps (d = {d}, hierarchical seeded k-means)"),
+            body_vertices: body.body.positions.len(),
+            vertices: body.cleaned.positions.len(),
+            humanoid: h.report,
+            timings_s: RigTimings {
+                clean: body.clean_s,
+                operators: body.operators_s,
+                eigs: eigs_s,
+                skeleton: skeleton_s,
+            },
+        },
+        segment: h.segment,
+        body: (body.body.positions, body.body.triangles),
+    })
+}

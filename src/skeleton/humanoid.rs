@@ -1,0 +1,784 @@
+//! Fully automatic humanoid skeleton from the GPS embedding (`--method gps`).
+//!
+//! 1. **Extremities.** Farthest-point sampling in geodesic (edge-graph) distance gives five
+//!    points: on a humanoid, the head, the hands and the feet. The head is the one with the
+//!    smallest summed distance to the other four (a head is shorter than an arm); the feet are
+//!    the two farthest from the head. These tests use distances along the surface, so they hold
+//!    in any pose.
+//! 2. **Orientation.** Up points from the feet to the head; forward is where the toes point
+//!    (each toe tip against the centroid of its foot); left = up × forward, the VRM/glTF
+//!    convention (a character facing +Z with +Y up has its left hand at +X).
+//! 3. **Stage 1 segmentation**: area-weighted k-means in the first d GPS coordinates with six
+//!    centres seeded at the five extremities and the geodesic centre (the vertex whose farthest
+//!    extremity is nearest): head, torso, two arms, two legs. Each segment is then made
+//!    connected (stray islands join the neighbouring segment).
+//! 4. **Stage 2**: each limb into three by k-means in GPS space, seeded at 1/6, 1/2 and 5/6 of
+//!    its geodesic length from the torso.
+//! 5. **Joints** at the centres of the cut loops between adjacent segments (shoulder, elbow,
+//!    wrist, hip, knee, ankle, neck), which lie on the limb's axis; hips, spine, chest, head,
+//!    shoulders (clavicles) and toes by fixed proportions between those; any joint outside the
+//!    volume is pushed to the middle of the body along the inward normal.
+//! 6. **Confidence** from what a humanoid must satisfy (left/right limbs of similar length, legs
+//!    at least as long as arms, a toe direction), so non-humanoid input is reported rather than
+//!    rigged into nonsense.
+
+use super::graph::Graph;
+use super::{Joint, Skeleton};
+use crate::segment::kmeans;
+use glam::DVec3;
+
+/// Parameters of [`rig`].
+#[derive(Clone, Debug)]
+pub struct HumanoidParams {
+    /// GPS dimensions used for the segmentation (the dimension study chose 4–8).
+    pub d: usize,
+    /// Lloyd iterations at most per k-means.
+    pub max_iter: usize,
+    /// A limb ends where its cross-section grows past this multiple of its median.
+    pub root_jump: f64,
+    /// Elbow and knee: this fraction of the way from wrist/ankle level to the limb's root.
+    pub mid_fraction: f64,
+}
+
+impl Default for HumanoidParams {
+    fn default() -> Self {
+        HumanoidParams {
+            d: 8,
+            max_iter: 100,
+            root_jump: 1.8,
+            mid_fraction: 0.5,
+        }
+    }
+}
+
+/// Stage-1 segment ids.
+pub const SEGMENTS: [&str; 6] = [
+    "head",
+    "torso",
+    "left_arm",
+    "right_arm",
+    "left_leg",
+    "right_leg",
+];
+const HEAD: u32 = 0;
+const TORSO: u32 = 1;
+
+/// What [`rig`] found besides the skeleton.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct HumanoidReport {
+    /// 0 (not a humanoid) ..= 1; below 0.5 the input is refused.
+    pub confidence: f64,
+    /// Why the confidence is what it is (each failed check, with its figure).
+    pub reasons: Vec<String>,
+    /// Vertex ids (of the main body) of head, left hand, right hand, left foot, right foot.
+    pub extremities: [usize; 5],
+    /// Their positions.
+    pub extremity_positions: [[f32; 3]; 5],
+    /// Up, forward and left unit vectors found.
+    pub frame: [[f64; 3]; 3],
+    /// cos of the angle between the found up and the file's declared up axis, if any.
+    pub up_alignment: Option<f64>,
+    /// Geodesic head-to-hand distances (left, right) and head-to-foot (left, right).
+    pub limb_lengths: [f64; 4],
+    /// Surface area of each stage-1 segment (same order as [`SEGMENTS`]).
+    pub segment_area: [f64; 6],
+    /// Joints that were outside the mesh and were moved in.
+    pub moved_inside: Vec<String>,
+}
+
+/// The result of [`rig`]: skeleton, per-vertex stage-1 labels and stage-2 labels (0..3 along
+/// each limb from the torso; 0 elsewhere), and the report.
+pub struct Humanoid {
+    /// The named joint tree.
+    pub skeleton: Skeleton,
+    /// #V stage-1 segment ids ([`SEGMENTS`]).
+    pub segment: Vec<u32>,
+    /// #V stage-2 part ids along the limbs.
+    pub part: Vec<u32>,
+    /// Checks and figures.
+    pub report: HumanoidReport,
+}
+
+fn v3(p: [f32; 3]) -> DVec3 {
+    DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
+}
+
+fn argmax(x: &[f64]) -> usize {
+    let mut best = (f64::NEG_INFINITY, 0);
+    for (i, &v) in x.iter().enumerate() {
+        if v.is_finite() && v > best.0 {
+            best = (v, i);
+        }
+    }
+    best.1
+}
+
+/// Vertex areas (a third of each adjacent triangle).
+fn vertex_areas(p: &[[f32; 3]], t: &[[u32; 3]]) -> Vec<f64> {
+    let mut a = vec![0f64; p.len()];
+    for f in t {
+        let [x, y, z] = f.map(|i| v3(p[i as usize]));
+        let area = 0.5 * (y - x).cross(z - x).length();
+        for &i in f {
+            a[i as usize] += area / 3.0;
+        }
+    }
+    a
+}
+
+/// Makes every label's vertices connected: keeps, per label, the component that holds its seed,
+/// and hands the rest to neighbouring labels (breadth-first from the kept parts).
+fn make_connected(g: &Graph, labels: &mut [u32], seeds: &[usize]) {
+    let n = labels.len();
+    let mut keep = vec![false; n];
+    for (l, &s) in seeds.iter().enumerate() {
+        if labels[s] != l as u32 {
+            continue;
+        }
+        let mut stack = vec![s];
+        keep[s] = true;
+        while let Some(v) = stack.pop() {
+            for (u, _) in g.edges(v) {
+                if !keep[u] && labels[u] == l as u32 {
+                    keep[u] = true;
+                    stack.push(u);
+                }
+            }
+        }
+    }
+    let mut queue: std::collections::VecDeque<usize> = (0..n).filter(|&v| keep[v]).collect();
+    while let Some(v) = queue.pop_front() {
+        for (u, _) in g.edges(v) {
+            if !keep[u] {
+                keep[u] = true;
+                labels[u] = labels[v];
+                queue.push_back(u);
+            }
+        }
+    }
+}
+
+/// Area-weighted k-means on a subset of the GPS points with given initial centres (vertex ids);
+/// returns labels for the subset, in the order of `subset`.
+fn seeded_kmeans(
+    gps: &[f32],
+    d: usize,
+    area: &[f64],
+    subset: &[usize],
+    seeds: &[usize],
+    max_iter: usize,
+) -> Vec<u32> {
+    let pts: Vec<f32> = subset
+        .iter()
+        .flat_map(|&v| gps[v * d..v * d + d].iter().copied())
+        .collect();
+    let w: Vec<f64> = subset.iter().map(|&v| area[v]).collect();
+    let mut centres: Vec<f32> = seeds
+        .iter()
+        .flat_map(|&v| gps[v * d..v * d + d].iter().copied())
+        .collect();
+    let mut labels = kmeans::assign(&pts, d, &centres);
+    for _ in 0..max_iter {
+        kmeans::update(&pts, &w, d, &labels, &mut centres);
+        let next = kmeans::assign(&pts, d, &centres);
+        if next == labels {
+            break;
+        }
+        labels = next;
+    }
+    labels
+}
+
+/// Length-weighted centre of the edges between label `a` and label `b` (the cut loop), if any.
+fn cut_centre(g: &Graph, pos: &[[f32; 3]], labels: &[u32], a: u32, b: u32) -> Option<DVec3> {
+    let (mut sum, mut w) = (DVec3::ZERO, 0.0);
+    for v in 0..g.n() {
+        if labels[v] != a {
+            continue;
+        }
+        for (u, l) in g.edges(v) {
+            if labels[u] == b {
+                sum += l * 0.5 * (v3(pos[v]) + v3(pos[u]));
+                w += l;
+            }
+        }
+    }
+    (w > 0.0).then(|| sum / w)
+}
+
+/// Rigs the main body (`positions`, `triangles`, its eigenpairs' GPS coordinates `gps`, #V × d
+/// row-major). `declared_up` is the file's up axis where the format states one (glTF: +Y): a
+/// head-to-feet axis far from it means the body is not standing, as for a quadruped.
+pub fn rig(
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    gps: &[f32],
+    d: usize,
+    declared_up: Option<[f64; 3]>,
+    p: &HumanoidParams,
+) -> Humanoid {
+    let n = positions.len();
+    let g = Graph::new(positions, triangles);
+    let area = vertex_areas(positions, triangles);
+    let mut reasons = Vec::new();
+
+    // 1. Extremities by farthest-point sampling in geodesic distance.
+    let d0 = g.dijkstra(&[0], None);
+    let mut ext = vec![argmax(&d0)];
+    let mut fields = vec![g.dijkstra(&ext, None)];
+    let mut mind = fields[0].clone();
+    while ext.len() < 5 {
+        let e = argmax(&mind);
+        ext.push(e);
+        let f = g.dijkstra(&[e], None);
+        for (m, &x) in mind.iter_mut().zip(&f) {
+            *m = m.min(x);
+        }
+        fields.push(f);
+    }
+    let pair = |i: usize, j: usize| fields[i][ext[j]];
+    let head_i = (0..5)
+        .min_by(|&a, &b| {
+            let sa: f64 = (0..5).map(|j| pair(a, j)).sum();
+            let sb: f64 = (0..5).map(|j| pair(b, j)).sum();
+            sa.total_cmp(&sb)
+        })
+        .expect("five extremities");
+    let mut others: Vec<usize> = (0..5).filter(|&i| i != head_i).collect();
+    others.sort_by(|&a, &b| pair(head_i, b).total_cmp(&pair(head_i, a)));
+    let (feet, hands) = ([others[0], others[1]], [others[2], others[3]]);
+
+    // 2. Orientation.
+    let pe = |i: usize| v3(positions[ext[i]]);
+    let mid_feet = 0.5 * (pe(feet[0]) + pe(feet[1]));
+    let up = (pe(head_i) - mid_feet).normalize_or_zero();
+    let height = (pe(head_i) - mid_feet).length();
+    let mut fwd = DVec3::ZERO;
+    for &f in &feet {
+        let r = 0.1 * height;
+        let (mut c, mut w) = (DVec3::ZERO, 0.0);
+        for v in 0..n {
+            if fields[f][v] < r {
+                c += area[v] * v3(positions[v]);
+                w += area[v];
+            }
+        }
+        if w > 0.0 {
+            let dir = pe(f) - c / w;
+            fwd += dir - dir.dot(up) * up;
+        }
+    }
+    let fwd_len = fwd.length();
+    if fwd_len < 0.01 * height {
+        reasons.push("the feet show no forward direction (toes)".into());
+    }
+    let fwd = if fwd_len > 0.0 {
+        fwd / fwd_len
+    } else {
+        up.any_orthonormal_vector()
+    };
+    let left = up.cross(fwd).normalize_or_zero();
+    let side = |i: usize| (pe(i) - mid_feet).dot(left);
+    let (lh, rh) = if side(hands[0]) >= side(hands[1]) {
+        (hands[0], hands[1])
+    } else {
+        (hands[1], hands[0])
+    };
+    let (lf, rf) = if side(feet[0]) >= side(feet[1]) {
+        (feet[0], feet[1])
+    } else {
+        (feet[1], feet[0])
+    };
+    let order = [head_i, lh, rh, lf, rf];
+    let extremities = order.map(|i| ext[i]);
+
+    // Humanoid checks.
+    let arm = [pair(head_i, lh), pair(head_i, rh)];
+    let leg = [pair(head_i, lf), pair(head_i, rf)];
+    let asym = |x: [f64; 2]| (x[0] - x[1]).abs() / (0.5 * (x[0] + x[1])).max(1e-30);
+    let mut confidence: f64 = 1.0;
+    if asym(arm) > 0.15 {
+        confidence -= 0.35;
+        reasons.push(format!(
+            "the two arms differ in length by {:.0}%",
+            100.0 * asym(arm)
+        ));
+    }
+    if asym(leg) > 0.15 {
+        confidence -= 0.35;
+        reasons.push(format!(
+            "the two legs differ in length by {:.0}%",
+            100.0 * asym(leg)
+        ));
+    }
+    let hand_gap = pair(order[1], order[2]);
+    let foot_gap = pair(order[3], order[4]);
+    if hand_gap < 0.5 * foot_gap {
+        confidence -= 0.35;
+        reasons.push(format!(
+            "hand to hand ({hand_gap:.3}) is much shorter than foot to foot ({foot_gap:.3})"
+        ));
+    }
+    if fwd_len < 0.01 * height {
+        confidence -= 0.2;
+    }
+    let up_alignment = declared_up.map(|u| up.dot(DVec3::from(u).normalize_or_zero()));
+    if let Some(c) = up_alignment {
+        if c < 0.5 {
+            confidence -= 0.6;
+            reasons.push(format!(
+                "the head-to-feet axis is {:.0}° from the file's up axis: not standing upright",
+                c.clamp(-1.0, 1.0).acos().to_degrees()
+            ));
+        }
+    }
+
+    // 3. Stage 1: six segments by seeded k-means in GPS space.
+    let centre = (0..n)
+        .min_by(|&a, &b| {
+            let fa = fields.iter().map(|f| f[a]).fold(0.0, f64::max);
+            let fb = fields.iter().map(|f| f[b]).fold(0.0, f64::max);
+            fa.total_cmp(&fb)
+        })
+        .expect("non-empty mesh");
+    // The torso gets three centres (chest: midway between the hands; pelvis: midway between
+    // the feet; the geodesic centre), merged afterwards: with one, the head's and the limbs'
+    // cells take the shoulders and the upper chest.
+    let midway = |a: usize, b: usize| {
+        (0..n)
+            .min_by(|&u, &v| {
+                let cost =
+                    |x: usize| (fields[a][x] - fields[b][x]).abs() + fields[a][x] + fields[b][x];
+                cost(u).total_cmp(&cost(v))
+            })
+            .expect("non-empty mesh")
+    };
+    let chest = midway(lh, rh);
+    let pelvis = midway(lf, rf);
+    let seeds = [
+        extremities[0],
+        centre,
+        extremities[1],
+        extremities[2],
+        extremities[3],
+        extremities[4],
+        chest,
+        pelvis,
+    ];
+    let all: Vec<usize> = (0..n).collect();
+    let mut segment = seeded_kmeans(gps, d, &area, &all, &seeds, p.max_iter);
+    for l in segment.iter_mut() {
+        if *l >= 6 {
+            *l = TORSO;
+        }
+    }
+    let seeds = &seeds[..6];
+    make_connected(&g, &mut segment, seeds);
+    let mut segment_area = [0f64; 6];
+    for v in 0..n {
+        segment_area[segment[v] as usize] += area[v];
+    }
+
+    // 4. Stage 2: each limb into three along its length.
+    let mut part = vec![0u32; n];
+    let mut limb_joints: Vec<[Option<DVec3>; 3]> = Vec::new();
+    for limb in 2..6u32 {
+        let verts: Vec<usize> = (0..n).filter(|&v| segment[v] == limb).collect();
+        let mut in_limb = vec![false; n];
+        for &v in &verts {
+            in_limb[v] = true;
+        }
+        // Geodesic distance from the torso cut, inside the limb.
+        let roots: Vec<usize> = verts
+            .iter()
+            .copied()
+            .filter(|&v| g.edges(v).any(|(u, _)| segment[u] == TORSO))
+            .collect();
+        let root_joint = cut_centre(&g, positions, &segment, limb, TORSO);
+        if roots.is_empty() || verts.len() < 3 {
+            reasons.push(format!(
+                "the {} does not meet the torso",
+                SEGMENTS[limb as usize]
+            ));
+            confidence -= 0.5;
+            limb_joints.push([root_joint, None, None]);
+            continue;
+        }
+        let t = g.dijkstra(&roots, Some(&in_limb));
+        let tmax = verts
+            .iter()
+            .map(|&v| t[v])
+            .filter(|x| x.is_finite())
+            .fold(0.0, f64::max);
+        let seed_at = |frac: f64| {
+            *verts
+                .iter()
+                .min_by(|&&a, &&b| {
+                    (t[a] - frac * tmax)
+                        .abs()
+                        .total_cmp(&(t[b] - frac * tmax).abs())
+                })
+                .expect("non-empty limb")
+        };
+        let sub_seeds = [seed_at(1.0 / 6.0), seed_at(0.5), seed_at(5.0 / 6.0)];
+        let sub = seeded_kmeans(gps, d, &area, &verts, &sub_seeds, p.max_iter);
+        let mut lab = vec![u32::MAX; n];
+        for (i, &v) in verts.iter().enumerate() {
+            lab[v] = sub[i];
+        }
+        // Connectivity inside the limb: strays go to a neighbouring part.
+        {
+            let mut local = lab.clone();
+            for v in 0..n {
+                if !in_limb[v] {
+                    local[v] = u32::MAX - 1;
+                }
+            }
+            make_connected_within(&g, &mut local, &sub_seeds, &in_limb);
+            for &v in &verts {
+                lab[v] = local[v];
+            }
+        }
+        for &v in &verts {
+            part[v] = lab[v];
+        }
+        // The wrist/ankle from the stage-2 cut; the limb's root (shoulder/hip) where the
+        // cross-sections stop being the limb's; elbow/knee between them.
+        let end = cut_centre(&g, positions, &lab, 1, 2);
+        let field = &fields[order[limb as usize - 1]];
+        let level_at = |q: DVec3| {
+            let v = (0..n)
+                .min_by(|&a, &b| {
+                    (v3(positions[a]) - q)
+                        .length_squared()
+                        .total_cmp(&(v3(positions[b]) - q).length_squared())
+                })
+                .expect("non-empty mesh");
+            field[v]
+        };
+        let (root, mid) = match end {
+            Some(e) => {
+                let t_end = level_at(e);
+                match limb_root(
+                    positions,
+                    triangles,
+                    field,
+                    t_end,
+                    field[centre],
+                    p.root_jump,
+                ) {
+                    Some((t_root, c)) => {
+                        let t_mid = t_end + p.mid_fraction * (t_root - t_end);
+                        let (l, m) = contour(positions, triangles, field, t_mid);
+                        (Some(c), (l > 0.0).then_some(m))
+                    }
+                    None => (root_joint, cut_centre(&g, positions, &lab, 0, 1)),
+                }
+            }
+            None => (root_joint, cut_centre(&g, positions, &lab, 0, 1)),
+        };
+        limb_joints.push([root, mid, end]);
+    }
+
+    // 5. Joints.
+    let neck = cut_centre(&g, positions, &segment, HEAD, TORSO).unwrap_or_else(|| {
+        reasons.push("the head does not meet the torso".into());
+        confidence -= 0.5;
+        mid_feet + 0.85 * height * up
+    });
+    let get = |limb: usize, j: usize, fallback: DVec3| limb_joints[limb][j].unwrap_or(fallback);
+    let tip = |i: usize| v3(positions[extremities[i]]);
+    let l_sh = get(0, 0, neck);
+    let r_sh = get(1, 0, neck);
+    let l_hip = get(2, 0, mid_feet + 0.5 * height * up);
+    let r_hip = get(3, 0, mid_feet + 0.5 * height * up);
+    let hips = 0.5 * (l_hip + r_hip);
+    let lerp = |a: DVec3, b: DVec3, t: f64| a + t * (b - a);
+    let l_ankle = get(2, 2, lerp(l_hip, tip(3), 0.9));
+    let r_ankle = get(3, 2, lerp(r_hip, tip(4), 0.9));
+    let named: Vec<(&str, Option<&str>, DVec3)> = vec![
+        ("hips", None, hips),
+        ("spine", Some("hips"), lerp(hips, neck, 0.3)),
+        ("chest", Some("spine"), lerp(hips, neck, 0.65)),
+        ("neck", Some("chest"), neck),
+        ("head", Some("neck"), lerp(neck, tip(0), 0.3)),
+        ("left_shoulder", Some("chest"), lerp(neck, l_sh, 0.3)),
+        ("left_upper_arm", Some("left_shoulder"), l_sh),
+        (
+            "left_lower_arm",
+            Some("left_upper_arm"),
+            get(0, 1, lerp(l_sh, tip(1), 0.45)),
+        ),
+        (
+            "left_hand",
+            Some("left_lower_arm"),
+            get(0, 2, lerp(l_sh, tip(1), 0.8)),
+        ),
+        ("right_shoulder", Some("chest"), lerp(neck, r_sh, 0.3)),
+        ("right_upper_arm", Some("right_shoulder"), r_sh),
+        (
+            "right_lower_arm",
+            Some("right_upper_arm"),
+            get(1, 1, lerp(r_sh, tip(2), 0.45)),
+        ),
+        (
+            "right_hand",
+            Some("right_lower_arm"),
+            get(1, 2, lerp(r_sh, tip(2), 0.8)),
+        ),
+        ("left_upper_leg", Some("hips"), l_hip),
+        (
+            "left_lower_leg",
+            Some("left_upper_leg"),
+            get(2, 1, lerp(l_hip, tip(3), 0.5)),
+        ),
+        ("left_foot", Some("left_lower_leg"), l_ankle),
+        ("left_toes", Some("left_foot"), lerp(l_ankle, tip(3), 0.65)),
+        ("right_upper_leg", Some("hips"), r_hip),
+        (
+            "right_lower_leg",
+            Some("right_upper_leg"),
+            get(3, 1, lerp(r_hip, tip(4), 0.5)),
+        ),
+        ("right_foot", Some("right_lower_leg"), r_ankle),
+        (
+            "right_toes",
+            Some("right_foot"),
+            lerp(r_ankle, tip(4), 0.65),
+        ),
+    ];
+    let mut joints: Vec<Joint> = Vec::with_capacity(named.len());
+    for (name, parent, at) in &named {
+        let parent = parent.map(|pn| {
+            joints
+                .iter()
+                .position(|j| j.name == pn)
+                .expect("parents are listed first")
+        });
+        joints.push(Joint {
+            name: name.to_string(),
+            canonical: Some(name.to_string()),
+            parent,
+            position: at.as_vec3().to_array(),
+        });
+    }
+    let mut moved_inside = Vec::new();
+    for j in joints.iter_mut() {
+        if let Some(q) = push_inside(j.position, positions, triangles) {
+            j.position = q;
+            moved_inside.push(j.name.clone());
+        }
+    }
+    Humanoid {
+        skeleton: Skeleton { joints },
+        segment,
+        part,
+        report: HumanoidReport {
+            confidence: confidence.clamp(0.0, 1.0),
+            reasons,
+            extremities,
+            extremity_positions: extremities.map(|v| positions[v]),
+            frame: [up.to_array(), fwd.to_array(), left.to_array()],
+            up_alignment,
+            limb_lengths: [arm[0], arm[1], leg[0], leg[1]],
+            segment_area,
+            moved_inside,
+        },
+    }
+}
+
+/// The level set {field = t} on the mesh (piecewise linear): its length and length-weighted
+/// centroid. Along a limb it is the cross-section loop; where the limb meets the torso its
+/// length jumps.
+fn contour(pos: &[[f32; 3]], tris: &[[u32; 3]], field: &[f64], t: f64) -> (f64, DVec3) {
+    let (mut len, mut c) = (0.0, DVec3::ZERO);
+    for tri in tris {
+        let f = tri.map(|i| field[i as usize]);
+        if !f.iter().all(|x| x.is_finite()) {
+            continue;
+        }
+        let mut pts = [DVec3::ZERO; 2];
+        let mut k = 0;
+        for (a, b) in [(0, 1), (1, 2), (2, 0)] {
+            let (fa, fb) = (f[a], f[b]);
+            if (fa < t) != (fb < t) && k < 2 {
+                let s = (t - fa) / (fb - fa);
+                let (pa, pb) = (v3(pos[tri[a] as usize]), v3(pos[tri[b] as usize]));
+                pts[k] = pa + s * (pb - pa);
+                k += 1;
+            }
+        }
+        if k == 2 {
+            let l = (pts[1] - pts[0]).length();
+            len += l;
+            c += l * 0.5 * (pts[0] + pts[1]);
+        }
+    }
+    (len, if len > 0.0 { c / len } else { DVec3::ZERO })
+}
+
+/// Where a limb meets the torso, walking the level sets of the extremity's distance field from
+/// `t_end` (the wrist or ankle level) outwards: the last level before the cross-section's
+/// length exceeds `jump` times the median of the limb's sections so far. Returns (level,
+/// centre of that section).
+fn limb_root(
+    pos: &[[f32; 3]],
+    tris: &[[u32; 3]],
+    field: &[f64],
+    t_end: f64,
+    t_max: f64,
+    jump: f64,
+) -> Option<(f64, DVec3)> {
+    let steps = 120;
+    let h = (t_max - t_end) / steps as f64;
+    if h <= 0.0 {
+        return None;
+    }
+    let mut lens: Vec<f64> = Vec::new();
+    let mut last = None;
+    for i in 0..=steps {
+        let t = t_end + i as f64 * h;
+        let (l, c) = contour(pos, tris, field, t);
+        if l <= 0.0 {
+            continue;
+        }
+        if lens.len() >= 5 {
+            let mut sorted = lens.clone();
+            sorted.sort_by(f64::total_cmp);
+            let median = sorted[sorted.len() / 2];
+            if l > jump * median {
+                return last;
+            }
+        }
+        lens.push(l);
+        last = Some((t, c));
+    }
+    None
+}
+
+/// [`make_connected`] restricted to the vertices where `allowed` is true (labels 0..seeds.len()).
+fn make_connected_within(g: &Graph, labels: &mut [u32], seeds: &[usize], allowed: &[bool]) {
+    let n = labels.len();
+    let mut keep = vec![false; n];
+    for (l, &s) in seeds.iter().enumerate() {
+        if labels[s] != l as u32 || keep[s] {
+            continue;
+        }
+        let mut stack = vec![s];
+        keep[s] = true;
+        while let Some(v) = stack.pop() {
+            for (u, _) in g.edges(v) {
+                if allowed[u] && !keep[u] && labels[u] == l as u32 {
+                    keep[u] = true;
+                    stack.push(u);
+                }
+            }
+        }
+    }
+    let mut queue: std::collections::VecDeque<usize> = (0..n).filter(|&v| keep[v]).collect();
+    while let Some(v) = queue.pop_front() {
+        for (u, _) in g.edges(v) {
+            if allowed[u] && !keep[u] {
+                keep[u] = true;
+                labels[u] = labels[v];
+                queue.push_back(u);
+            }
+        }
+    }
+}
+
+/// If `p` is outside the surface (winding number ≤ ½), the middle of the body behind the
+/// nearest surface point: along the inward normal there, halfway to the next surface crossing.
+/// `None` when `p` is already inside.
+pub fn push_inside(
+    p: [f32; 3],
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+) -> Option<[f32; 3]> {
+    if super::eval::winding_number(p, positions, triangles) > 0.5 {
+        return None;
+    }
+    let q = v3(p);
+    // Nearest triangle.
+    let mut best = (f64::INFINITY, DVec3::ZERO, DVec3::ZERO);
+    for t in triangles {
+        let [a, b, c] = t.map(|i| v3(positions[i as usize]));
+        let s = closest_on_triangle(q, a, b, c);
+        let dd = (s - q).length_squared();
+        if dd < best.0 {
+            let nrm = (b - a).cross(c - a).normalize_or_zero();
+            best = (dd, s, nrm);
+        }
+    }
+    let (_, s, nrm) = best;
+    let inward = -nrm;
+    let origin = s + 1e-6 * inward;
+    let mut hit = f64::INFINITY;
+    for t in triangles {
+        let [a, b, c] = t.map(|i| v3(positions[i as usize]));
+        if let Some(h) = ray_triangle(origin, inward, a, b, c) {
+            if h > 1e-9 && h < hit {
+                hit = h;
+            }
+        }
+    }
+    if !hit.is_finite() {
+        return None;
+    }
+    Some((origin + 0.5 * hit * inward).as_vec3().to_array())
+}
+
+fn closest_on_triangle(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> DVec3 {
+    // Ericson, Real-Time Collision Detection, 5.1.5.
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return a;
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return b;
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        return a + ab * (d1 / (d1 - d3));
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return c;
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        return a + ac * (d2 / (d2 - d6));
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        return b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+    }
+    let denom = 1.0 / (va + vb + vc);
+    a + ab * (vb * denom) + ac * (vc * denom)
+}
+
+/// Möller–Trumbore: distance along `dir` to the triangle, if hit.
+fn ray_triangle(o: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f64> {
+    let (e1, e2) = (b - a, c - a);
+    let pv = dir.cross(e2);
+    let det = e1.dot(pv);
+    if det.abs() < 1e-18 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let tv = o - a;
+    let u = tv.dot(pv) * inv;
+    if !(0.0..=1.0).contains(&u) {
+        return None;
+    }
+    let qv = tv.cross(e1);
+    let v = dir.dot(qv) * inv;
+    if v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    Some(e2.dot(qv) * inv)
+}

@@ -1,0 +1,125 @@
+//! Skeletons: joints with canonical humanoid names, a parent tree, positions in the mesh's
+//! space; their JSON form; and their evaluation against a reference rig ([`eval`]).
+
+pub mod eval;
+pub mod graph;
+pub mod humanoid;
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+/// The canonical humanoid joints (the names of `../shared/data/gt`, VRM-like).
+pub const CANONICAL: [&str; 21] = [
+    "hips",
+    "spine",
+    "chest",
+    "neck",
+    "head",
+    "left_shoulder",
+    "left_upper_arm",
+    "left_lower_arm",
+    "left_hand",
+    "right_shoulder",
+    "right_upper_arm",
+    "right_lower_arm",
+    "right_hand",
+    "left_upper_leg",
+    "left_lower_leg",
+    "left_foot",
+    "left_toes",
+    "right_upper_leg",
+    "right_lower_leg",
+    "right_foot",
+    "right_toes",
+];
+
+/// One joint: the origin of its bone (the bone's head) in bind pose.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Joint {
+    /// Name as written to files.
+    pub name: String,
+    /// One of [`CANONICAL`], or `None` for a joint with no canonical counterpart.
+    pub canonical: Option<String>,
+    /// Index of the parent joint; `None` (JSON −1 or null) for the root.
+    #[serde(with = "parent_index")]
+    pub parent: Option<usize>,
+    /// Position, in the mesh's space.
+    pub position: [f32; 3],
+}
+
+/// A joint tree. Parents come before their children.
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Skeleton {
+    /// The joints, parents first.
+    pub joints: Vec<Joint>,
+}
+
+mod parent_index {
+    use serde::{Deserialize, Deserializer, Serializer};
+    pub fn serialize<S: Serializer>(p: &Option<usize>, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_i64(p.map_or(-1, |v| v as i64))
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
+        let v: Option<i64> = Option::deserialize(d)?;
+        Ok(v.and_then(|v| usize::try_from(v).ok()))
+    }
+}
+
+impl Skeleton {
+    /// Bones as (parent position, child position) segments.
+    pub fn bones(&self) -> Vec<([f32; 3], [f32; 3])> {
+        self.joints
+            .iter()
+            .filter_map(|j| j.parent.map(|p| (self.joints[p].position, j.position)))
+            .collect()
+    }
+
+    /// The joint with canonical name `c`.
+    pub fn canonical(&self, c: &str) -> Option<&Joint> {
+        self.joints
+            .iter()
+            .find(|j| j.canonical.as_deref() == Some(c))
+    }
+
+    /// Checks the tree: one root, parents before children, finite positions, known canonical
+    /// names used at most once. `path` names the file in the error.
+    pub fn validate(&self, path: &Path) -> Result<()> {
+        let bad = |m: String| Error::Parse {
+            path: path.to_path_buf(),
+            message: m,
+        };
+        if self.joints.is_empty() {
+            return Err(bad("the skeleton has no joints".into()));
+        }
+        let mut seen = std::collections::HashSet::new();
+        for (i, j) in self.joints.iter().enumerate() {
+            if let Some(p) = j.parent {
+                if p >= i {
+                    return Err(bad(format!(
+                        "joint {i} ('{}') has parent {p}, which does not come before it",
+                        j.name
+                    )));
+                }
+            }
+            if j.position.iter().any(|v| !v.is_finite()) {
+                return Err(bad(format!("joint '{}' has a non-finite position", j.name)));
+            }
+            if let Some(c) = &j.canonical {
+                if !CANONICAL.contains(&c.as_str()) {
+                    return Err(bad(format!(
+                        "joint '{}': unknown canonical name '{c}'",
+                        j.name
+                    )));
+                }
+                if !seen.insert(c.clone()) {
+                    return Err(bad(format!("canonical name '{c}' is used twice")));
+                }
+            }
+        }
+        let roots = self.joints.iter().filter(|j| j.parent.is_none()).count();
+        if roots != 1 {
+            return Err(bad(format!("the skeleton has {roots} roots, expected 1")));
+        }
+        Ok(())
+    }
+}

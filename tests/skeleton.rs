@@ -1,0 +1,223 @@
+//! Skeleton extraction and evaluation: `autorig rig` on the acceptance meshes against the
+//! artist rigs, the metrics on hand-made skeletons, and the refusal of non-humanoid input.
+
+use crate::support::{autorig, data, our_lines, report, shared};
+use autorig::skeleton::eval::{canonical_name, evaluate, winding_number, Rig};
+use autorig::skeleton::{Joint, Skeleton};
+
+fn joint(name: &str, parent: Option<usize>, p: [f32; 3]) -> Joint {
+    Joint {
+        name: name.into(),
+        canonical: canonical_name(name).map(str::to_string),
+        parent,
+        position: p,
+    }
+}
+
+fn chain(offset: [f32; 3]) -> Skeleton {
+    let o = offset;
+    Skeleton {
+        joints: vec![
+            joint("hips", None, [o[0], o[1], o[2]]),
+            joint("spine", Some(0), [o[0], 1.0 + o[1], o[2]]),
+            joint("head", Some(1), [o[0], 2.0 + o[1], o[2]]),
+        ],
+    }
+}
+
+#[test]
+fn metrics_are_zero_on_identical_skeletons_and_scale_with_a_shift() {
+    let reference = Rig {
+        skeleton: chain([0.0; 3]),
+        mesh: None,
+        bbox_max_dim: Some(4.0),
+    };
+    let same = evaluate(&chain([0.0; 3]), &reference);
+    assert_eq!(
+        (same.cd_j2j, same.cd_j2b, same.cd_b2b, same.named_mean),
+        (0.0, 0.0, 0.0, 0.0)
+    );
+    // Shifted sideways by 0.4: every joint and bone point is 0.4 from the other skeleton.
+    let moved = evaluate(&chain([0.4, 0.0, 0.0]), &reference);
+    for v in [
+        moved.cd_j2j,
+        moved.cd_j2b,
+        moved.cd_b2b,
+        moved.named_mean,
+        moved.named_max,
+    ] {
+        assert!((v - 0.1).abs() < 1e-6, "{v}");
+    }
+    // Shifted along the chain by 0.5: joints miss by 0.5 (J2J), but lie on the other's bones
+    // except the ends (J2B: one of three joints each way is 0.5 off).
+    let along = evaluate(&chain([0.0, 0.5, 0.0]), &reference);
+    assert!((along.cd_j2j - 0.125).abs() < 1e-6, "{}", along.cd_j2j);
+    assert!(
+        (along.cd_j2b - 0.5 / 3.0 / 4.0).abs() < 1e-6,
+        "{}",
+        along.cd_j2b
+    );
+    assert_eq!(along.named.len(), 3);
+    assert!(along.missing.is_empty());
+}
+
+#[test]
+fn winding_number_tells_inside_from_outside() {
+    let (p, f) = autorig::testing::icosphere(2);
+    assert!((winding_number([0.1, 0.2, 0.0], &p, &f) - 1.0).abs() < 1e-6);
+    assert!(winding_number([1.5, 0.0, 0.0], &p, &f).abs() < 1e-6);
+    // Open surface (a hole): still about 1 deep inside.
+    let (p, f) = autorig::testing::sphere_with_hole(2, 0.8);
+    assert!(winding_number([0.0, 0.0, 0.0], &p, &f) > 0.8);
+}
+
+#[test]
+fn joint_names_map_to_canonical_ones() {
+    for (name, c) in [
+        ("left_upper_arm", Some("left_upper_arm")),
+        ("leftUpperArm", Some("left_upper_arm")),
+        ("mixamorig:LeftForeArm", Some("left_lower_arm")),
+        ("mixamorig:RightUpLeg", Some("right_upper_leg")),
+        ("Spine1", Some("chest")),
+        ("Skeleton_torso_joint_1", None),
+    ] {
+        assert_eq!(canonical_name(name), c, "{name}");
+    }
+}
+
+/// Rigs `mesh` with the CLI and scores it against the ground truth `gt`; returns the scores.
+fn rig_and_eval(mesh: &std::path::Path, gt: &std::path::Path) -> serde_json::Value {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rig.json");
+    let (code, _, err) = autorig(&[
+        "--backend",
+        "cpu",
+        "rig",
+        mesh.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, json, err) = autorig(&[
+        "eval",
+        out.to_str().unwrap(),
+        gt.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    serde_json::from_str(&json).unwrap()
+}
+
+fn check_targets(name: &str, s: &serde_json::Value, j2j_max: f64) {
+    let f = |k: &str| s[k].as_f64().unwrap();
+    report(&format!(
+        "rig {name}: {} joints, CD-J2J {:.4}, CD-J2B {:.4}, CD-B2B {:.4}, named mean {:.4} (max {:.4}), inside {:.0}%",
+        s["predicted_joints"],
+        f("cd_j2j"),
+        f("cd_j2b"),
+        f("cd_b2b"),
+        f("named_mean"),
+        f("named_max"),
+        100.0 * f("inside_fraction")
+    ));
+    assert!(s["predicted_joints"].as_u64().unwrap() >= 15);
+    assert!(f("cd_j2j") <= j2j_max, "{name}: CD-J2J {}", f("cd_j2j"));
+    assert!(
+        f("named_mean") <= 0.05,
+        "{name}: named mean {}",
+        f("named_mean")
+    );
+    assert_eq!(f("inside_fraction"), 1.0, "{name}: every joint inside");
+    assert!(
+        s["missing"].as_array().unwrap().is_empty(),
+        "{name}: {}",
+        s["missing"]
+    );
+}
+
+#[test]
+fn rig_cesium_man_against_the_artist_skeleton() {
+    let Some(gt) = shared("gt/CesiumMan.json") else {
+        report("SKIPPED rig_cesium_man_against_the_artist_skeleton: ../shared/data/gt is not here");
+        return;
+    };
+    let s = rig_and_eval(&data("CesiumMan.glb"), &gt);
+    check_targets("CesiumMan", &s, 0.035);
+}
+
+#[test]
+fn rig_makehuman_body_against_the_artist_skeleton() {
+    let Some(gt) = shared("gt/makehuman_cmu.json") else {
+        report(
+            "SKIPPED rig_makehuman_body_against_the_artist_skeleton: ../shared/data/gt is not here",
+        );
+        return;
+    };
+    let s = rig_and_eval(&data("makehuman-base.obj"), &gt);
+    check_targets("MakeHuman body", &s, 0.03);
+}
+
+#[test]
+fn a_fox_is_refused_as_not_a_humanoid_and_nothing_is_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fox.json");
+    let p = data("Fox.glb");
+    let (code, _, err) = autorig(&[
+        "--backend",
+        "cpu",
+        "rig",
+        p.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    let lines = our_lines(&err);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(
+        lines[0].starts_with("error: ")
+            && lines[0].contains("Fox.glb")
+            && lines[0].contains("not a humanoid"),
+        "{err}"
+    );
+    assert!(!out.exists(), "no output on refusal");
+    // --force writes it, flagged.
+    let rep = dir.path().join("fox-report.json");
+    let (code, _, err) = autorig(&[
+        "--backend",
+        "cpu",
+        "rig",
+        p.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--force",
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    let c = r["humanoid"]["confidence"].as_f64().unwrap();
+    assert!(c < 0.5, "confidence {c}");
+    report(&format!(
+        "rig Fox: refused; forced rig has confidence {c:.2}: {}",
+        r["humanoid"]["reasons"]
+    ));
+}
+
+#[test]
+fn eval_rejects_a_malformed_rig_with_one_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.json");
+    std::fs::write(
+        &bad,
+        br#"{"joints": [{"name": "a", "canonical": null, "parent": 3, "position": [0,0,0]}]}"#,
+    )
+    .unwrap();
+    let (code, _, err) = autorig(&["eval", bad.to_str().unwrap(), bad.to_str().unwrap()]);
+    let lines = our_lines(&err);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(
+        lines[0].contains("bad.json") && lines[0].contains("parent"),
+        "{err}"
+    );
+}
