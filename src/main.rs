@@ -83,7 +83,7 @@ enum Command {
         /// Also write the report (checks, confidence, timings) as JSON here.
         #[arg(long)]
         report: Option<PathBuf>,
-        /// GPS dimensions for the segmentation.
+        /// GPS dimensions for the segmentation (3 to 32).
         #[arg(long, default_value_t = 8)]
         dims: usize,
         /// Write the rig even when the mesh does not look like a humanoid (flagged in the
@@ -250,7 +250,8 @@ fn run(cli: Cli) -> Result<()> {
                 },
                 force: *force,
             };
-            let r = autorig::rig::rig(path, &mesh, &params)?;
+            let backend = backend(&cli)?;
+            let r = autorig::rig::rig(path, &mesh, &params, backend.gpu.as_ref())?;
             write_atomic(
                 output,
                 serde_json::to_string_pretty(&r.skeleton)?.as_bytes(),

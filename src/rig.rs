@@ -59,9 +59,14 @@ pub struct Rigged {
     pub body: (Vec<[f32; 3]>, Vec<[u32; 3]>),
 }
 
-/// Rigs `mesh` (read from `path`). Fails, naming `path`, when the humanoid checks fail and
+/// Rigs `mesh` (read from `path`); the k-means steps run on `gpu` if given. Fails, naming `path`, when the humanoid checks fail and
 /// `force` is off.
-pub fn rig(path: &Path, mesh: &Mesh, p: &RigParams) -> Result<Rigged> {
+pub fn rig(
+    path: &Path,
+    mesh: &Mesh,
+    p: &RigParams,
+    gpu: Option<&crate::gpu::GpuContext>,
+) -> Result<Rigged> {
     let body = crate::spectrum::main_body(path, mesh)?;
     let d = p.humanoid.d.max(1);
     let t = Instant::now();
@@ -87,7 +92,8 @@ pub fn rig(path: &Path, mesh: &Mesh, p: &RigParams) -> Result<Rigged> {
         d,
         declared_up,
         &p.humanoid,
-    );
+        gpu,
+    )?;
     let skeleton_s = t.elapsed().as_secs_f64();
     if h.report.confidence < 0.5 && !p.force {
         return Err(Error::InvalidMesh {
@@ -103,7 +109,10 @@ pub fn rig(path: &Path, mesh: &Mesh, p: &RigParams) -> Result<Rigged> {
         skeleton: h.skeleton,
         report: RigReport {
             path: path.display().to_string(),
-            method: format!("gps (d = {d}, hierarchical seeded k-means)"),
+            method: format!(
+                "gps (d = {d}, hierarchical seeded k-means on {})",
+                gpu.map_or("the CPU".to_string(), |g| g.info.name.clone())
+            ),
             body_vertices: body.body.positions.len(),
             vertices: body.cleaned.positions.len(),
             humanoid: h.report,

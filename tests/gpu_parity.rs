@@ -403,3 +403,153 @@ fn gpu_eigensolver_matches_the_cpu_on_the_armadillo() {
         check_eigensolver(g, "Armadillo", &path);
     }
 }
+
+/// GPS-like points: a few blobs in d dimensions, with area-like weights.
+fn blobs(n: usize, d: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
+    let mut r = autorig::testing::Rng(seed);
+    let mut pts = Vec::with_capacity(n * d);
+    for i in 0..n {
+        let blob = (i % 5) as f32;
+        for j in 0..d {
+            pts.push(blob * ((j % 3) as f32 - 1.0) + 0.6 * (r.next_f32() - 0.5));
+        }
+    }
+    let w = (0..n).map(|_| 0.5 + r.next_f32()).collect();
+    (pts, w)
+}
+
+/// k-means++-like starting centres for `restarts` restarts: k distinct points each.
+fn starts(pts: &[f32], d: usize, k: usize, restarts: usize, seed: u64) -> Vec<f32> {
+    let n = pts.len() / d;
+    let mut r = autorig::testing::Rng(seed);
+    let mut c = Vec::new();
+    for _ in 0..restarts * k {
+        let i = (r.next_f32() * n as f32) as usize % n;
+        c.extend_from_slice(&pts[i * d..i * d + d]);
+    }
+    c
+}
+
+#[test]
+fn kmeans_kernels_match_their_twins() {
+    let Some(g) = gpu("kmeans_kernels_match_their_twins") else {
+        return;
+    };
+    use autorig::segment::kmeans_gpu::{assign_cpu, lloyd, update_cpu, ASSIGN, UPDATE};
+    for &(n, d, k, restarts) in &[
+        (1000usize, 8usize, 6usize, 4usize),
+        (13380, 8, 8, 8),
+        (70000, 4, 3, 2),
+    ] {
+        let (pts, w) = blobs(n, d, n as u64);
+        let c0 = starts(&pts, d, k, restarts, 7);
+        // One assignment step.
+        let (cpu_lab, cpu_best) = assign_cpu(&pts, d, &c0, k);
+        let kas = g.kernel(&ASSIGN).unwrap();
+        let params = g.uniform(
+            "p",
+            &autorig::segment::kmeans_gpu::Params {
+                n_points: n as u32,
+                d: d as u32,
+                k: k as u32,
+                n_restarts: restarts as u32,
+            },
+        );
+        let bp = g.storage_from("pts", &pts).unwrap();
+        let bc = g.storage_from("c", &c0).unwrap();
+        let bl = g.storage_zeroed::<u32>("l", restarts * n).unwrap();
+        let bb = g.storage_zeroed::<f32>("b", restarts * n).unwrap();
+        let mut enc = g.encoder("assign");
+        g.dispatch(&mut enc, &kas, &[&params, &bp, &bc, &bl, &bb], restarts * n);
+        let gpu_lab = g
+            .submit_and_read::<u32>("l", enc, &[(&bl, restarts * n)])
+            .unwrap()
+            .remove(0);
+        // Labels may differ only where two centres are (nearly) equally far: count those.
+        let mut differ = 0;
+        for item in 0..restarts * n {
+            if gpu_lab[item] != cpu_lab[item] {
+                let (ri, i) = (item / n, item % n);
+                let dist = |c: u32| -> f32 {
+                    (0..d)
+                        .map(|j| (pts[i * d + j] - c0[(ri * k + c as usize) * d + j]).powi(2))
+                        .sum()
+                };
+                let (a, b) = (dist(gpu_lab[item]), dist(cpu_lab[item]));
+                assert!(
+                    (a - b).abs() <= 1e-5 * a.max(b).max(1e-30),
+                    "n={n}: item {item} is no tie: {a} vs {b}"
+                );
+                differ += 1;
+            }
+        }
+        let _ = cpu_best;
+        // One update step from the same labels.
+        let mut cpu_c = c0.clone();
+        update_cpu(&pts, d, &w, &cpu_lab, k, &mut cpu_c);
+        let kup = g.kernel(&UPDATE).unwrap();
+        let bw = g.storage_from("w", &w).unwrap();
+        let blab = g.storage_from("lab", &cpu_lab).unwrap();
+        let bc2 = g.storage_from("c2", &c0).unwrap();
+        let mut enc = g.encoder("update");
+        g.dispatch(
+            &mut enc,
+            &kup,
+            &[&params, &bp, &bw, &blab, &bc2],
+            restarts * k * 64,
+        );
+        let gpu_c = g
+            .submit_and_read::<f32>("c2", enc, &[(&bc2, restarts * k * d)])
+            .unwrap()
+            .remove(0);
+        let centre_err = gpu_c
+            .iter()
+            .zip(&cpu_c)
+            .map(|(a, b)| (a - b).abs() / b.abs().max(1.0))
+            .fold(0f32, f32::max);
+        assert!(centre_err <= 1e-5, "n={n}: centre error {centre_err}");
+        // Whole Lloyd runs.
+        let on_gpu = lloyd(Some(g), &pts, d, &w, k, &c0, 50).unwrap();
+        let on_cpu = lloyd(None, &pts, d, &w, k, &c0, 50).unwrap();
+        let same = on_gpu
+            .labels
+            .iter()
+            .zip(&on_cpu.labels)
+            .filter(|(a, b)| a == b)
+            .count();
+        let rel = on_gpu
+            .inertia
+            .iter()
+            .zip(&on_cpu.inertia)
+            .map(|(a, b)| (a - b).abs() / b.max(1e-30))
+            .fold(0f64, f64::max);
+        report(&format!(
+            "gpu parity [{}]: kmeans n={n} d={d} k={k} restarts={restarts}: assign {differ} tie flips, update max rel err {centre_err:.1e}; Lloyd {} vs {} iterations, {}/{} labels equal, inertia rel diff {rel:.1e}",
+            g.info.name, on_gpu.iterations, on_cpu.iterations, same, restarts * n
+        ));
+        assert_eq!(on_gpu.labels, on_cpu.labels, "n={n}: Lloyd runs agree");
+        assert!(rel <= 1e-5);
+    }
+}
+
+/// The whole GPS rig on the device's k-means kernels equals the rig on their CPU twins.
+#[test]
+fn rig_on_the_gpu_equals_the_rig_on_the_cpu_twins() {
+    let Some(g) = gpu("rig_on_the_gpu_equals_the_rig_on_the_cpu_twins") else {
+        return;
+    };
+    for name in ["CesiumMan.glb", "makehuman-base.obj"] {
+        let path = crate::support::data(name);
+        let mesh = autorig::Mesh::load(&path).unwrap();
+        let p = autorig::rig::RigParams::default();
+        let on_gpu = autorig::rig::rig(&path, &mesh, &p, Some(g)).unwrap();
+        let on_cpu = autorig::rig::rig(&path, &mesh, &p, None).unwrap();
+        assert_eq!(on_gpu.segment, on_cpu.segment, "{name}: segments");
+        assert_eq!(on_gpu.skeleton, on_cpu.skeleton, "{name}: joints");
+        report(&format!(
+            "gpu parity [{}]: rig {name}: {} joints, segments and joints identical to the CPU twins",
+            g.info.name,
+            on_gpu.skeleton.joints.len()
+        ));
+    }
+}

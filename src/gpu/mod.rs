@@ -70,6 +70,8 @@ pub const KERNELS: &[&KernelDesc] = &[
     &crate::linalg::mdot_reduce::KERNEL,
     &crate::linalg::block_axpy::KERNEL,
     &crate::spectral::cheb_step::KERNEL,
+    &crate::segment::kmeans_gpu::ASSIGN,
+    &crate::segment::kmeans_gpu::UPDATE,
 ];
 
 /// Builds a [`ParamsLayout`] from a `#[repr(C)]` struct and its field names.

@@ -1,5 +1,6 @@
-//! Segmentation in the GPS embedding. So far: k-means (the CPU reference, used by the dimension
-//! study); the GPU assignment/update kernels and the automatic hierarchical segmentation come
-//! with the skeleton stage.
+//! Segmentation in the GPS embedding: k-means with k-means++ restarts (the CPU reference used
+//! by the dimension study and the skeleton), and batched Lloyd steps as GPU kernels with CPU
+//! twins ([`kmeans_gpu`]).
 
 pub mod kmeans;
+pub mod kmeans_gpu;

@@ -24,7 +24,9 @@
 
 use super::graph::Graph;
 use super::{Joint, Skeleton};
-use crate::segment::kmeans;
+use crate::error::Result;
+use crate::gpu::GpuContext;
+use crate::segment::kmeans_gpu;
 use glam::DVec3;
 
 /// Parameters of [`rig`].
@@ -159,34 +161,27 @@ fn make_connected(g: &Graph, labels: &mut [u32], seeds: &[usize]) {
 }
 
 /// Area-weighted k-means on a subset of the GPS points with given initial centres (vertex ids);
-/// returns labels for the subset, in the order of `subset`.
+/// returns labels for the subset, in the order of `subset`. Runs the batched Lloyd kernels on
+/// `gpu`, or their CPU twins (the same f32 arithmetic, so both paths rig alike).
 fn seeded_kmeans(
+    gpu: Option<&GpuContext>,
     gps: &[f32],
     d: usize,
     area: &[f64],
     subset: &[usize],
     seeds: &[usize],
     max_iter: usize,
-) -> Vec<u32> {
+) -> Result<Vec<u32>> {
     let pts: Vec<f32> = subset
         .iter()
         .flat_map(|&v| gps[v * d..v * d + d].iter().copied())
         .collect();
-    let w: Vec<f64> = subset.iter().map(|&v| area[v]).collect();
-    let mut centres: Vec<f32> = seeds
+    let w: Vec<f32> = subset.iter().map(|&v| area[v] as f32).collect();
+    let centres: Vec<f32> = seeds
         .iter()
         .flat_map(|&v| gps[v * d..v * d + d].iter().copied())
         .collect();
-    let mut labels = kmeans::assign(&pts, d, &centres);
-    for _ in 0..max_iter {
-        kmeans::update(&pts, &w, d, &labels, &mut centres);
-        let next = kmeans::assign(&pts, d, &centres);
-        if next == labels {
-            break;
-        }
-        labels = next;
-    }
-    labels
+    Ok(kmeans_gpu::lloyd(gpu, &pts, d, &w, seeds.len(), &centres, max_iter)?.labels)
 }
 
 /// Length-weighted centre of the edges between label `a` and label `b` (the cut loop), if any.
@@ -207,7 +202,8 @@ fn cut_centre(g: &Graph, pos: &[[f32; 3]], labels: &[u32], a: u32, b: u32) -> Op
 }
 
 /// Rigs the main body (`positions`, `triangles`, its eigenpairs' GPS coordinates `gps`, #V × d
-/// row-major). `declared_up` is the file's up axis where the format states one (glTF: +Y): a
+/// row-major). The k-means steps run on `gpu` when given (else their CPU twins). `declared_up`
+/// is the file's up axis where the format states one (glTF: +Y): a
 /// head-to-feet axis far from it means the body is not standing, as for a quadruped.
 pub fn rig(
     positions: &[[f32; 3]],
@@ -216,7 +212,8 @@ pub fn rig(
     d: usize,
     declared_up: Option<[f64; 3]>,
     p: &HumanoidParams,
-) -> Humanoid {
+    gpu: Option<&GpuContext>,
+) -> Result<Humanoid> {
     let n = positions.len();
     let g = Graph::new(positions, triangles);
     let area = vertex_areas(positions, triangles);
@@ -366,7 +363,7 @@ pub fn rig(
         pelvis,
     ];
     let all: Vec<usize> = (0..n).collect();
-    let mut segment = seeded_kmeans(gps, d, &area, &all, &seeds, p.max_iter);
+    let mut segment = seeded_kmeans(gpu, gps, d, &area, &all, &seeds, p.max_iter)?;
     for l in segment.iter_mut() {
         if *l >= 6 {
             *l = TORSO;
@@ -421,7 +418,7 @@ pub fn rig(
                 .expect("non-empty limb")
         };
         let sub_seeds = [seed_at(1.0 / 6.0), seed_at(0.5), seed_at(5.0 / 6.0)];
-        let sub = seeded_kmeans(gps, d, &area, &verts, &sub_seeds, p.max_iter);
+        let sub = seeded_kmeans(gpu, gps, d, &area, &verts, &sub_seeds, p.max_iter)?;
         let mut lab = vec![u32::MAX; n];
         for (i, &v) in verts.iter().enumerate() {
             lab[v] = sub[i];
@@ -569,7 +566,7 @@ pub fn rig(
             moved_inside.push(j.name.clone());
         }
     }
-    Humanoid {
+    Ok(Humanoid {
         skeleton: Skeleton { joints },
         segment,
         part,
@@ -584,7 +581,7 @@ pub fn rig(
             segment_area,
             moved_inside,
         },
-    }
+    })
 }
 
 /// The level set {field = t} on the mesh (piecewise linear): its length and length-weighted

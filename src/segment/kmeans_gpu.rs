@@ -1,0 +1,287 @@
+//! Batched Lloyd iterations: the assignment and update steps for several restarts at once, as
+//! WGSL kernels (`shaders/segment/kmeans_{assign,update}.wgsl`) with CPU twins that do the
+//! same f32 operations in the same order, and a driver that runs either.
+//!
+//! Layouts: `points` #N × d row-major f32; `weights` #N f32; `centres` R × k × d row-major
+//! (restart-major); `labels` R × #N.
+
+use crate::error::{Error, Result};
+use crate::gpu::{Binding, BindingKind::*, GpuContext, KernelDesc};
+use rayon::prelude::*;
+
+/// Params shared by both kernels.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct Params {
+    /// Points.
+    pub n_points: u32,
+    /// Coordinates per point (≤ [`MAX_D`]).
+    pub d: u32,
+    /// Centres per restart.
+    pub k: u32,
+    /// Restarts in the batch.
+    pub n_restarts: u32,
+}
+
+/// Largest dimension the update kernel's shared memory holds.
+pub const MAX_D: usize = 32;
+
+/// `kmeans_assign.wgsl`.
+pub const ASSIGN: KernelDesc = KernelDesc {
+    name: "kmeans_assign",
+    path: "shaders/segment/kmeans_assign.wgsl",
+    source: include_str!("../../shaders/segment/kmeans_assign.wgsl"),
+    workgroup_size: 64,
+    bindings: &[
+        Binding {
+            name: "params",
+            kind: Uniform,
+        },
+        Binding {
+            name: "points",
+            kind: StorageRead,
+        },
+        Binding {
+            name: "centres",
+            kind: StorageRead,
+        },
+        Binding {
+            name: "labels",
+            kind: StorageReadWrite,
+        },
+        Binding {
+            name: "best",
+            kind: StorageReadWrite,
+        },
+    ],
+    params: crate::params_layout!("Params", Params, [n_points, d, k, n_restarts]),
+};
+
+/// `kmeans_update.wgsl`.
+pub const UPDATE: KernelDesc = KernelDesc {
+    name: "kmeans_update",
+    path: "shaders/segment/kmeans_update.wgsl",
+    source: include_str!("../../shaders/segment/kmeans_update.wgsl"),
+    workgroup_size: 64,
+    bindings: &[
+        Binding {
+            name: "params",
+            kind: Uniform,
+        },
+        Binding {
+            name: "points",
+            kind: StorageRead,
+        },
+        Binding {
+            name: "weights",
+            kind: StorageRead,
+        },
+        Binding {
+            name: "labels",
+            kind: StorageRead,
+        },
+        Binding {
+            name: "centres",
+            kind: StorageReadWrite,
+        },
+    ],
+    params: crate::params_layout!("Params", Params, [n_points, d, k, n_restarts]),
+};
+
+/// CPU twin of `kmeans_assign`: (labels, squared distance to the chosen centre), R × #N.
+pub fn assign_cpu(points: &[f32], d: usize, centres: &[f32], k: usize) -> (Vec<u32>, Vec<f32>) {
+    let n = points.len() / d;
+    let r = centres.len() / (k * d);
+    let out: Vec<(u32, f32)> = (0..r * n)
+        .into_par_iter()
+        .map(|item| {
+            let (ri, i) = (item / n, item % n);
+            let (mut best_d, mut best_c) = (f32::MAX, 0u32);
+            for c in 0..k {
+                let base = (ri * k + c) * d;
+                let mut acc = 0f32;
+                for j in 0..d {
+                    let e = points[i * d + j] - centres[base + j];
+                    acc += e * e;
+                }
+                if acc < best_d {
+                    best_d = acc;
+                    best_c = c as u32;
+                }
+            }
+            (best_c, best_d)
+        })
+        .collect();
+    out.into_iter().unzip()
+}
+
+/// CPU twin of `kmeans_update` (in place on `centres`).
+pub fn update_cpu(
+    points: &[f32],
+    d: usize,
+    weights: &[f32],
+    labels: &[u32],
+    k: usize,
+    centres: &mut [f32],
+) {
+    let n = weights.len();
+    let stride = MAX_D + 1;
+    centres
+        .par_chunks_mut(d)
+        .enumerate()
+        .for_each(|(wg, centre)| {
+            let (r, c) = (wg / k, (wg % k) as u32);
+            let mut partial = vec![0f32; 64 * stride];
+            for t in 0..64 {
+                let mut i = t;
+                while i < n {
+                    if labels[r * n + i] == c {
+                        let w = weights[i];
+                        for j in 0..d {
+                            partial[t * stride + j] += w * points[i * d + j];
+                        }
+                        partial[t * stride + MAX_D] += w;
+                    }
+                    i += 64;
+                }
+            }
+            let mut s = 32;
+            while s > 0 {
+                for t in 0..s {
+                    for j in 0..stride {
+                        partial[t * stride + j] += partial[(t + s) * stride + j];
+                    }
+                }
+                s /= 2;
+            }
+            let w = partial[MAX_D];
+            if w > 0.0 {
+                for j in 0..d {
+                    centre[j] = partial[j] / w;
+                }
+            }
+        });
+}
+
+/// The result of [`lloyd`]: per restart, labels and centres, and the iterations run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Batch {
+    /// R × #N labels.
+    pub labels: Vec<u32>,
+    /// R × k × d centres.
+    pub centres: Vec<f32>,
+    /// R weighted inertias Σ wᵢ ‖xᵢ − c(i)‖² (f64 sums of the kernels' f32 distances).
+    pub inertia: Vec<f64>,
+    /// Lloyd iterations until no label changed in any restart (or the cap).
+    pub iterations: usize,
+}
+
+fn inertia(best: &[f32], weights: &[f32], r: usize) -> Vec<f64> {
+    let n = weights.len();
+    (0..r)
+        .map(|ri| {
+            best[ri * n..ri * n + n]
+                .iter()
+                .zip(weights)
+                .map(|(&e, &w)| e as f64 * w as f64)
+                .sum()
+        })
+        .collect()
+}
+
+/// Lloyd's iterations for R restarts at once from `centres` (R × k × d): on `gpu` with the two
+/// kernels, or with their CPU twins when `gpu` is `None`. Both give the same result up to exact
+/// ties in distance (a fused multiply-add on the device can round a tie the other way).
+pub fn lloyd(
+    gpu: Option<&GpuContext>,
+    points: &[f32],
+    d: usize,
+    weights: &[f32],
+    k: usize,
+    centres: &[f32],
+    max_iter: usize,
+) -> Result<Batch> {
+    let n = weights.len();
+    assert_eq!(points.len(), n * d, "points are #N × d");
+    if !(1..=MAX_D).contains(&d) {
+        return Err(Error::numerical(format!(
+            "k-means in {d} dimensions: the kernels take 1 to {MAX_D}"
+        )));
+    }
+    assert!(
+        k >= 1 && centres.len() % (k * d) == 0,
+        "centres are R × k × d"
+    );
+    let r = centres.len() / (k * d);
+    let Some(gpu) = gpu else {
+        let mut c = centres.to_vec();
+        let (mut labels, mut best) = assign_cpu(points, d, &c, k);
+        let mut iterations = 0;
+        for _ in 0..max_iter {
+            iterations += 1;
+            update_cpu(points, d, weights, &labels, k, &mut c);
+            let (next, b) = assign_cpu(points, d, &c, k);
+            let changed = next != labels;
+            (labels, best) = (next, b);
+            if !changed {
+                break;
+            }
+        }
+        return Ok(Batch {
+            inertia: inertia(&best, weights, r),
+            labels,
+            centres: c,
+            iterations,
+        });
+    };
+    let (ka, ku) = (gpu.kernel(&ASSIGN)?, gpu.kernel(&UPDATE)?);
+    let params = gpu.uniform(
+        "kmeans.params",
+        &Params {
+            n_points: n as u32,
+            d: d as u32,
+            k: k as u32,
+            n_restarts: r as u32,
+        },
+    );
+    let pts = gpu.storage_from("kmeans.points", points)?;
+    let w = gpu.storage_from("kmeans.weights", weights)?;
+    let cen = gpu.storage_from("kmeans.centres", centres)?;
+    let lab = gpu.storage_zeroed::<u32>("kmeans.labels", r * n)?;
+    let best = gpu.storage_zeroed::<f32>("kmeans.best", r * n)?;
+    let mut enc = gpu.encoder("kmeans.assign");
+    gpu.dispatch(&mut enc, &ka, &[&params, &pts, &cen, &lab, &best], r * n);
+    let mut labels = gpu
+        .submit_and_read::<u32>("kmeans.labels", enc, &[(&lab, r * n)])?
+        .remove(0);
+    let mut iterations = 0;
+    for _ in 0..max_iter {
+        iterations += 1;
+        let mut enc = gpu.encoder("kmeans.step");
+        gpu.dispatch(&mut enc, &ku, &[&params, &pts, &w, &lab, &cen], r * k * 64);
+        gpu.dispatch(&mut enc, &ka, &[&params, &pts, &cen, &lab, &best], r * n);
+        let next = gpu
+            .submit_and_read::<u32>("kmeans.labels", enc, &[(&lab, r * n)])?
+            .remove(0);
+        let changed = next != labels;
+        labels = next;
+        if !changed {
+            break;
+        }
+    }
+    let enc = gpu.encoder("kmeans.read");
+    let mut out =
+        gpu.submit_and_read::<f32>("kmeans.result", enc, &[(&cen, r * k * d), (&best, r * n)])?;
+    let best_h = out
+        .pop()
+        .ok_or_else(|| Error::gpu("kmeans: missing readback"))?;
+    let centres_h = out
+        .pop()
+        .ok_or_else(|| Error::gpu("kmeans: missing readback"))?;
+    Ok(Batch {
+        inertia: inertia(&best_h, weights, r),
+        labels,
+        centres: centres_h,
+        iterations,
+    })
+}
