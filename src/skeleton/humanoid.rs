@@ -1,6 +1,6 @@
 //! Fully automatic humanoid skeleton from the GPS embedding (`--method gps`).
 //!
-//! 1. **Extremities.** Farthest-point sampling in geodesic (edge-graph) distance gives five
+//! 1. **Extremities.** Farthest-point sampling in GPS space (commute-time distance) gives five
 //!    points: on a humanoid, the head, the hands and the feet. The head is the one with the
 //!    smallest summed distance to the other four (a head is shorter than an arm); the feet are
 //!    the two farthest from the head. These tests use distances along the surface, so they hold
@@ -219,20 +219,25 @@ pub fn rig(
     let area = vertex_areas(positions, triangles);
     let mut reasons = Vec::new();
 
-    // 1. Extremities by farthest-point sampling in geodesic distance.
-    let d0 = g.dijkstra(&[0], None);
-    let mut ext = vec![argmax(&d0)];
-    let mut fields = vec![g.dijkstra(&ext, None)];
-    let mut mind = fields[0].clone();
+    // 1. Extremities by farthest-point sampling in GPS space, where Euclidean distance is the
+    //    (truncated) commute-time distance: global, so a few stretched triangles of a skinned
+    //    pose do not make a point "far" as they do for edge-graph distances.
+    let gdist = |a: usize, b: usize| -> f64 {
+        (0..d)
+            .map(|j| (gps[a * d + j] as f64 - gps[b * d + j] as f64).powi(2))
+            .sum::<f64>()
+    };
+    let from0: Vec<f64> = (0..n).map(|v| gdist(0, v)).collect();
+    let mut ext = vec![argmax(&from0)];
+    let mut mind: Vec<f64> = (0..n).map(|v| gdist(ext[0], v)).collect();
     while ext.len() < 5 {
         let e = argmax(&mind);
         ext.push(e);
-        let f = g.dijkstra(&[e], None);
-        for (m, &x) in mind.iter_mut().zip(&f) {
-            *m = m.min(x);
+        for (v, m) in mind.iter_mut().enumerate() {
+            *m = m.min(gdist(e, v));
         }
-        fields.push(f);
     }
+    let fields: Vec<Vec<f64>> = ext.iter().map(|&e| g.dijkstra(&[e], None)).collect();
     let pair = |i: usize, j: usize| fields[i][ext[j]];
     let head_i = (0..5)
         .min_by(|&a, &b| {
