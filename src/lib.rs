@@ -19,6 +19,7 @@ pub mod gpu;
 pub mod info;
 pub mod linalg;
 pub mod mesh;
+pub mod motion;
 pub mod output;
 pub mod pipeline;
 pub mod rig;

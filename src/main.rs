@@ -83,6 +83,9 @@ enum Command {
         /// Also write the report (checks, confidence, timings) as JSON here.
         #[arg(long)]
         report: Option<PathBuf>,
+        /// Joint placement: gps (named humanoid joints) or ncv (the paper's baseline).
+        #[arg(long, value_enum, default_value_t = autorig::rig::Method::Gps)]
+        method: autorig::rig::Method,
         /// GPS dimensions for the segmentation (3 to 32).
         #[arg(long, default_value_t = 8)]
         dims: usize,
@@ -234,6 +237,7 @@ fn run(cli: Cli) -> Result<()> {
             mesh: path,
             output,
             report,
+            method,
             dims,
             force,
         } => {
@@ -244,6 +248,7 @@ fn run(cli: Cli) -> Result<()> {
             );
             let mesh = Mesh::load(path)?;
             let params = autorig::rig::RigParams {
+                method: *method,
                 humanoid: autorig::skeleton::humanoid::HumanoidParams {
                     d: *dims,
                     ..Default::default()
@@ -260,17 +265,15 @@ fn run(cli: Cli) -> Result<()> {
                 write_atomic(rp, serde_json::to_string_pretty(&r.report)?.as_bytes())?;
             }
             if !cli.quiet {
-                let h = &r.report.humanoid;
+                let checks = match &r.report.humanoid {
+                    Some(h) if h.reasons.is_empty() => format!("confidence {:.2}", h.confidence),
+                    Some(h) => format!("confidence {:.2} ({})", h.confidence, h.reasons.join("; ")),
+                    None => "unnamed joints, no humanoid checks (NCV method)".into(),
+                };
                 eprintln!(
-                    "{}: {} joints, confidence {:.2}{}",
+                    "{}: {} joints, {checks}",
                     output.display(),
-                    r.skeleton.joints.len(),
-                    h.confidence,
-                    if h.reasons.is_empty() {
-                        String::new()
-                    } else {
-                        format!(" ({})", h.reasons.join("; "))
-                    }
+                    r.skeleton.joints.len()
                 );
             }
         }

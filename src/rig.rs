@@ -8,9 +8,23 @@ use crate::spectral::{eigs, gps, EigenParams};
 use std::path::Path;
 use std::time::Instant;
 
+/// How joints are found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Hierarchical seeded k-means in the GPS embedding (named joints, humanoid checks).
+    #[default]
+    Gps,
+    /// The paper's NCV baseline: k-means on high-curvature-variation vertices (unnamed joints,
+    /// no humanoid checks).
+    Ncv,
+}
+
 /// Parameters of [`rig`].
 #[derive(Clone, Debug, Default)]
 pub struct RigParams {
+    /// Joint placement method.
+    pub method: Method,
     /// Segmentation parameters (GPS dimensions, ...).
     pub humanoid: HumanoidParams,
     /// Write a rig even when the humanoid checks fail (it is flagged in the report).
@@ -28,8 +42,10 @@ pub struct RigReport {
     pub body_vertices: usize,
     /// All cleaned vertices.
     pub vertices: usize,
-    /// The humanoid checks.
-    pub humanoid: HumanoidReport,
+    /// The humanoid checks (GPS method).
+    pub humanoid: Option<HumanoidReport>,
+    /// The NCV method's figures.
+    pub ncv: Option<crate::skeleton::ncv_method::NcvReport>,
     /// Seconds per step.
     pub timings_s: RigTimings,
 }
@@ -68,6 +84,36 @@ pub fn rig(
     gpu: Option<&crate::gpu::GpuContext>,
 ) -> Result<Rigged> {
     let body = crate::spectrum::main_body(path, mesh)?;
+    if p.method == Method::Ncv {
+        let t = Instant::now();
+        let (skeleton, ncv) = crate::skeleton::ncv_method::rig(
+            &body.body.positions,
+            &body.body.triangles,
+            &body.laplacian,
+        );
+        return Ok(Rigged {
+            skeleton,
+            report: RigReport {
+                path: path.display().to_string(),
+                method: format!(
+                    "ncv ({} joints, k-means on vertices above the mean NCV)",
+                    crate::skeleton::ncv_method::JOINTS
+                ),
+                body_vertices: body.body.positions.len(),
+                vertices: body.cleaned.positions.len(),
+                humanoid: None,
+                ncv: Some(ncv),
+                timings_s: RigTimings {
+                    clean: body.clean_s,
+                    operators: body.operators_s,
+                    eigs: 0.0,
+                    skeleton: t.elapsed().as_secs_f64(),
+                },
+            },
+            segment: vec![0; body.body.positions.len()],
+            body: (body.body.positions, body.body.triangles),
+        });
+    }
     let d = p.humanoid.d.max(1);
     let t = Instant::now();
     let e = eigs(
@@ -115,7 +161,8 @@ pub fn rig(
             ),
             body_vertices: body.body.positions.len(),
             vertices: body.cleaned.positions.len(),
-            humanoid: h.report,
+            humanoid: Some(h.report),
+            ncv: None,
             timings_s: RigTimings {
                 clean: body.clean_s,
                 operators: body.operators_s,

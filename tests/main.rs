@@ -5,6 +5,7 @@ mod gpu_parity;
 mod loaders;
 mod malformed;
 mod operators;
+mod poses;
 mod shaders;
 mod skeleton;
 mod spectral;

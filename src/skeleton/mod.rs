@@ -4,6 +4,7 @@
 pub mod eval;
 pub mod graph;
 pub mod humanoid;
+pub mod ncv_method;
 
 use crate::error::{Error, Result};
 use std::path::Path;

@@ -1,0 +1,3 @@
+//! Motion data: BVH motion capture ([`bvh`]).
+
+pub mod bvh;
