@@ -249,3 +249,83 @@ fn baked_cmu_poses_match_the_stored_frames_and_rig_to_the_same_skeleton() {
     // chest at 0.089); issue 4's targets are 0.03 and 0.06.
     assert!(mean <= 0.04 && *wv <= 0.12, "mean {mean}, worst {wj} {wv}");
 }
+
+const TINY: &str = "HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+  JOINT Arm
+  {
+    OFFSET 1 0 0
+    CHANNELS 3 Zrotation Yrotation Xrotation
+    End Site
+    {
+      OFFSET 1 0 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.5
+0 0 0 0 0 0 0 0 0
+1 2 3 90 0 0 0 0 0
+";
+
+#[test]
+fn bvh_forward_kinematics_on_a_two_joint_chain() {
+    let b = Bvh::parse(TINY, std::path::Path::new("tiny.bvh")).unwrap();
+    assert_eq!(b.joints.len(), 2);
+    assert_eq!((b.frames.len(), b.frame_time), (2, 0.5));
+    let (_, rest) = b.pose(0);
+    assert!((rest[1] - DVec3::new(1.0, 0.0, 0.0)).length() < 1e-12);
+    // Frame 1: root moved to (1, 2, 3) and turned 90° about z, so the arm points along +y.
+    let (rot, pos) = b.pose(1);
+    assert!((pos[0] - DVec3::new(1.0, 2.0, 3.0)).length() < 1e-12);
+    assert!(
+        (pos[1] - DVec3::new(1.0, 3.0, 3.0)).length() < 1e-12,
+        "{:?}",
+        pos[1]
+    );
+    assert!((rot[1] * DVec3::X - DVec3::Y).length() < 1e-12);
+}
+
+#[test]
+fn malformed_bvh_files_are_refused_with_the_line() {
+    let cases = [
+        (
+            TINY.replace("Frames: 2", "Frames: 3"),
+            "'Frames: 3' but 2 frames follow",
+        ),
+        (
+            TINY.replace("0 0 0 0 0 0 0 0 0\n", "0 0 0\n"),
+            "frame has 3 values",
+        ),
+        (
+            TINY.replace("CHANNELS 3 Zrotation", "CHANNELS 4 Zrotation"),
+            "CHANNELS says 4",
+        ),
+        (
+            TINY.replace("Xrotation\n  JOINT", "Wrotation\n  JOINT"),
+            "unknown channel",
+        ),
+        (
+            TINY[..TINY.find("MOTION").unwrap()].to_string(),
+            "ends before MOTION",
+        ),
+        (
+            TINY.replace("OFFSET 1 0 0\n    CHANNELS", "OFFSET 1 nan 0\n    CHANNELS"),
+            "OFFSET",
+        ),
+        ("garbage".to_string(), "unexpected"),
+    ];
+    for (text, want) in cases {
+        let e = Bvh::parse(&text, std::path::Path::new("bad.bvh"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("bad.bvh") && e.contains(want),
+            "{e} (wanted '{want}')"
+        );
+    }
+}
