@@ -87,16 +87,27 @@ fn joint_names_map_to_canonical_ones() {
 
 /// Rigs `mesh` with the CLI and scores it against the ground truth `gt`; returns the scores.
 fn rig_and_eval(mesh: &std::path::Path, gt: &std::path::Path) -> serde_json::Value {
+    rig_and_eval_with(mesh, gt, &[])
+}
+
+/// [`rig_and_eval`] with extra `rig` arguments (e.g. `--method ncv`).
+fn rig_and_eval_with(
+    mesh: &std::path::Path,
+    gt: &std::path::Path,
+    extra: &[&str],
+) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rig.json");
-    let (code, _, err) = autorig(&[
+    let mut args = vec![
         "--backend",
         "cpu",
         "rig",
         mesh.to_str().unwrap(),
         "-o",
         out.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, err) = autorig(&args);
     assert_eq!(code, 0, "{err}");
     let (code, json, err) = autorig(&[
         "eval",
@@ -314,28 +325,9 @@ fn ncv_method_rigs_the_same_meshes_and_gps_beats_it() {
             report("SKIPPED ncv_method_rigs_the_same_meshes_and_gps_beats_it: ../shared/data/gt is not here");
             return;
         };
-        let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().join("ncv.json");
         let m = data(mesh);
-        let (code, _, err) = autorig(&[
-            "--backend",
-            "cpu",
-            "rig",
-            "--method",
-            "ncv",
-            m.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ]);
-        assert_eq!(code, 0, "{err}");
-        let (code, json, err) = autorig(&[
-            "eval",
-            out.to_str().unwrap(),
-            gt.to_str().unwrap(),
-            "--json",
-        ]);
-        assert_eq!(code, 0, "{err}");
-        let ncv: serde_json::Value = serde_json::from_str(&json).unwrap();
+        let ncv = rig_and_eval_with(&m, &gt, &["--method", "ncv"]);
+
         let gps = rig_and_eval(&m, &gt);
         let (n, g) = (
             ncv["cd_j2j"].as_f64().unwrap(),

@@ -128,20 +128,22 @@ fn vertex_areas(p: &[[f32; 3]], t: &[[u32; 3]]) -> Vec<f64> {
     a
 }
 
-/// Makes every label's vertices connected: keeps, per label, the component that holds its seed,
-/// and hands the rest to neighbouring labels (breadth-first from the kept parts).
-fn make_connected(g: &Graph, labels: &mut [u32], seeds: &[usize]) {
+/// Makes every label's vertices connected: keeps, per label, the component that holds its seed
+/// (`seeds[label]`), and hands the rest to neighbouring labels (breadth-first from the kept
+/// parts). Only vertices where `allowed` is true take part (all when `None`).
+fn make_connected(g: &Graph, labels: &mut [u32], seeds: &[usize], allowed: Option<&[bool]>) {
     let n = labels.len();
+    let ok = |v: usize| allowed.is_none_or(|a| a[v]);
     let mut keep = vec![false; n];
     for (l, &s) in seeds.iter().enumerate() {
-        if labels[s] != l as u32 {
+        if labels[s] != l as u32 || keep[s] {
             continue;
         }
         let mut stack = vec![s];
         keep[s] = true;
         while let Some(v) = stack.pop() {
             for (u, _) in g.edges(v) {
-                if !keep[u] && labels[u] == l as u32 {
+                if ok(u) && !keep[u] && labels[u] == l as u32 {
                     keep[u] = true;
                     stack.push(u);
                 }
@@ -151,7 +153,7 @@ fn make_connected(g: &Graph, labels: &mut [u32], seeds: &[usize]) {
     let mut queue: std::collections::VecDeque<usize> = (0..n).filter(|&v| keep[v]).collect();
     while let Some(v) = queue.pop_front() {
         for (u, _) in g.edges(v) {
-            if !keep[u] {
+            if ok(u) && !keep[u] {
                 keep[u] = true;
                 labels[u] = labels[v];
                 queue.push_back(u);
@@ -375,7 +377,7 @@ pub fn rig(
         }
     }
     let seeds = &seeds[..6];
-    make_connected(&g, &mut segment, seeds);
+    make_connected(&g, &mut segment, seeds, None);
     let mut segment_area = [0f64; 6];
     for v in 0..n {
         segment_area[segment[v] as usize] += area[v];
@@ -436,7 +438,7 @@ pub fn rig(
                     local[v] = u32::MAX - 1;
                 }
             }
-            make_connected_within(&g, &mut local, &sub_seeds, &in_limb);
+            make_connected(&g, &mut local, &sub_seeds, Some(&in_limb));
             for &v in &verts {
                 lab[v] = local[v];
             }
@@ -656,37 +658,6 @@ fn limb_root(
         last = Some((t, c));
     }
     None
-}
-
-/// [`make_connected`] restricted to the vertices where `allowed` is true (labels 0..seeds.len()).
-fn make_connected_within(g: &Graph, labels: &mut [u32], seeds: &[usize], allowed: &[bool]) {
-    let n = labels.len();
-    let mut keep = vec![false; n];
-    for (l, &s) in seeds.iter().enumerate() {
-        if labels[s] != l as u32 || keep[s] {
-            continue;
-        }
-        let mut stack = vec![s];
-        keep[s] = true;
-        while let Some(v) = stack.pop() {
-            for (u, _) in g.edges(v) {
-                if allowed[u] && !keep[u] && labels[u] == l as u32 {
-                    keep[u] = true;
-                    stack.push(u);
-                }
-            }
-        }
-    }
-    let mut queue: std::collections::VecDeque<usize> = (0..n).filter(|&v| keep[v]).collect();
-    while let Some(v) = queue.pop_front() {
-        for (u, _) in g.edges(v) {
-            if allowed[u] && !keep[u] {
-                keep[u] = true;
-                labels[u] = labels[v];
-                queue.push_back(u);
-            }
-        }
-    }
 }
 
 /// If `p` is outside the surface (winding number ≤ ½), the middle of the body behind the
