@@ -14,6 +14,7 @@
 
 pub mod dims;
 pub mod error;
+pub mod export;
 pub mod geometry;
 pub mod gpu;
 pub mod info;

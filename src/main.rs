@@ -77,7 +77,7 @@ enum Command {
     Rig {
         /// Mesh file.
         mesh: PathBuf,
-        /// Output skeleton file (.json).
+        /// Output: .glb (the mesh and the joint tree as glTF nodes) or .json (the skeleton).
         #[arg(short, long)]
         output: PathBuf,
         /// Also write the report (checks, confidence, timings) as JSON here.
@@ -246,6 +246,14 @@ fn run(cli: Cli) -> Result<()> {
                 *dims >= 3,
                 "--dims must be at least 3 (six segments need it)"
             );
+            let glb = match output.extension().and_then(|e| e.to_str()) {
+                Some(e) if e.eq_ignore_ascii_case("glb") => true,
+                Some(e) if e.eq_ignore_ascii_case("json") => false,
+                _ => anyhow::bail!(
+                    "{}: unknown output format (expected .glb or .json)",
+                    output.display()
+                ),
+            };
             let mesh = Mesh::load(path)?;
             let params = autorig::rig::RigParams {
                 method: *method,
@@ -257,10 +265,13 @@ fn run(cli: Cli) -> Result<()> {
             };
             let backend = backend(&cli)?;
             let r = autorig::rig::rig(path, &mesh, &params, backend.gpu.as_ref())?;
-            write_atomic(
-                output,
-                serde_json::to_string_pretty(&r.skeleton)?.as_bytes(),
-            )?;
+            let bytes = if glb {
+                let c = autorig::mesh::clean::clean(&mesh);
+                autorig::export::glb(&c.positions, &c.triangles, &r.skeleton)
+            } else {
+                serde_json::to_string_pretty(&r.skeleton)?.into_bytes()
+            };
+            write_atomic(output, &bytes)?;
             if let Some(rp) = report {
                 write_atomic(rp, serde_json::to_string_pretty(&r.report)?.as_bytes())?;
             }

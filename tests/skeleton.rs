@@ -345,3 +345,63 @@ fn ncv_method_rigs_the_same_meshes_and_gps_beats_it() {
         assert!(g < n, "{mesh}: GPS {g} vs NCV {n}");
     }
 }
+
+/// `rig -o X.glb` writes the mesh and the joint tree as glTF nodes: the nodes' world positions
+/// are the skeleton's joints. With `AUTORIG_GLTF_VALIDATOR` naming a Node script around the
+/// Khronos validator (`validateBytes`, exit 1 on errors, as in `../shared/NOTES.md`), the file
+/// must also pass it.
+#[test]
+fn rig_writes_a_glb_with_the_joint_tree() {
+    let dir = tempfile::tempdir().unwrap();
+    let (glb, json) = (dir.path().join("rig.glb"), dir.path().join("rig.json"));
+    let m = data("CesiumMan.glb");
+    for out in [&glb, &json] {
+        let (code, _, err) = autorig(&[
+            "--backend",
+            "cpu",
+            "rig",
+            m.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+    }
+    let skel: Skeleton = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let (doc, buffers, _) = gltf::import(&glb).unwrap();
+    let scene = doc.default_scene().unwrap();
+    let mut found = 0;
+    let mut stack: Vec<(gltf::Node, glam::Vec3)> =
+        scene.nodes().map(|n| (n, glam::Vec3::ZERO)).collect();
+    while let Some((node, base)) = stack.pop() {
+        let at = base + glam::Vec3::from(node.transform().decomposed().0);
+        if let Some(j) = skel
+            .joints
+            .iter()
+            .find(|j| Some(j.name.as_str()) == node.name())
+        {
+            assert!(
+                (at - glam::Vec3::from(j.position)).length() < 1e-5,
+                "{}",
+                j.name
+            );
+            found += 1;
+        }
+        if let Some(mesh) = node.mesh() {
+            let prim = mesh.primitives().next().unwrap();
+            let reader = prim.reader(|b| Some(&buffers[b.index()]));
+            assert_eq!(reader.read_positions().unwrap().count(), 2338);
+            assert_eq!(reader.read_indices().unwrap().into_u32().count(), 3 * 4672);
+        }
+        stack.extend(node.children().map(|c| (c, at)));
+    }
+    assert_eq!(found, skel.joints.len(), "every joint is a node");
+    match std::env::var("AUTORIG_GLTF_VALIDATOR") {
+        Ok(script) => {
+            let out = std::process::Command::new("node").arg(&script).arg(&glb).output().unwrap();
+            let text = String::from_utf8_lossy(&out.stdout);
+            report(&format!("glTF validator on rig.glb: {text}"));
+            assert!(out.status.success() && text.contains("\"warnings\":0"), "{text}");
+        }
+        Err(_) => report("rig_writes_a_glb_with_the_joint_tree: Khronos validator not run (set AUTORIG_GLTF_VALIDATOR)"),
+    }
+}
