@@ -364,13 +364,16 @@ fn gpu_eigensolver_matches_the_cpu_on_cesium_man() {
     check_eigensolver(g, "CesiumMan", &crate::support::data("CesiumMan.glb"));
 }
 
-/// The larger acceptance meshes take minutes on a software GPU, so they run when asked for
-/// (`AUTORIG_GPU_LONG=1`) and report themselves skipped otherwise.
-fn long(test: &str) -> bool {
-    let on = std::env::var("AUTORIG_GPU_LONG").is_ok_and(|v| v == "1");
+/// The larger acceptance meshes take minutes on a software GPU (MakeHuman body 3 min, Armadillo
+/// 5 min on lavapipe), so they run when asked for: `AUTORIG_GPU_LONG=1` runs both, a
+/// comma-separated list (`makehuman`, `armadillo`) runs those; otherwise they report themselves
+/// skipped. CI runs the MakeHuman one.
+fn long(test: &str, key: &str) -> bool {
+    let v = std::env::var("AUTORIG_GPU_LONG").unwrap_or_default();
+    let on = v == "1" || v.split(',').any(|k| k.trim() == key);
     if !on {
         report(&format!(
-            "SKIPPED {test}: minutes on a software GPU; set AUTORIG_GPU_LONG=1"
+            "SKIPPED {test}: minutes on a software GPU; set AUTORIG_GPU_LONG=1 or ={key}"
         ));
     }
     on
@@ -380,7 +383,7 @@ fn long(test: &str) -> bool {
 fn gpu_eigensolver_matches_the_cpu_on_the_makehuman_body() {
     let name = "gpu_eigensolver_matches_the_cpu_on_the_makehuman_body";
     let Some(g) = gpu(name) else { return };
-    if long(name) {
+    if long(name, "makehuman") {
         check_eigensolver(
             g,
             "MakeHuman body",
@@ -399,7 +402,7 @@ fn gpu_eigensolver_matches_the_cpu_on_the_armadillo() {
         ));
         return;
     };
-    if long(name) {
+    if long(name, "armadillo") {
         check_eigensolver(g, "Armadillo", &path);
     }
 }
