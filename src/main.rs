@@ -266,8 +266,7 @@ fn run(cli: Cli) -> Result<()> {
             let backend = backend(&cli)?;
             let r = autorig::rig::rig(path, &mesh, &params, backend.gpu.as_ref())?;
             let bytes = if glb {
-                let c = autorig::mesh::clean::clean(&mesh);
-                autorig::export::glb(&c.positions, &c.triangles, &r.skeleton)
+                autorig::export::glb(&r.cleaned.positions, &r.cleaned.triangles, &r.skeleton)
             } else {
                 serde_json::to_string_pretty(&r.skeleton)?.into_bytes()
             };

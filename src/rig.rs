@@ -71,8 +71,8 @@ pub struct Rigged {
     pub report: RigReport,
     /// The main body's stage-1 segment per vertex (for previews and tests).
     pub segment: Vec<u32>,
-    /// The main body as rigged (positions, triangles).
-    pub body: (Vec<[f32; 3]>, Vec<[u32; 3]>),
+    /// The whole cleaned mesh (what the export writes; the main body is its component 0).
+    pub cleaned: crate::mesh::clean::Cleaned,
 }
 
 /// Rigs `mesh` (read from `path`); the k-means steps run on `gpu` if given. Fails, naming `path`, when the humanoid checks fail and
@@ -111,7 +111,7 @@ pub fn rig(
                 },
             },
             segment: vec![0; body.body.positions.len()],
-            body: (body.body.positions, body.body.triangles),
+            cleaned: body.cleaned,
         });
     }
     let d = p.humanoid.d.max(1);
@@ -171,6 +171,6 @@ pub fn rig(
             },
         },
         segment: h.segment,
-        body: (body.body.positions, body.body.triangles),
+        cleaned: body.cleaned,
     })
 }
