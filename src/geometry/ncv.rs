@@ -3,7 +3,7 @@
 //! surface bends (up to 1 where neighbouring normals are opposite). GPU kernel
 //! `shaders/geometry/ncv.wgsl`; CPU twin [`cpu`].
 
-use crate::gpu::{Binding, BindingKind::*, KernelDesc};
+use crate::gpu::{Binding, KernelDesc};
 use rayon::prelude::*;
 
 /// Params of `ncv.wgsl`.
@@ -27,26 +27,11 @@ pub const KERNEL: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/geometry/ncv.wgsl"),
     workgroup_size: 64,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "normals",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "row_ptr",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "col",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "ncv_out",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("normals"),
+        Binding::read("row_ptr"),
+        Binding::read("col"),
+        Binding::read_write("ncv_out"),
     ],
     params: crate::params_layout!("Params", Params, [n_vertices, _pad0, _pad1, _pad2]),
 };

@@ -1,7 +1,7 @@
 //! `normals`: area-weighted vertex normals. GPU kernel `shaders/geometry/normals.wgsl`; CPU twin
 //! [`cpu`] (same f32 operations, same face order).
 
-use crate::gpu::{Binding, BindingKind::*, KernelDesc};
+use crate::gpu::{Binding, KernelDesc};
 use rayon::prelude::*;
 
 /// Params of `normals.wgsl`.
@@ -25,30 +25,12 @@ pub const KERNEL: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/geometry/normals.wgsl"),
     workgroup_size: 64,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "positions",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "triangles",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "vf_ptr",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "vf_idx",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "normals_out",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("positions"),
+        Binding::read("triangles"),
+        Binding::read("vf_ptr"),
+        Binding::read("vf_idx"),
+        Binding::read_write("normals_out"),
     ],
     params: crate::params_layout!("Params", Params, [n_vertices, _pad0, _pad1, _pad2]),
 };

@@ -32,6 +32,30 @@ pub struct Binding {
     pub kind: BindingKind,
 }
 
+impl Binding {
+    /// `var<uniform> name` (the params struct).
+    pub const fn uniform(name: &'static str) -> Binding {
+        Binding {
+            name,
+            kind: BindingKind::Uniform,
+        }
+    }
+    /// `var<storage, read> name`.
+    pub const fn read(name: &'static str) -> Binding {
+        Binding {
+            name,
+            kind: BindingKind::StorageRead,
+        }
+    }
+    /// `var<storage, read_write> name`.
+    pub const fn read_write(name: &'static str) -> Binding {
+        Binding {
+            name,
+            kind: BindingKind::StorageReadWrite,
+        }
+    }
+}
+
 /// Layout of a params struct shared between Rust and WGSL: name, total size, field offsets.
 #[derive(Clone, Copy, Debug)]
 pub struct ParamsLayout {

@@ -2,7 +2,7 @@
 //! row-major C (n_in × n_out). GPU kernel `shaders/linalg/block_axpy.wgsl`; CPU twin [`cpu`].
 
 use crate::error::Result;
-use crate::gpu::{Binding, BindingKind::*, GpuContext, KernelDesc};
+use crate::gpu::{Binding, GpuContext, KernelDesc};
 use rayon::prelude::*;
 
 /// Params of `block_axpy.wgsl`.
@@ -26,22 +26,10 @@ pub const KERNEL: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/linalg/block_axpy.wgsl"),
     workgroup_size: 64,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "x",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "coef",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "y",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("x"),
+        Binding::read("coef"),
+        Binding::read_write("y"),
     ],
     params: crate::params_layout!("Params", Params, [n_rows, n_in, n_out, beta]),
 };

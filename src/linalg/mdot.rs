@@ -5,7 +5,7 @@
 
 use super::mdot_reduce;
 use crate::error::Result;
-use crate::gpu::{Binding, BindingKind::*, GpuContext, KernelDesc};
+use crate::gpu::{Binding, GpuContext, KernelDesc};
 
 /// Threads per workgroup (the reduction width).
 pub const THREADS: usize = 256;
@@ -33,26 +33,11 @@ pub const KERNEL: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/linalg/mdot.wgsl"),
     workgroup_size: THREADS as u32,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "x",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "y",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "w",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "partials",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("x"),
+        Binding::read("y"),
+        Binding::read("w"),
+        Binding::read_write("partials"),
     ],
     params: crate::params_layout!("Params", Params, [n_rows, n_cols, per_thread, n_groups]),
 };

@@ -2,7 +2,7 @@
 //! per-workgroup partials. GPU kernel `shaders/linalg/mdot_reduce.wgsl`; CPU twin [`cpu`].
 
 use super::mdot::{tree, THREADS};
-use crate::gpu::{Binding, BindingKind::*, KernelDesc};
+use crate::gpu::{Binding, KernelDesc};
 
 /// Params of `mdot_reduce.wgsl`.
 #[repr(C)]
@@ -25,18 +25,9 @@ pub const KERNEL: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/linalg/mdot_reduce.wgsl"),
     workgroup_size: THREADS as u32,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "partials",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "out",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("partials"),
+        Binding::read_write("out"),
     ],
     params: crate::params_layout!("Params", Params, [n_groups, n_cols, _pad0, _pad1]),
 };

@@ -3,7 +3,7 @@
 //! Blocks are row-major: `X[j, c] = x[j * n_cols + c]`.
 
 use crate::error::Result;
-use crate::gpu::{Binding, BindingKind::*, GpuContext, KernelDesc};
+use crate::gpu::{Binding, GpuContext, KernelDesc};
 use rayon::prelude::*;
 
 /// Most vectors per block.
@@ -30,30 +30,12 @@ pub const KERNEL: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/linalg/spmm.wgsl"),
     workgroup_size: 64,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "row_ptr",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "col",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "val",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "x",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "y",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("row_ptr"),
+        Binding::read("col"),
+        Binding::read("val"),
+        Binding::read("x"),
+        Binding::read_write("y"),
     ],
     params: crate::params_layout!("Params", Params, [n_rows, n_cols, _pad0, _pad1]),
 };

@@ -3,7 +3,7 @@
 //! [`Csr::mul_vec`](super::Csr::mul_vec).
 
 use crate::error::Result;
-use crate::gpu::{Binding, BindingKind::*, GpuContext, KernelDesc};
+use crate::gpu::{Binding, GpuContext, KernelDesc};
 
 /// Params of `spmv.wgsl` (`struct Params`).
 #[repr(C)]
@@ -26,30 +26,12 @@ pub const KERNEL: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/linalg/spmv.wgsl"),
     workgroup_size: 64,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "row_ptr",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "col",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "val",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "x",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "y",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("row_ptr"),
+        Binding::read("col"),
+        Binding::read("val"),
+        Binding::read("x"),
+        Binding::read_write("y"),
     ],
     params: crate::params_layout!("Params", Params, [n_rows, _pad0, _pad1, _pad2]),
 };

@@ -6,7 +6,7 @@
 //! (restart-major); `labels` R × #N.
 
 use crate::error::{Error, Result};
-use crate::gpu::{Binding, BindingKind::*, GpuContext, KernelDesc};
+use crate::gpu::{Binding, GpuContext, KernelDesc};
 use rayon::prelude::*;
 
 /// Params shared by both kernels.
@@ -33,26 +33,11 @@ pub const ASSIGN: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/segment/kmeans_assign.wgsl"),
     workgroup_size: 64,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "points",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "centres",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "labels",
-            kind: StorageReadWrite,
-        },
-        Binding {
-            name: "best",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("points"),
+        Binding::read("centres"),
+        Binding::read_write("labels"),
+        Binding::read_write("best"),
     ],
     params: crate::params_layout!("Params", Params, [n_points, d, k, n_restarts]),
 };
@@ -64,26 +49,11 @@ pub const UPDATE: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/segment/kmeans_update.wgsl"),
     workgroup_size: 64,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "points",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "weights",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "labels",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "centres",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("points"),
+        Binding::read("weights"),
+        Binding::read("labels"),
+        Binding::read_write("centres"),
     ],
     params: crate::params_layout!("Params", Params, [n_points, d, k, n_restarts]),
 };

@@ -2,7 +2,7 @@
 //! `out = α·M⁻¹(L x) + β·x + γ·prev`. GPU kernel `shaders/spectral/cheb_step.wgsl`; CPU twin
 //! [`cpu`]. A filter of degree d is d dispatches with the buffers rotating.
 
-use crate::gpu::{Binding, BindingKind::*, KernelDesc};
+use crate::gpu::{Binding, KernelDesc};
 use rayon::prelude::*;
 
 /// Params of `cheb_step.wgsl`.
@@ -26,38 +26,14 @@ pub const KERNEL: KernelDesc = KernelDesc {
     source: include_str!("../../shaders/spectral/cheb_step.wgsl"),
     workgroup_size: 64,
     bindings: &[
-        Binding {
-            name: "params",
-            kind: Uniform,
-        },
-        Binding {
-            name: "row_ptr",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "col",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "val",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "inv_mass",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "x",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "prev",
-            kind: StorageRead,
-        },
-        Binding {
-            name: "out",
-            kind: StorageReadWrite,
-        },
+        Binding::uniform("params"),
+        Binding::read("row_ptr"),
+        Binding::read("col"),
+        Binding::read("val"),
+        Binding::read("inv_mass"),
+        Binding::read("x"),
+        Binding::read("prev"),
+        Binding::read_write("out"),
     ],
     params: crate::params_layout!("Params", Params, [n_rows, alpha, beta, gamma]),
 };
