@@ -245,9 +245,9 @@ fn baked_cmu_poses_match_the_stored_frames_and_rig_to_the_same_skeleton() {
         frames.len(),
         over.join(", ")
     ));
-    // Regression bounds at what the method achieves now (measured: mean 0.0338, worst joint the
-    // chest at 0.089); issue 4's targets are 0.03 and 0.06.
-    assert!(mean <= 0.04 && *wv <= 0.12, "mean {mean}, worst {wj} {wv}");
+    // Issue 4's targets: mean ≤ 0.03, every named joint ≤ 0.06 in every pose (measured: mean
+    // 0.0225, worst joint the spine at 0.056).
+    assert!(mean <= 0.03 && *wv <= 0.06, "mean {mean}, worst {wj} {wv}");
 }
 
 const TINY: &str = "HIERARCHY

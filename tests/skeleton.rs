@@ -168,6 +168,107 @@ fn rig_makehuman_body_against_the_artist_skeleton() {
     check_targets("MakeHuman body", &s, 0.03);
 }
 
+/// A third joint convention on the same body: MakeHuman's Mixamo skeleton (`rig.mixamo.json`,
+/// joint heads at the mean of a joint cube or of listed vertices of `base.obj`). The torso
+/// proportions are a consensus of this, the CMU skeleton and CesiumMan's, so this keeps the
+/// consensus honest (measured: CD-J2J 0.0202, named mean 0.0189).
+#[test]
+fn rig_makehuman_body_against_its_mixamo_skeleton() {
+    let (Some(rig), Some(obj), Some(gt)) = (
+        shared("makehuman/rig.mixamo.json"),
+        shared("makehuman/base.obj"),
+        shared("gt/makehuman_cmu.json"),
+    ) else {
+        report(
+            "SKIPPED rig_makehuman_body_against_its_mixamo_skeleton: ../shared/data is not here",
+        );
+        return;
+    };
+    let (mut verts, mut groups) = (
+        Vec::new(),
+        std::collections::HashMap::<String, Vec<usize>>::new(),
+    );
+    let mut group = String::new();
+    for line in std::fs::read_to_string(obj).unwrap().lines() {
+        let mut it = line.split_whitespace();
+        match it.next() {
+            Some("v") => verts.push(
+                it.take(3)
+                    .map(|x| x.parse::<f64>().unwrap())
+                    .collect::<Vec<_>>(),
+            ),
+            Some("g") | Some("o") => group = it.next().unwrap_or_default().to_string(),
+            Some("f") => groups
+                .entry(group.clone())
+                .or_default()
+                .extend(it.map(|t| t.split('/').next().unwrap().parse::<usize>().unwrap() - 1)),
+            _ => {}
+        }
+    }
+    let bones: serde_json::Value = serde_json::from_slice(&std::fs::read(rig).unwrap()).unwrap();
+    let bones = bones["bones"].as_object().unwrap();
+    let head = |b: &serde_json::Value| -> [f64; 3] {
+        let h = &b["head"];
+        let mut idx: Vec<usize> = match h["strategy"].as_str().unwrap() {
+            "CUBE" => groups[h["cube_name"].as_str().unwrap()].clone(),
+            _ => serde_json::from_value(h["vertex_indices"].clone()).unwrap(),
+        };
+        idx.sort_unstable();
+        idx.dedup();
+        let mut p = [0.0; 3];
+        for &i in &idx {
+            for k in 0..3 {
+                p[k] += verts[i][k] / idx.len() as f64;
+            }
+        }
+        p
+    };
+    // Body joints only (no fingers), parents first.
+    let keep: Vec<&String> = bones
+        .keys()
+        .filter(|n| {
+            !["Index", "Middle", "Pinky", "Ring", "Thumb"]
+                .iter()
+                .any(|f| n.contains(f))
+        })
+        .collect();
+    let mut order: Vec<&String> = Vec::new();
+    while order.len() < keep.len() {
+        for n in &keep {
+            let parent = bones[n.as_str()]["parent"].as_str();
+            let ready = parent.is_none_or(|p| {
+                !keep.iter().any(|k| k.as_str() == p) || order.iter().any(|o| o.as_str() == p)
+            });
+            if ready && !order.contains(n) {
+                order.push(n);
+            }
+        }
+    }
+    let joints: Vec<serde_json::Value> = order
+        .iter()
+        .map(|n| {
+            let parent = bones[n.as_str()]["parent"].as_str();
+            serde_json::json!({
+                "name": n,
+                "canonical": canonical_name(n),
+                "parent": parent.and_then(|p| order.iter().position(|o| o.as_str() == p)).map_or(-1, |i| i as i64),
+                "position": head(&bones[n.as_str()]),
+            })
+        })
+        .collect();
+    let mut reference: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(gt).unwrap()).unwrap();
+    reference["joints"] = serde_json::Value::Array(joints);
+    reference["poses"] = serde_json::Value::Array(vec![]);
+    reference["weights"] = serde_json::json!({});
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("makehuman_mixamo.json");
+    std::fs::write(&path, reference.to_string()).unwrap();
+    let s = rig_and_eval(&data("makehuman-base.obj"), &path);
+    check_targets("MakeHuman body (Mixamo skeleton)", &s, 0.025);
+    assert!(s["named_mean"].as_f64().unwrap() <= 0.025, "{s}");
+}
+
 #[test]
 fn a_fox_is_refused_as_not_a_humanoid_and_nothing_is_written() {
     let dir = tempfile::tempdir().unwrap();
@@ -284,14 +385,17 @@ fn rig_gt_poses(file: &str) -> Option<Vec<(f64, f64, f64, Vec<(String, Option<us
     Some(out)
 }
 
-/// Pose invariance on the gt files' skinned frames (8 per character). Issue 4 asks for ≤ 0.03
-/// mean and ≤ 0.06 per joint on ≥ 20 MakeHuman poses; the bounds here are what the method
-/// achieves now (measured over the 16 frames: CD-J2J ≤ 0.031, mean ≤ 0.039, worst joint 0.101 —
-/// CesiumMan's left upper arm in frame 2; on the MakeHuman body 0.088, the chest, whose
-/// placement conventions differ between the two artists), so a regression fails.
+/// Pose invariance on the gt files' skinned frames (8 per character). On the MakeHuman body the
+/// bounds are issue 4's pose targets (measured: CD-J2J ≤ 0.027, mean ≤ 0.025, worst joint
+/// 0.058); on CesiumMan they are regression bounds at what the method achieves (CD-J2J ≤ 0.029,
+/// mean ≤ 0.039, worst joint 0.113: its chest, which this artist puts far higher than the other
+/// two conventions the torso proportions follow).
 #[test]
 fn posed_characters_rig_to_the_same_topology_and_places() {
-    for file in ["CesiumMan.json", "makehuman_cmu.json"] {
+    for (file, bounds) in [
+        ("CesiumMan.json", (0.035, 0.04, 0.12)),
+        ("makehuman_cmu.json", (0.03, 0.03, 0.06)),
+    ] {
         let Some(frames) = rig_gt_poses(file) else {
             report(&format!("SKIPPED posed_characters_rig_to_the_same_topology_and_places ({file}): ../shared/data/gt is not here"));
             continue;
@@ -307,7 +411,7 @@ fn posed_characters_rig_to_the_same_topology_and_places() {
             frames.len()
         ));
         assert!(
-            j2j <= 0.035 && mean <= 0.04 && max <= 0.12,
+            j2j <= bounds.0 && mean <= bounds.1 && max <= bounds.2,
             "{file}: {j2j} {mean} {max}"
         );
     }

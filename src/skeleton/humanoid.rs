@@ -16,8 +16,9 @@
 //!    its geodesic length from the torso.
 //! 5. **Joints** at the centres of the cut loops between adjacent segments (shoulder, elbow,
 //!    wrist, hip, knee, ankle, neck), which lie on the limb's axis; hips, spine, chest, head,
-//!    shoulders (clavicles) and toes by fixed proportions between those; any joint outside the
-//!    volume is pushed to the middle of the body along the inward normal.
+//!    shoulders (clavicles) and toes by proportions in the torso's own frame (the consensus of
+//!    three artist conventions, see the constants below); any joint outside the volume is
+//!    pushed to the middle of the body along the inward normal.
 //! 6. **Confidence** from what a humanoid must satisfy (left/right limbs of similar length, legs
 //!    at least as long as arms, a toe direction), so non-humanoid input is reported rather than
 //!    rigged into nonsense.
@@ -38,8 +39,12 @@ pub struct HumanoidParams {
     pub max_iter: usize,
     /// A limb ends where its cross-section grows past this multiple of its median.
     pub root_jump: f64,
-    /// Elbow and knee: this fraction of the way from wrist/ankle level to the limb's root.
-    pub mid_fraction: f64,
+    /// Elbow: this fraction of the way from the wrist's level to the arm's root (in geodesic
+    /// distance from the hand).
+    pub elbow_at: f64,
+    /// Knee: this fraction of the way from the ankle's level to the leg's root. All three
+    /// reference skeletons put the knee below the midpoint (0.42 fits them).
+    pub knee_at: f64,
 }
 
 impl Default for HumanoidParams {
@@ -48,10 +53,32 @@ impl Default for HumanoidParams {
             d: 8,
             max_iter: 100,
             root_jump: 1.8,
-            mid_fraction: 0.5,
+            elbow_at: 0.5,
+            knee_at: 0.42,
         }
     }
 }
+
+// Torso and leg proportions: the consensus of three artist conventions measured on the
+// reference rigs (CesiumMan's skeleton, and the MakeHuman body's CMU and Mixamo skeletons; the
+// table is in ARCHITECTURE.md). Lengths are fractions of the pelvis-to-neck length.
+/// The hip joints sit this many times farther apart than the centres of the thighs' cross-
+/// sections where they leave the torso (artists: 1.5-1.7x).
+const HIP_SPREAD: f64 = 1.5;
+/// The pelvis (hips) joint sits this far above the midpoint of the hip joints (0.05-0.14).
+const PELVIS_RISE: f64 = 0.1;
+/// Spine: the centre of the torso's cross-section this far from the hips towards the neck.
+const SPINE_AT: f64 = 0.2;
+/// Chest: this far along the hips-to-neck line (artists: 0.40, 0.43, 0.86).
+const CHEST_AT: f64 = 0.45;
+/// Head: this far from the neck to the crown (artists: 0.14, 0.22, 0.40).
+const HEAD_AT: f64 = 0.25;
+/// Clavicle (shoulder) joints: this far from the neck towards the arm's root, ...
+const CLAVICLE_ALONG: f64 = 0.25;
+/// ... then this far down the torso axis ...
+const CLAVICLE_DROP: f64 = 0.08;
+/// ... and this far to the front.
+const CLAVICLE_FRONT: f64 = 0.06;
 
 /// Stage-1 segment ids.
 pub const SEGMENTS: [&str; 6] = [
@@ -472,7 +499,8 @@ pub fn rig(
                     p.root_jump,
                 ) {
                     Some((t_root, c)) => {
-                        let t_mid = t_end + p.mid_fraction * (t_root - t_end);
+                        let f = if limb >= 4 { p.knee_at } else { p.elbow_at };
+                        let t_mid = t_end + f * (t_root - t_end);
                         let (l, m) = contour(positions, triangles, field, t_mid);
                         (Some(c), (l > 0.0).then_some(m))
                     }
@@ -494,19 +522,61 @@ pub fn rig(
     let tip = |i: usize| v3(positions[extremities[i]]);
     let l_sh = get(0, 0, neck);
     let r_sh = get(1, 0, neck);
-    let l_hip = get(2, 0, mid_feet + 0.5 * height * up);
-    let r_hip = get(3, 0, mid_feet + 0.5 * height * up);
-    let hips = 0.5 * (l_hip + r_hip);
+    let l_hip_cut = get(2, 0, mid_feet + 0.5 * height * up);
+    let r_hip_cut = get(3, 0, mid_feet + 0.5 * height * up);
     let lerp = |a: DVec3, b: DVec3, t: f64| a + t * (b - a);
+    // Torso proportions: the consensus of three artist conventions measured on the reference
+    // rigs (CesiumMan's, MakeHuman's CMU and Mixamo skeletons; ARCHITECTURE.md has the table).
+    // Lengths are in units of the pelvis-to-neck length, directions in the torso's own frame
+    // (its axis and the facing direction), so they bend with the body in any pose.
+    let pelvis = 0.5 * (l_hip_cut + r_hip_cut);
+    let torso_len = (neck - pelvis).length();
+    let axis = (neck - pelvis).normalize_or(up);
+    let front = (fwd - fwd.dot(axis) * axis).normalize_or(fwd);
+    // The hip joints sit lateral of the thigh's cross-section centre where it leaves the
+    // torso (artists: 1.5-1.7x the spread); the pelvis joint a tenth of the torso above them.
+    let l_hip = pelvis + HIP_SPREAD * (l_hip_cut - pelvis);
+    let r_hip = pelvis + HIP_SPREAD * (r_hip_cut - pelvis);
+    let hips = pelvis + PELVIS_RISE * torso_len * axis;
     let l_ankle = get(2, 2, lerp(l_hip, tip(3), 0.9));
     let r_ankle = get(3, 2, lerp(r_hip, tip(4), 0.9));
+    // The head joint: a quarter of the way from the neck to the crown (the head segment's
+    // vertex farthest from the neck; the GPS extremity can be the chin or the face).
+    let crown = (0..n)
+        .filter(|&v| segment[v] == HEAD)
+        .map(|v| v3(positions[v]))
+        .max_by(|a, b| {
+            (*a - neck)
+                .length_squared()
+                .total_cmp(&(*b - neck).length_squared())
+        })
+        .unwrap_or_else(|| tip(0));
+    let torso_field: Vec<f64> = (0..n)
+        .map(|v| {
+            if segment[v] == TORSO {
+                (v3(positions[v]) - hips).dot(axis) / torso_len
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect();
+    // The centre of the torso's cross-section at a height, on the line when there is none.
+    let medial = |t: f64| match contour(positions, triangles, &torso_field, t) {
+        (l, c) if l > 0.0 => c,
+        _ => lerp(hips, neck, t),
+    };
+    // Clavicles start beside the neck, a little below and in front of it.
+    let clavicle = |arm_root: DVec3| {
+        lerp(neck, arm_root, CLAVICLE_ALONG) - CLAVICLE_DROP * torso_len * axis
+            + CLAVICLE_FRONT * torso_len * front
+    };
     let named: Vec<(&str, Option<&str>, DVec3)> = vec![
         ("hips", None, hips),
-        ("spine", Some("hips"), lerp(hips, neck, 0.3)),
-        ("chest", Some("spine"), lerp(hips, neck, 0.65)),
+        ("spine", Some("hips"), medial(SPINE_AT)),
+        ("chest", Some("spine"), lerp(hips, neck, CHEST_AT)),
         ("neck", Some("chest"), neck),
-        ("head", Some("neck"), lerp(neck, tip(0), 0.3)),
-        ("left_shoulder", Some("chest"), lerp(neck, l_sh, 0.3)),
+        ("head", Some("neck"), lerp(neck, crown, HEAD_AT)),
+        ("left_shoulder", Some("chest"), clavicle(l_sh)),
         ("left_upper_arm", Some("left_shoulder"), l_sh),
         (
             "left_lower_arm",
@@ -518,7 +588,7 @@ pub fn rig(
             Some("left_lower_arm"),
             get(0, 2, lerp(l_sh, tip(1), 0.8)),
         ),
-        ("right_shoulder", Some("chest"), lerp(neck, r_sh, 0.3)),
+        ("right_shoulder", Some("chest"), clavicle(r_sh)),
         ("right_upper_arm", Some("right_shoulder"), r_sh),
         (
             "right_lower_arm",
