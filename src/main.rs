@@ -292,10 +292,10 @@ fn run(cli: Cli) -> Result<()> {
             reference,
             json,
         } => {
-            use autorig::skeleton::eval::{evaluate, load_rig};
+            use autorig::skeleton::eval::{evaluate_rigs, load_rig};
             let p = load_rig(pred)?;
             let r = load_rig(reference)?;
-            let s = evaluate(&p.skeleton, &r);
+            let s = evaluate_rigs(&p, &r);
             if *json {
                 emit(&format!("{}\n", serde_json::to_string_pretty(&s)?))?;
             } else {
@@ -323,6 +323,19 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 if let Some(f) = s.inside_fraction {
                     t += &format!("  inside      {:.0}% of predicted joints\n", 100.0 * f);
+                }
+                match &s.skin {
+                    Some(k) => {
+                        t += &format!(
+                            "  skinning    L1 {:.4} per vertex, influence precision {:.3} / recall {:.3} (weights ≥ {}, joints matched by {}, {} vertices)\n",
+                            k.l1_mean, k.precision, k.recall, k.threshold, k.matched_by, k.vertices
+                        );
+                    }
+                    None => match (p.weights.is_some(), r.weights.is_some()) {
+                        (true, true) => t += "  skinning    not scored: the two skeletons share neither joint names nor canonical names\n",
+                        (true, false) | (false, true) => t += "  skinning    not scored: only one of the two rigs has weights\n",
+                        (false, false) => {}
+                    },
                 }
                 emit(&t)?;
             }

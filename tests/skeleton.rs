@@ -31,6 +31,7 @@ fn metrics_are_zero_on_identical_skeletons_and_scale_with_a_shift() {
         skeleton: chain([0.0; 3]),
         mesh: None,
         bbox_max_dim: Some(4.0),
+        weights: None,
     };
     let same = evaluate(&chain([0.0; 3]), &reference);
     assert_eq!(
@@ -269,6 +270,89 @@ fn rig_makehuman_body_against_its_mixamo_skeleton() {
     assert!(s["named_mean"].as_f64().unwrap() <= 0.025, "{s}");
 }
 
+/// Skinning scores of `autorig eval`: zero against itself, the exact L1 of a known change, and
+/// joint matching by canonical name when the names differ.
+#[test]
+fn eval_scores_skinning_weights() {
+    let Some(gt) = shared("gt/makehuman_cmu.json") else {
+        report("SKIPPED eval_scores_skinning_weights: ../shared/data/gt is not here");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let score = |pred: &std::path::Path| -> serde_json::Value {
+        let (code, json, err) = autorig(&[
+            "eval",
+            pred.to_str().unwrap(),
+            gt.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        serde_json::from_str::<serde_json::Value>(&json).unwrap()["skin"].clone()
+    };
+    let same = score(&gt);
+    assert_eq!(same["matched_by"], "name");
+    assert_eq!(same["l1_mean"].as_f64(), Some(0.0));
+    assert_eq!(same["precision"].as_f64(), Some(1.0));
+    assert_eq!(same["recall"].as_f64(), Some(1.0));
+
+    // Every vertex bound to the root alone: L1 = 2 (1 − w_root) per vertex.
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&gt).unwrap()).unwrap();
+    let nv = v["vertices"].as_array().unwrap().len();
+    let root = v["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .position(|j| j["parent"] == -1)
+        .unwrap();
+    let (mut expected, mut rooted_prec) = (0.0, 0usize);
+    let mut rooted = serde_json::Map::new();
+    for i in 0..nv {
+        let w_root: f64 = v["weights"][i.to_string()]
+            .as_array()
+            .map(|l| {
+                l.iter()
+                    .filter(|p| p[0] == root)
+                    .map(|p| p[1].as_f64().unwrap())
+                    .sum()
+            })
+            .unwrap_or(0.0);
+        let total: f64 = v["weights"][i.to_string()]
+            .as_array()
+            .map(|l| l.iter().map(|p| p[1].as_f64().unwrap()).sum())
+            .unwrap_or(0.0);
+        expected += (1.0 - w_root) + (total - w_root);
+        rooted_prec += (w_root >= 0.01) as usize;
+        rooted.insert(i.to_string(), serde_json::json!([[root, 1.0]]));
+    }
+    expected /= nv as f64;
+    let mut r = v.clone();
+    r["weights"] = serde_json::Value::Object(rooted);
+    let p = dir.path().join("rooted.json");
+    std::fs::write(&p, r.to_string()).unwrap();
+    let rooted = score(&p);
+    let l1 = rooted["l1_mean"].as_f64().unwrap();
+    assert!((l1 - expected).abs() < 1e-4, "{l1} vs {expected}");
+    let precision = rooted["precision"].as_f64().unwrap();
+    // (A weight of exactly 0.01 is just below it in f32: allow a vertex or two.)
+    assert!(
+        (precision - rooted_prec as f64 / nv as f64).abs() <= 2.0 / nv as f64,
+        "{precision} vs {rooted_prec}/{nv}"
+    );
+    assert!(rooted["recall"].as_f64().unwrap() < 0.5);
+
+    // Other joint names, same canonical names and weights: matched by canonical name, L1 0.
+    for j in v["joints"].as_array_mut().unwrap() {
+        let name = format!("other:{}", j["name"].as_str().unwrap());
+        j["name"] = serde_json::Value::String(name);
+    }
+    let p = dir.path().join("renamed.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let renamed = score(&p);
+    assert_eq!(renamed["matched_by"], "canonical");
+    assert!(renamed["l1_mean"].as_f64().unwrap() < 1e-6, "{renamed}");
+    report(&format!("eval skinning: all weights on the root scores L1 {l1:.4} (expected {expected:.4}), recall {}", rooted["recall"]));
+}
+
 #[test]
 fn a_fox_is_refused_as_not_a_humanoid_and_nothing_is_written() {
     let dir = tempfile::tempdir().unwrap();
@@ -367,6 +451,7 @@ fn rig_gt_poses(file: &str) -> Option<Vec<(f64, f64, f64, Vec<(String, Option<us
             },
             mesh: Some((verts, tris.clone())),
             bbox_max_dim: gt["bbox_max_dim"].as_f64(),
+            weights: None,
         };
         let s = evaluate(&rig.skeleton, &reference);
         assert_eq!(

@@ -9,9 +9,13 @@
 //! - **CD-B2B**: the same between points sampled along the bones (spacing 1/200 of the
 //!   normalising length) and the other skeleton's bones.
 //!
-//! Besides: the error of every canonical joint present in both, and the fraction of predicted
+//! Besides: the error of every canonical joint present in both, the fraction of predicted
 //! joints inside the reference mesh (generalised winding number > ½, which tolerates the holes
-//! and separate parts of real characters).
+//! and separate parts of real characters), and, when both rigs carry weights
+//! ([`evaluate_rigs`]), the skinning scores: per-vertex L1 distance between the weight vectors
+//! and influence precision/recall ([`SkinScores`]). Vertices correspond by nearest position;
+//! joints by name when the skeletons share their names, else by canonical name (each joint's
+//! weight counted for its nearest canonical ancestor-or-self).
 
 use super::{Joint, Skeleton};
 use crate::error::{Error, Result};
@@ -30,7 +34,13 @@ pub struct Rig {
     pub mesh: Option<BindMesh>,
     /// The normalising length; computed from the mesh when the file does not state it.
     pub bbox_max_dim: Option<f64>,
+    /// Skinning weights per mesh vertex, when the file has them: (joint index into
+    /// `skeleton.joints`, weight) pairs.
+    pub weights: Option<Weights>,
 }
+
+/// Skinning weights: for each vertex, its (joint index, weight) pairs.
+pub type Weights = Vec<Vec<(u32, f32)>>;
 
 #[derive(serde::Deserialize)]
 struct RigJson {
@@ -41,6 +51,9 @@ struct RigJson {
     triangles: Option<Vec<[u32; 3]>>,
     #[serde(default)]
     bbox_max_dim: Option<f64>,
+    /// `{"<vertex>": [[joint, weight], ...]}` as in `../shared/data/gt`.
+    #[serde(default)]
+    weights: Option<std::collections::BTreeMap<String, Vec<(u32, f32)>>>,
 }
 
 /// Reads a rig: a skeleton JSON (`autorig rig --skeleton-json`, or the ground-truth files of
@@ -69,10 +82,32 @@ pub fn load_rig(path: &Path) -> Result<Rig> {
                     )));
                 }
             }
+            let nv = r.vertices.as_ref().map_or(0, Vec::len);
+            let weights = match r.weights {
+                Some(map) if !map.is_empty() => {
+                    let mut w = vec![Vec::new(); nv];
+                    for (v, list) in map {
+                        let i: usize = v
+                            .parse()
+                            .ok()
+                            .filter(|&i| i < nv)
+                            .ok_or_else(|| parse(format!("weights for vertex '{v}', which the file does not have ({nv} vertices)")))?;
+                        if let Some((j, _)) =
+                            list.iter().find(|(j, _)| *j as usize >= r.joints.len())
+                        {
+                            return Err(parse(format!("vertex {i} is weighted to joint {j}, which does not exist ({} joints)", r.joints.len())));
+                        }
+                        w[i] = list;
+                    }
+                    Some(w)
+                }
+                _ => None,
+            };
             Rig {
                 skeleton: Skeleton { joints: r.joints },
                 mesh: r.vertices.zip(r.triangles),
                 bbox_max_dim: r.bbox_max_dim,
+                weights,
             }
         }
         "glb" | "gltf" => load_gltf_rig(path)?,
@@ -91,7 +126,7 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
         path: path.to_path_buf(),
         message: m,
     };
-    let (doc, _buffers, _) =
+    let (doc, buffers, _) =
         gltf::import(path).map_err(|e| parse(format!("cannot read glTF: {e}")))?;
     let skin = doc
         .skins()
@@ -176,10 +211,49 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
     let mesh = crate::mesh::Mesh::load(path)?;
     let (lo, hi) = mesh.bounding_box();
     let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
+    // JOINTS_0 / WEIGHTS_0 of the primitives skinned by this skin, in the loader's vertex order.
+    let mut per_part: Vec<Option<Weights>> = Vec::new();
+    for part in &mesh.source.parts {
+        let prim = part
+            .node
+            .and_then(|nd| doc.nodes().nth(nd))
+            .filter(|nd| nd.skin().is_some_and(|s| s.index() == skin.index()))
+            .zip(part.mesh.zip(part.primitive))
+            .and_then(|(_, (m, p))| doc.meshes().nth(m)?.primitives().nth(p));
+        let w = prim.and_then(|prim| {
+            let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+            let js: Vec<[u16; 4]> = reader.read_joints(0)?.into_u16().collect();
+            let ws: Vec<[f32; 4]> = reader.read_weights(0)?.into_f32().collect();
+            (js.len() == part.vertices && ws.len() == part.vertices).then(|| {
+                js.iter()
+                    .zip(&ws)
+                    .map(|(j, w)| {
+                        (0..4)
+                            .filter(|&k| w[k] > 0.0 && (j[k] as usize) < joint_nodes.len())
+                            .map(|k| (remap[j[k] as usize] as u32, w[k]))
+                            .collect()
+                    })
+                    .collect()
+            })
+        });
+        per_part.push(w);
+    }
+    let weights = per_part.iter().any(Option::is_some).then(|| {
+        mesh.origins
+            .iter()
+            .map(|o| {
+                per_part[o.part as usize]
+                    .as_ref()
+                    .map(|w| w[o.index as usize].clone())
+                    .unwrap_or_default()
+            })
+            .collect()
+    });
     Ok(Rig {
         skeleton: Skeleton { joints },
         mesh: Some((mesh.positions, mesh.triangles)),
         bbox_max_dim: Some(dim),
+        weights,
     })
 }
 
@@ -275,6 +349,179 @@ pub struct Scores {
     pub missing: Vec<String>,
     /// Fraction of predicted joints inside the reference mesh (None without a mesh).
     pub inside_fraction: Option<f64>,
+    /// Skinning scores, when both rigs have weights and meshes ([`evaluate_rigs`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub skin: Option<SkinScores>,
+}
+
+/// How close predicted skinning weights are to the reference's.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct SkinScores {
+    /// How joints were matched: `"name"` when the two skeletons have the same joint names
+    /// (a rig made with `--skeleton`), else `"canonical"`: every joint's weight goes to its
+    /// nearest ancestor-or-self with a canonical name, and those are compared.
+    pub matched_by: String,
+    /// Reference vertices compared (each with the nearest predicted vertex).
+    pub vertices: usize,
+    /// Farthest vertex correspondence, divided by the normalising length (0 on the same mesh).
+    pub max_vertex_offset: f64,
+    /// Mean over vertices of Σ_joints |w_pred − w_ref| (0 = identical, 2 = disjoint).
+    pub l1_mean: f64,
+    /// Influence precision: of the (vertex, joint) pairs with predicted weight ≥ `threshold`,
+    /// the fraction that also have reference weight ≥ `threshold`.
+    pub precision: f64,
+    /// Influence recall: of the reference pairs ≥ `threshold`, the fraction predicted.
+    pub recall: f64,
+    /// The influence threshold.
+    pub threshold: f64,
+}
+
+/// Weight below which a joint does not count as an influence in [`SkinScores`].
+pub const INFLUENCE_THRESHOLD: f64 = 0.01;
+
+/// [`evaluate`] plus the skinning scores when both rigs carry weights and meshes.
+pub fn evaluate_rigs(pred: &Rig, reference: &Rig) -> Scores {
+    let mut s = evaluate(&pred.skeleton, reference);
+    s.skin = skin_scores(pred, reference, s.bbox_max_dim);
+    s
+}
+
+/// Per joint, the group it is compared in: its own index when matching by name, else its nearest
+/// canonical ancestor-or-self (`groups` names them).
+fn joint_groups(sk: &Skeleton, by_name: bool, groups: &mut Vec<String>) -> Vec<usize> {
+    let id = |g: &str, groups: &mut Vec<String>| match groups.iter().position(|x| x == g) {
+        Some(i) => i,
+        None => {
+            groups.push(g.to_string());
+            groups.len() - 1
+        }
+    };
+    (0..sk.joints.len())
+        .map(|i| {
+            if by_name {
+                return id(&sk.joints[i].name, groups);
+            }
+            let mut k = Some(i);
+            while let Some(j) = k {
+                if let Some(c) = &sk.joints[j].canonical {
+                    return id(c, groups);
+                }
+                k = sk.joints[j].parent;
+            }
+            id("(no canonical ancestor)", groups)
+        })
+        .collect()
+}
+
+fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
+    let (pw, rw) = (pred.weights.as_ref()?, reference.weights.as_ref()?);
+    let (pv, rv) = (&pred.mesh.as_ref()?.0, &reference.mesh.as_ref()?.0);
+    if pw.len() != pv.len() || rw.len() != rv.len() || pv.is_empty() || rv.is_empty() {
+        return None;
+    }
+    fn names(s: &Skeleton) -> Vec<&str> {
+        let mut v: Vec<&str> = s.joints.iter().map(|j| j.name.as_str()).collect();
+        v.sort_unstable();
+        v
+    }
+    let by_name = names(&pred.skeleton) == names(&reference.skeleton);
+    let has_canonical = |s: &Skeleton| s.joints.iter().any(|j| j.canonical.is_some());
+    let comparable =
+        by_name || (has_canonical(&pred.skeleton) && has_canonical(&reference.skeleton));
+    if !comparable {
+        return None;
+    }
+    let mut groups = Vec::new();
+    let gp = joint_groups(&pred.skeleton, by_name, &mut groups);
+    let gr = joint_groups(&reference.skeleton, by_name, &mut groups);
+    let near = nearest_vertices(rv, pv);
+    let norm = if dim > 0.0 { dim } else { 1.0 };
+    let (mut l1, mut offset) = (0.0, 0f64);
+    let (mut both, mut npred, mut nref) = (0usize, 0usize, 0usize);
+    let t = INFLUENCE_THRESHOLD;
+    let mut a = vec![0f64; groups.len()];
+    let mut b = vec![0f64; groups.len()];
+    for (r, &p) in near.iter().enumerate() {
+        offset = offset.max(dist(rv[r], pv[p]) / norm);
+        a.iter_mut().for_each(|x| *x = 0.0);
+        b.iter_mut().for_each(|x| *x = 0.0);
+        for &(j, w) in &pw[p] {
+            a[gp[j as usize]] += w as f64;
+        }
+        for &(j, w) in &rw[r] {
+            b[gr[j as usize]] += w as f64;
+        }
+        for (x, y) in a.iter().zip(&b) {
+            l1 += (x - y).abs();
+            npred += (*x >= t) as usize;
+            nref += (*y >= t) as usize;
+            both += (*x >= t && *y >= t) as usize;
+        }
+    }
+    let ratio = |k: usize, n: usize| if n > 0 { k as f64 / n as f64 } else { 1.0 };
+    Some(SkinScores {
+        matched_by: if by_name { "name" } else { "canonical" }.into(),
+        vertices: rv.len(),
+        max_vertex_offset: offset,
+        l1_mean: l1 / rv.len() as f64,
+        precision: ratio(both, npred),
+        recall: ratio(both, nref),
+        threshold: t,
+    })
+}
+
+/// For every point of `from`, the index of the nearest point of `to` (a uniform grid over `to`;
+/// identical meshes map to themselves).
+pub fn nearest_vertices(from: &[[f32; 3]], to: &[[f32; 3]]) -> Vec<usize> {
+    if from.len() == to.len() && from.iter().zip(to).all(|(a, b)| a == b) {
+        return (0..from.len()).collect();
+    }
+    let (lo, hi) = crate::mesh::bounding_box(to);
+    let extent = (0..3)
+        .map(|a| (hi[a] - lo[a]) as f64)
+        .fold(0.0, f64::max)
+        .max(1e-30);
+    let cells = (to.len() as f64).cbrt().ceil().clamp(1.0, 256.0) as i64;
+    let h = extent / cells as f64;
+    let key = |p: [f32; 3]| -> [i64; 3] {
+        [0, 1, 2].map(|a| (((p[a] - lo[a]) as f64 / h).floor() as i64).clamp(0, cells - 1))
+    };
+    let mut grid: std::collections::HashMap<[i64; 3], Vec<usize>> = Default::default();
+    for (i, &p) in to.iter().enumerate() {
+        grid.entry(key(p)).or_default().push(i);
+    }
+    from.iter()
+        .map(|&p| {
+            let c = key(p);
+            let (mut best, mut bd) = (0usize, f64::INFINITY);
+            for ring in 0..=cells {
+                // Everything within `ring - 1` cells has been seen; stop once the best found
+                // is nearer than any unseen cell can be.
+                if bd.is_finite() && bd <= ((ring - 1).max(0) as f64 * h).powi(2) {
+                    break;
+                }
+                for dx in -ring..=ring {
+                    for dy in -ring..=ring {
+                        for dz in -ring..=ring {
+                            if dx.abs().max(dy.abs()).max(dz.abs()) != ring {
+                                continue;
+                            }
+                            let Some(list) = grid.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) else {
+                                continue;
+                            };
+                            for &i in list {
+                                let d = dist(p, to[i]).powi(2);
+                                if d < bd {
+                                    (best, bd) = (i, d);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            best
+        })
+        .collect()
 }
 
 fn dist(a: [f32; 3], b: [f32; 3]) -> f64 {
@@ -417,5 +664,6 @@ pub fn evaluate(pred: &Skeleton, reference: &Rig) -> Scores {
         named_max,
         missing,
         inside_fraction,
+        skin: None,
     }
 }
