@@ -1,6 +1,7 @@
 //! Sparse matrices and the kernels that the eigensolver and the skinning solver share.
 
 pub mod block_axpy;
+pub mod cholesky;
 pub mod csr;
 pub mod mdot;
 pub mod mdot_reduce;

@@ -12,6 +12,7 @@ pub mod gpu;
 pub mod lanczos;
 
 use crate::error::{Error, Result};
+use crate::linalg::cholesky::Cholesky;
 use crate::linalg::Csr;
 use faer::Mat;
 use lanczos::{KrylovBackend, LanczosInfo, LanczosParams};
@@ -126,94 +127,9 @@ impl NullSpace {
     }
 }
 
-/// A sparse Cholesky factor (faer, AMD ordering) of a symmetric positive definite matrix.
-///
-/// AMD was measured against a geometric nested dissection (median-plane separators from the
-/// vertex positions) on the Armadillo refined to 100k vertices: the dissection's factor had
-/// 3.3× the fill (12.4M against 3.8M entries) and made the solve 1.7× slower, so it was dropped.
-struct Factor {
-    symbolic: faer::sparse::linalg::cholesky::SymbolicCholesky<u32>,
-    values: Vec<f64>,
-}
-
-impl Factor {
-    /// Factorises `a` (full symmetric pattern, CSC = CSR).
-    fn new(a: faer::sparse::SparseColMatRef<'_, u32, f64>) -> Result<Factor> {
-        use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
-        let fail = |what: &str, e: &dyn std::fmt::Debug| {
-            Error::numerical(format!(
-                "Cholesky factorisation of L + εM failed ({what}): {e:?}"
-            ))
-        };
-        let symbolic = factorize_symbolic_cholesky(
-            a.symbolic(),
-            faer::Side::Lower,
-            SymmetricOrdering::Amd,
-            Default::default(),
-        )
-        .map_err(|e| fail("symbolic", &e))?;
-        let mut values = Vec::new();
-        values
-            .try_reserve_exact(symbolic.len_val())
-            .map_err(|_| Error::numerical("not enough memory for the Cholesky factor"))?;
-        values.resize(symbolic.len_val(), 0.0);
-        let par = faer::get_global_parallelism();
-        let mut mem = MemBuffer::try_new(
-            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
-        )
-        .map_err(|_| Error::numerical("not enough memory for the factorisation workspace"))?;
-        symbolic
-            .factorize_numeric_llt(
-                &mut values,
-                a,
-                faer::Side::Lower,
-                Default::default(),
-                par,
-                MemStack::new(&mut mem),
-                Default::default(),
-            )
-            .map_err(|e| fail("numeric", &e))?;
-        Ok(Factor { symbolic, values })
-    }
-
-    /// Solves in place for every column of `rhs`, the columns split across the rayon threads.
-    ///
-    /// Each thread runs faer's *sequential* supernodal solve on its own columns. Measured on 2
-    /// cores at 1M vertices (52.6M-entry factor): one column 0.185 s; two threads with one
-    /// column each 0.212 s; faer's own parallel solve took 3.6 s for 2 columns. A multi-column
-    /// sequential solve amortises the pass over the factor (0.29 s for 2, 0.38 s for 4).
-    fn solve(&self, rhs: faer::MatMut<'_, f64>) {
-        let threads = rayon::current_num_threads().max(1);
-        self.solve_split(rhs, threads);
-    }
-
-    fn solve_split(&self, rhs: faer::MatMut<'_, f64>, threads: usize) {
-        use faer::dyn_stack::{MemBuffer, MemStack};
-        if threads > 1 && rhs.ncols() > 1 {
-            let mid = rhs.ncols() * (threads / 2) / threads;
-            let mid = mid.clamp(1, rhs.ncols() - 1);
-            let (a, b) = rhs.split_at_col_mut(mid);
-            let ta = threads / 2;
-            rayon::join(
-                || self.solve_split(a, ta),
-                || self.solve_split(b, threads - ta),
-            );
-            return;
-        }
-        let par = faer::Par::Seq;
-        let mut mem = MemBuffer::new(
-            self.symbolic
-                .solve_in_place_scratch::<f64>(rhs.ncols(), par),
-        );
-        faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic, &self.values)
-            .solve_in_place_with_conj(faer::Conj::No, rhs, par, MemStack::new(&mut mem));
-    }
-}
-
 /// CPU backend: T = (L + εM)⁻¹ M, M-inner product, vectors on the host in f64.
 struct ShiftInvertCpu<'a> {
-    llt: Factor,
+    llt: Cholesky,
     mass: &'a [f64],
     null: NullSpace,
 }
@@ -418,17 +334,9 @@ pub fn eigs(l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
     let area: f64 = mass.iter().sum();
     let shift = 1e-6 / area.max(1e-300);
     let t = Instant::now();
-    let mut val = l.val.clone();
-    for (i, &mi) in mass.iter().enumerate() {
-        let (c, _) = l.row(i);
-        let k = c.binary_search(&(i as u32)).expect("diagonal stored") + l.row_ptr[i] as usize;
-        val[k] += shift * mi;
-    }
-    // CSR of a symmetric matrix = CSC of the same matrix.
-    let sym = faer::sparse::SymbolicSparseColMatRef::new_checked(n, n, &l.row_ptr, None, &l.col);
-    let a = faer::sparse::SparseColMatRef::new(sym, &val);
-    let llt = Factor::new(a)?;
-    let factor_nnz = llt.values.len();
+    let diag: Vec<f64> = mass.iter().map(|&m| shift * m).collect();
+    let llt = Cholesky::with_diagonal(l, &diag, "L + εM")?;
+    let factor_nnz = llt.nnz();
     let factor_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let mut backend = ShiftInvertCpu { llt, mass, null };
