@@ -26,6 +26,7 @@ pub mod pipeline;
 pub mod rig;
 pub mod segment;
 pub mod skeleton;
+pub mod skin;
 pub mod spectral;
 pub mod spectrum;
 pub mod testing;

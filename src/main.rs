@@ -72,12 +72,13 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Rig a humanoid mesh: a named skeleton inside the body, written as JSON (glTF export comes
-    /// with skinning). Refuses non-humanoid input unless --force.
+    /// Rig a humanoid mesh: a named skeleton inside the body and bone-heat skinning weights,
+    /// written as a skinned glTF (.glb), or the skeleton alone as JSON. Refuses non-humanoid
+    /// input unless --force.
     Rig {
         /// Mesh file.
         mesh: PathBuf,
-        /// Output: .glb (the mesh and the joint tree as glTF nodes) or .json (the skeleton).
+        /// Output: .glb (the mesh skinned to the joint tree) or .json (the skeleton alone).
         #[arg(short, long)]
         output: PathBuf,
         /// Also write the report (checks, confidence, timings) as JSON here.
@@ -93,6 +94,14 @@ enum Command {
         /// report).
         #[arg(long)]
         force: bool,
+        /// Use this skeleton (JSON as in ../shared/data/gt: joints with name, canonical, parent,
+        /// position in the mesh's space) instead of extracting one.
+        #[arg(long, value_name = "FILE")]
+        skeleton: Option<PathBuf>,
+        /// Joint names in the .glb: vrm (default for an extracted skeleton), mixamo, or source
+        /// (the skeleton's own; default with --skeleton).
+        #[arg(long, value_enum)]
+        names: Option<autorig::export::Names>,
     },
     /// Score a skeleton against a reference rig: CD-J2J, CD-J2B, CD-B2B (RigNet, divided by the
     /// reference's bounding-box maximum dimension), per-named-joint error, joints inside.
@@ -240,6 +249,8 @@ fn run(cli: Cli) -> Result<()> {
             method,
             dims,
             force,
+            skeleton,
+            names,
         } => {
             use autorig::output::write_atomic;
             anyhow::ensure!(
@@ -254,6 +265,18 @@ fn run(cli: Cli) -> Result<()> {
                     output.display()
                 ),
             };
+            let given = match skeleton {
+                Some(f) => {
+                    let rig = autorig::skeleton::eval::load_rig(f)?;
+                    Some((rig.skeleton, f.display().to_string()))
+                }
+                None => None,
+            };
+            let names = names.unwrap_or(if given.is_some() {
+                autorig::export::Names::Source
+            } else {
+                autorig::export::Names::Vrm
+            });
             let mesh = Mesh::load(path)?;
             let params = autorig::rig::RigParams {
                 method: *method,
@@ -262,11 +285,19 @@ fn run(cli: Cli) -> Result<()> {
                     ..Default::default()
                 },
                 force: *force,
+                skeleton: given,
             };
             let backend = backend(&cli)?;
-            let r = autorig::rig::rig(path, &mesh, &params, backend.gpu.as_ref())?;
+            let mut r = autorig::rig::rig(path, &mesh, &params, backend.gpu.as_ref())?;
             let bytes = if glb {
-                autorig::export::glb(&r.cleaned.positions, &r.cleaned.triangles, &r.skeleton)
+                let s = autorig::rig::skin(&mut r, &Default::default())?;
+                autorig::export::glb(
+                    &r.cleaned.positions,
+                    &r.cleaned.triangles,
+                    &r.skeleton,
+                    Some(&s.weights),
+                    names,
+                )
             } else {
                 serde_json::to_string_pretty(&r.skeleton)?.into_bytes()
             };
@@ -278,7 +309,17 @@ fn run(cli: Cli) -> Result<()> {
                 let checks = match &r.report.humanoid {
                     Some(h) if h.reasons.is_empty() => format!("confidence {:.2}", h.confidence),
                     Some(h) => format!("confidence {:.2} ({})", h.confidence, h.reasons.join("; ")),
-                    None => "unnamed joints, no humanoid checks (NCV method)".into(),
+                    None if r.report.ncv.is_some() => {
+                        "unnamed joints, no humanoid checks (NCV method)".into()
+                    }
+                    None => "given skeleton".into(),
+                };
+                let checks = match &r.report.skin {
+                    Some(k) => format!(
+                        "{checks}; weights on {} vertices ({} see no bone: nearest-bone heat), solve residual {:.1e}",
+                        k.vertices, k.unseen_vertices + k.zero_vertices, k.relative_residual_max
+                    ),
+                    None => checks,
                 };
                 eprintln!(
                     "{}: {} joints, {checks}",
@@ -330,6 +371,13 @@ fn run(cli: Cli) -> Result<()> {
                             "  skinning    L1 {:.4} per vertex, influence precision {:.3} / recall {:.3} (weights ≥ {}, joints matched by {}, {} vertices)\n",
                             k.l1_mean, k.precision, k.recall, k.threshold, k.matched_by, k.vertices
                         );
+                        let top: Vec<String> = k
+                            .l1_by_joint
+                            .iter()
+                            .take(5)
+                            .map(|(n, x)| format!("{n} {x:.3}"))
+                            .collect();
+                        t += &format!("    largest shares of L1: {}\n", top.join(", "));
                     }
                     None => match (p.weights.is_some(), r.weights.is_some()) {
                         (true, true) => t += "  skinning    not scored: the two skeletons share neither joint names nor canonical names\n",

@@ -29,6 +29,9 @@ pub struct RigParams {
     pub humanoid: HumanoidParams,
     /// Write a rig even when the humanoid checks fail (it is flagged in the report).
     pub force: bool,
+    /// A given skeleton (`--skeleton FILE`: joints in the mesh's space) used instead of
+    /// extracting one; the string names its source for the report.
+    pub skeleton: Option<(Skeleton, String)>,
 }
 
 /// What `autorig rig --report` writes.
@@ -46,6 +49,8 @@ pub struct RigReport {
     pub humanoid: Option<HumanoidReport>,
     /// The NCV method's figures.
     pub ncv: Option<crate::skeleton::ncv_method::NcvReport>,
+    /// The skinning's figures (when weights were computed).
+    pub skin: Option<crate::skin::SkinReport>,
     /// Seconds per step.
     pub timings_s: RigTimings,
 }
@@ -61,6 +66,8 @@ pub struct RigTimings {
     pub eigs: f64,
     /// Segmentation and joints.
     pub skeleton: f64,
+    /// Skinning weights (operators of the whole mesh, heat, solve).
+    pub skin: f64,
 }
 
 /// The rig of a mesh and its report.
@@ -84,6 +91,27 @@ pub fn rig(
     gpu: Option<&crate::gpu::GpuContext>,
 ) -> Result<Rigged> {
     let body = crate::spectrum::main_body(path, mesh)?;
+    if let Some((skeleton, source)) = &p.skeleton {
+        return Ok(Rigged {
+            skeleton: skeleton.clone(),
+            report: RigReport {
+                path: path.display().to_string(),
+                method: format!("given skeleton ({source})"),
+                body_vertices: body.body.positions.len(),
+                vertices: body.cleaned.positions.len(),
+                humanoid: None,
+                ncv: None,
+                skin: None,
+                timings_s: RigTimings {
+                    clean: body.clean_s,
+                    operators: body.operators_s,
+                    ..Default::default()
+                },
+            },
+            segment: vec![0; body.body.positions.len()],
+            cleaned: body.cleaned,
+        });
+    }
     if p.method == Method::Ncv {
         let t = Instant::now();
         let (skeleton, ncv) = crate::skeleton::ncv_method::rig(
@@ -103,11 +131,13 @@ pub fn rig(
                 vertices: body.cleaned.positions.len(),
                 humanoid: None,
                 ncv: Some(ncv),
+                skin: None,
                 timings_s: RigTimings {
                     clean: body.clean_s,
                     operators: body.operators_s,
                     eigs: 0.0,
                     skeleton: t.elapsed().as_secs_f64(),
+                    skin: 0.0,
                 },
             },
             segment: vec![0; body.body.positions.len()],
@@ -163,14 +193,36 @@ pub fn rig(
             vertices: body.cleaned.positions.len(),
             humanoid: Some(h.report),
             ncv: None,
+            skin: None,
             timings_s: RigTimings {
                 clean: body.clean_s,
                 operators: body.operators_s,
                 eigs: eigs_s,
                 skeleton: skeleton_s,
+                skin: 0.0,
             },
         },
         segment: h.segment,
         cleaned: body.cleaned,
     })
+}
+
+/// Bone-heat weights for the rig's skeleton on the whole cleaned mesh (every component, not
+/// only the main body); the report gains the skinning figures.
+pub fn skin(r: &mut Rigged, p: &crate::skin::SkinParams) -> Result<crate::skin::Skinning> {
+    let t = Instant::now();
+    let c = &r.cleaned;
+    let (l, mass, _) = crate::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
+    let s = crate::skin::bone_heat(
+        &c.positions,
+        &c.triangles,
+        &l,
+        &mass,
+        &c.component,
+        &r.skeleton,
+        p,
+    )?;
+    r.report.timings_s.skin = t.elapsed().as_secs_f64();
+    r.report.skin = Some(s.report.clone());
+    Ok(s)
 }

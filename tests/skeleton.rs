@@ -563,10 +563,17 @@ fn rig_writes_a_glb_with_the_joint_tree() {
         scene.nodes().map(|n| (n, glam::Vec3::ZERO)).collect();
     while let Some((node, base)) = stack.pop() {
         let at = base + glam::Vec3::from(node.transform().decomposed().0);
+        let vrm = |j: &autorig::skeleton::Joint| {
+            autorig::export::joint_name(
+                j.canonical.as_deref(),
+                &j.name,
+                autorig::export::Names::Vrm,
+            )
+        };
         if let Some(j) = skel
             .joints
             .iter()
-            .find(|j| Some(j.name.as_str()) == node.name())
+            .find(|j| Some(vrm(j).as_str()) == node.name())
         {
             assert!(
                 (at - glam::Vec3::from(j.position)).length() < 1e-5,
@@ -580,6 +587,17 @@ fn rig_writes_a_glb_with_the_joint_tree() {
             let reader = prim.reader(|b| Some(&buffers[b.index()]));
             assert_eq!(reader.read_positions().unwrap().count(), 2338);
             assert_eq!(reader.read_indices().unwrap().into_u32().count(), 3 * 4672);
+            let skin = node.skin().expect("the mesh is skinned");
+            assert_eq!(skin.joints().count(), skel.joints.len());
+            let weights: Vec<[f32; 4]> = reader.read_weights(0).unwrap().into_f32().collect();
+            assert_eq!(weights.len(), 2338);
+            for w in &weights {
+                let s: f32 = w.iter().sum();
+                assert!(
+                    (s - 1.0).abs() < 1e-6 && w.iter().all(|&x| x >= 0.0),
+                    "{w:?}"
+                );
+            }
         }
         stack.extend(node.children().map(|c| (c, at)));
     }

@@ -108,4 +108,3 @@ impl Cholesky {
             .solve_in_place_with_conj(faer::Conj::No, rhs, par, MemStack::new(&mut mem));
     }
 }
-

@@ -374,6 +374,8 @@ pub struct SkinScores {
     pub recall: f64,
     /// The influence threshold.
     pub threshold: f64,
+    /// Each joint's (or canonical group's) share of `l1_mean`, largest first.
+    pub l1_by_joint: Vec<(String, f64)>,
 }
 
 /// Weight below which a joint does not count as an influence in [`SkinScores`].
@@ -439,6 +441,7 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
     let (mut l1, mut offset) = (0.0, 0f64);
     let (mut both, mut npred, mut nref) = (0usize, 0usize, 0usize);
     let t = INFLUENCE_THRESHOLD;
+    let mut by_group = vec![0f64; groups.len()];
     let mut a = vec![0f64; groups.len()];
     let mut b = vec![0f64; groups.len()];
     for (r, &p) in near.iter().enumerate() {
@@ -451,8 +454,9 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
         for &(j, w) in &rw[r] {
             b[gr[j as usize]] += w as f64;
         }
-        for (x, y) in a.iter().zip(&b) {
+        for (g, (x, y)) in a.iter().zip(&b).enumerate() {
             l1 += (x - y).abs();
+            by_group[g] += (x - y).abs();
             npred += (*x >= t) as usize;
             nref += (*y >= t) as usize;
             both += (*x >= t && *y >= t) as usize;
@@ -467,6 +471,15 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
         precision: ratio(both, npred),
         recall: ratio(both, nref),
         threshold: t,
+        l1_by_joint: {
+            let mut v: Vec<(String, f64)> = groups
+                .iter()
+                .zip(&by_group)
+                .map(|(g, &x)| (g.clone(), x / rv.len() as f64))
+                .collect();
+            v.sort_by(|a, b| b.1.total_cmp(&a.1));
+            v
+        },
     })
 }
 

@@ -1,0 +1,478 @@
+//! Bone-heat skinning weights (Baran & Popović 2007, "Automatic Rigging and Animation of 3D
+//! Characters").
+//!
+//! For every joint j, the weights w_j solve the heat equilibrium
+//!
+//! ```text
+//!     (L + M H) w_j = M H p_j
+//! ```
+//!
+//! on the whole cleaned mesh: L the cotangent stiffness (#V × #V, positive semi-definite), M the
+//! lumped mass (area per vertex), H_ii = 1/d_i² with d_i the distance from vertex i to the nearest
+//! bone *visible* from it, and p_j,i = 1 when that bone is j's (shared equally between bones at the
+//! same distance). This is the paper's (−Δ + H) w = H p with Δ = M⁻¹L, multiplied by M to keep
+//! the matrix symmetric; both terms are dimensionless, so the weights do not depend on the
+//! mesh's scale. A vertex that sees no bone gets H_ii = 0 and takes its weights from its
+//! neighbours by diffusion.
+//!
+//! A joint's bone is the set of segments from it to its children; a leaf joint (hand, head,
+//! toes) gets a segment continuing its parent's direction to where that ray leaves the body
+//! (half the parent bone's length if it never does), so the hand's vertices follow the hand
+//! joint, not the forearm, and the whole head follows the head.
+//!
+//! Visibility: the segment from the vertex to the nearest point of the bone is ray-cast against
+//! the vertex's own connected component through a BVH (`obvhs`); bones are tried nearest first.
+//! Other components do not block (eyes, teeth and helper geometry inside a head would otherwise
+//! hide the head's bone from the head).
+//!
+//! Robustness (where Blender reports "failed to find solution for one or more bones"): a vertex
+//! that sees no bone (a fold such as an eyelid or the gap between fingers, an island with no
+//! bone inside, scanned debris) takes the heat of the nearest bone regardless of visibility
+//! instead of none, so every component has heat and the system is positive definite; such
+//! vertices are counted (`unseen_vertices`, `unseen_components`). Measured with the artist
+//! skeleton on the MakeHuman body (3 085 of 13 380 vertices see no bone, mostly around the eyes,
+//! mouth, fingers and toes): L1 to the artist weights 0.816 with Baran's H = 0 for them, 0.748
+//! with the nearest bone's heat. A vertex whose solved weights all fall below the cut gets
+//! weight 1 on its nearest bone (`zero_vertices`).
+//!
+//! CPU path: one faer sparse Cholesky factorisation of L + MH, then one solve per joint (the
+//! columns split across threads).
+//!
+//! Output: weights below 0.025 dropped and those up to 0.05 faded in (Blender's limits), the
+//! `max_influences` (4) largest per vertex kept, renormalised to sum to 1.
+
+use crate::error::Result;
+use crate::linalg::cholesky::Cholesky;
+use crate::linalg::Csr;
+use crate::skeleton::Skeleton;
+use glam::DVec3;
+use rayon::prelude::*;
+use std::time::Instant;
+
+/// Parameters of [`bone_heat`].
+#[derive(Clone, Debug)]
+pub struct SkinParams {
+    /// Influences kept per vertex (glTF's JOINTS_0/WEIGHTS_0 hold 4).
+    pub max_influences: usize,
+    /// The heat constant c of H = c/d². Baran & Popović use c = 1 with Meyer's Laplacian (ours);
+    /// Blender's Laplacian is half of it, so its c = 1 is our 2 (measured with `--skeleton`,
+    /// L1 to the artist weights, c = 1 / 2 / 4: CesiumMan 0.167 / 0.138 / 0.157, MakeHuman body
+    /// 0.768 / 0.748 / 0.741).
+    pub heat: f64,
+    /// Solved weights below this are dropped ...
+    pub drop_below: f64,
+    /// ... and those up to this fade in linearly (Blender's limits, 0.025 and 0.05).
+    pub fade_below: f64,
+}
+
+impl Default for SkinParams {
+    fn default() -> Self {
+        SkinParams {
+            max_influences: 4,
+            heat: 2.0,
+            drop_below: 0.025,
+            fade_below: 0.05,
+        }
+    }
+}
+
+/// One segment of a joint's bone.
+#[derive(Clone, Copy, Debug)]
+pub struct Segment {
+    /// The joint whose weights this segment attracts.
+    pub joint: usize,
+    /// End points, in the mesh's space.
+    pub a: DVec3,
+    /// Second end point.
+    pub b: DVec3,
+}
+
+/// The bone segments of a skeleton (see the module docs). `exit(origin, direction)` is the
+/// distance along the unit `direction` at which a ray from `origin` leaves the mesh, if it does.
+pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>) -> Vec<Segment> {
+    let js = &skeleton.joints;
+    let p = |i: usize| DVec3::from(js[i].position.map(f64::from));
+    let mut out = Vec::new();
+    for i in 0..js.len() {
+        let children: Vec<usize> = (0..js.len()).filter(|&c| js[c].parent == Some(i)).collect();
+        let mut any = false;
+        for &c in &children {
+            if (p(c) - p(i)).length() > 0.0 {
+                out.push(Segment {
+                    joint: i,
+                    a: p(i),
+                    b: p(c),
+                });
+                any = true;
+            }
+        }
+        if !any {
+            // A leaf (or a joint whose children all sit on it): continue the parent's direction
+            // to where that ray leaves the body (the crown, the finger tips, the toe tips), or
+            // for half the parent bone where it does not.
+            let tail = match js[i].parent {
+                Some(q) if (p(i) - p(q)).length() > 0.0 => {
+                    let dir = (p(i) - p(q)).normalize();
+                    let len = exit(p(i), dir).unwrap_or(0.5 * (p(i) - p(q)).length());
+                    p(i) + len * dir
+                }
+                _ => p(i),
+            };
+            out.push(Segment {
+                joint: i,
+                a: p(i),
+                b: tail,
+            });
+        }
+    }
+    out
+}
+
+/// What the skinning did, for the report.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct SkinReport {
+    /// Joints that received weights, and bone segments used.
+    pub joints: usize,
+    /// Bone segments.
+    pub segments: usize,
+    /// Vertices weighted.
+    pub vertices: usize,
+    /// Connected components of the mesh.
+    pub components: usize,
+    /// Fallback vertices: they see no bone and take the nearest bone's heat instead.
+    pub unseen_vertices: usize,
+    /// Components in which no vertex sees a bone (islands with no bone inside, debris).
+    pub unseen_components: usize,
+    /// Fallback vertices whose solved weights were all below the cut: weight 1 on the nearest
+    /// bone.
+    pub zero_vertices: usize,
+    /// Largest relative residual ‖A w − b‖ / ‖b‖ over the joints' solves.
+    pub relative_residual_max: f64,
+    /// Solver used.
+    pub solver: String,
+    /// Entries of the Cholesky factor.
+    pub factor_nnz: usize,
+    /// Influences per vertex kept, and how many vertices had more before truncation.
+    pub max_influences: usize,
+    /// Vertices whose weights were truncated to `max_influences`.
+    pub truncated_vertices: usize,
+    /// Seconds: visibility and heat, factorisation, solves, truncation.
+    pub timings_s: SkinTimings,
+}
+
+/// Seconds per step of [`bone_heat`].
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct SkinTimings {
+    /// BVH build, nearest visible bone per vertex.
+    pub heat: f64,
+    /// Cholesky factorisation of L + MH.
+    pub factor: f64,
+    /// One solve per joint.
+    pub solve: f64,
+    /// Truncation and renormalisation.
+    pub finish: f64,
+}
+
+/// Per-vertex weights: up to `max_influences` (joint, weight) pairs, weights descending,
+/// summing to 1.
+pub type VertexWeights = Vec<Vec<(u32, f32)>>;
+
+/// Skinning weights and the report.
+#[derive(Clone, Debug)]
+pub struct Skinning {
+    /// #V lists of (joint index into the skeleton, weight).
+    pub weights: VertexWeights,
+    /// Figures.
+    pub report: SkinReport,
+}
+
+fn closest_on_segment(p: DVec3, s: &Segment) -> (f64, DVec3) {
+    let ab = s.b - s.a;
+    let len2 = ab.length_squared();
+    let t = if len2 > 0.0 {
+        ((p - s.a).dot(ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let q = s.a + t * ab;
+    ((p - q).length(), q)
+}
+
+/// The nearest visible bone of every vertex: (heat H_ii, the joints sharing it).
+struct Heat {
+    h: Vec<f64>,
+    joints: Vec<Vec<u32>>,
+    /// Whether the vertex saw its bone (else it took the nearest bone's heat).
+    seen: Vec<bool>,
+}
+
+/// The mesh's triangles in a BVH, for ray casts.
+struct Caster {
+    tris: Vec<obvhs::triangle::Triangle>,
+    /// Connected component of each triangle.
+    part: Vec<u32>,
+    bvh: obvhs::cwbvh::CwBvh,
+}
+
+impl Caster {
+    fn new(positions: &[[f32; 3]], triangles: &[[u32; 3]], component: &[u32]) -> Caster {
+        let tris: Vec<obvhs::triangle::Triangle> = triangles
+            .iter()
+            .map(|t| {
+                let v = |i: u32| glam::Vec3A::from(positions[i as usize]);
+                obvhs::triangle::Triangle {
+                    v0: v(t[0]),
+                    v1: v(t[1]),
+                    v2: v(t[2]),
+                }
+            })
+            .collect();
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &tris,
+            obvhs::BvhBuildParams::fast_build(),
+            &mut std::time::Duration::default(),
+        );
+        let part = triangles.iter().map(|t| component[t[0] as usize]).collect();
+        Caster { tris, part, bvh }
+    }
+
+    /// Whether the open segment (o + t·dir, t in (t0, t1)) misses every triangle of component
+    /// `part`. Other components do not block: eyes, teeth or a joint helper inside a head do
+    /// not hide the head's bone from the head's own surface.
+    fn clear(&self, o: glam::Vec3A, dir: glam::Vec3A, t0: f32, t1: f32, part: u32) -> bool {
+        let ray = obvhs::ray::Ray::new(o, dir, t0, t1);
+        self.bvh.ray_traverse_miss(ray, |r, id| {
+            let k = self.bvh.primitive_indices[id] as usize;
+            if self.part[k] == part {
+                self.tris[k].intersect(r)
+            } else {
+                f32::INFINITY
+            }
+        })
+    }
+
+    /// The nearest hit along the ray, beyond `t0`.
+    fn first_hit(&self, o: glam::Vec3A, dir: glam::Vec3A, t0: f32) -> Option<f32> {
+        let ray = obvhs::ray::Ray::new(o, dir, t0, f32::INFINITY);
+        let mut hit = obvhs::ray::RayHit::none();
+        self.bvh
+            .ray_traverse(ray, &mut hit, |r, id| {
+                self.tris[self.bvh.primitive_indices[id] as usize].intersect(r)
+            })
+            .then_some(hit.t)
+    }
+}
+
+fn visible_heat(
+    positions: &[[f32; 3]],
+    component: &[u32],
+    caster: &Caster,
+    segs: &[Segment],
+    diag: f64,
+) -> Heat {
+    // Rays start and stop this far from their ends, so the vertex's own faces do not count.
+    let eps = 1e-6 * diag;
+    let per_vertex: Vec<(f64, Vec<u32>, bool)> = positions
+        .par_iter()
+        .zip(component)
+        .map(|(&pv, &part)| {
+            let p = DVec3::from(pv.map(f64::from));
+            let mut cand: Vec<(f64, DVec3, u32)> = segs
+                .iter()
+                .map(|s| {
+                    let (d, q) = closest_on_segment(p, s);
+                    (d, q, s.joint as u32)
+                })
+                .collect();
+            cand.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let visible = |d: f64, q: DVec3| -> bool {
+                if d <= 2.0 * eps {
+                    return true;
+                }
+                let dir = ((q - p) / d).as_vec3a();
+                caster.clear(
+                    glam::Vec3A::from(pv),
+                    dir,
+                    eps as f32,
+                    (d - eps) as f32,
+                    part,
+                )
+            };
+            let Some(first) = cand.iter().position(|&(d, q, _)| visible(d, q)) else {
+                // No bone visible (a fold: eyelids, between fingers): the nearest bone's heat.
+                let d = cand[0].0;
+                return (
+                    1.0 / (d * d).max(1e-12 * diag * diag),
+                    vec![cand[0].2],
+                    false,
+                );
+            };
+            let d = cand[first].0;
+            let mut js: Vec<u32> = cand[first..]
+                .iter()
+                .take_while(|c| c.0 <= d * (1.0 + 1e-9) + 1e-300)
+                .filter(|c| visible(c.0, c.1))
+                .map(|c| c.2)
+                .collect();
+            js.sort_unstable();
+            js.dedup();
+            (1.0 / (d * d).max(1e-12 * diag * diag), js, true)
+        })
+        .collect();
+    let mut heat = Heat {
+        h: Vec::with_capacity(positions.len()),
+        joints: Vec::with_capacity(positions.len()),
+        seen: Vec::with_capacity(positions.len()),
+    };
+    for (h, j, s) in per_vertex {
+        heat.h.push(h);
+        heat.joints.push(j);
+        heat.seen.push(s);
+    }
+    heat
+}
+
+/// Bone-heat weights for `skeleton` on the mesh (`positions` #V × 3, `triangles` #F × 3, every
+/// vertex used), with its cotangent stiffness `l` and lumped masses `mass`, and per vertex its
+/// connected component `component` (0-based ids).
+pub fn bone_heat(
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    l: &Csr,
+    mass: &[f64],
+    component: &[u32],
+    skeleton: &Skeleton,
+    p: &SkinParams,
+) -> Result<Skinning> {
+    let n = positions.len();
+    let nj = skeleton.joints.len();
+    let t = Instant::now();
+    let (lo, hi) = crate::mesh::bounding_box(positions);
+    let diag = (0..3)
+        .map(|a| ((hi[a] - lo[a]) as f64).powi(2))
+        .sum::<f64>()
+        .sqrt()
+        .max(1e-30);
+    let caster = Caster::new(positions, triangles, component);
+    let segs = segments(skeleton, |o, dir| {
+        caster
+            .first_hit(o.as_vec3a(), dir.as_vec3a(), (1e-6 * diag) as f32)
+            .map(f64::from)
+    });
+    let heat = visible_heat(positions, component, &caster, &segs, diag);
+    let unseen_vertices = heat.seen.iter().filter(|&&s| !s).count();
+    let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
+    let mut lit = vec![false; ncomp];
+    for (i, &c) in component.iter().enumerate() {
+        lit[c as usize] |= heat.seen[i];
+    }
+    let unseen_components = lit.iter().filter(|&&x| !x).count();
+    let nearest = |i: usize| -> u32 {
+        let q = DVec3::from(positions[i].map(f64::from));
+        segs.iter()
+            .map(|s| (closest_on_segment(q, s).0, s.joint as u32))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .expect("a skeleton has a joint")
+            .1
+    };
+    let mut zero_vertices = 0;
+    let heat_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let mh: Vec<f64> = (0..n).map(|i| p.heat * mass[i] * heat.h[i]).collect();
+    let chol = Cholesky::with_diagonal(l, &mh, "L + MH (bone heat)")?;
+    let factor_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let mut rhs = faer::Mat::<f64>::zeros(n, nj);
+    for i in 0..n {
+        let js = &heat.joints[i];
+        for &j in js {
+            rhs[(i, j as usize)] = mh[i] / js.len() as f64;
+        }
+    }
+    let mut w = rhs.clone();
+    chol.solve(w.as_mut());
+    // Residuals ‖(L + MH) w − b‖ / ‖b‖ per joint.
+    let relative_residual_max = (0..nj)
+        .into_par_iter()
+        .map(|j| {
+            let (col, b) = (w.col(j), rhs.col(j));
+            let (mut r2, mut b2) = (0.0, 0.0);
+            for i in 0..n {
+                let (c, v) = l.row(i);
+                let mut ax = mh[i] * col[i];
+                for (&k, &x) in c.iter().zip(v) {
+                    ax += x * col[k as usize];
+                }
+                r2 += (ax - b[i]).powi(2);
+                b2 += b[i] * b[i];
+            }
+            if b2 > 0.0 {
+                (r2 / b2).sqrt()
+            } else {
+                0.0
+            }
+        })
+        .reduce(|| 0.0, f64::max);
+    let solve_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let k = p.max_influences.max(1);
+    let mut truncated_vertices = 0;
+    let mut weights: VertexWeights = Vec::with_capacity(n);
+    for i in 0..n {
+        let (lo, hi) = (p.drop_below, p.fade_below.max(p.drop_below));
+        let mut list: Vec<(u32, f64)> = (0..nj)
+            .map(|j| (j as u32, w[(i, j)]))
+            .filter(|&(_, x)| x >= lo)
+            .map(|(j, x)| (j, if x < hi { (x - lo) * hi / (hi - lo) } else { x }))
+            .filter(|&(_, x)| x > 0.0 || lo == hi)
+            .filter(|&(_, x)| x > 0.0)
+            .collect();
+        list.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+        if list.len() > k {
+            truncated_vertices += 1;
+            list.truncate(k);
+        }
+        let sum: f64 = list.iter().map(|x| x.1).sum();
+        if sum.is_nan() || sum <= 0.0 {
+            list = vec![(nearest(i), 1.0)];
+            zero_vertices += 1;
+        }
+        weights.push(normalised(&list));
+    }
+    let finish_s = t.elapsed().as_secs_f64();
+    Ok(Skinning {
+        weights,
+        report: SkinReport {
+            joints: nj,
+            segments: segs.len(),
+            vertices: n,
+            components: ncomp,
+            unseen_vertices,
+            unseen_components,
+            zero_vertices,
+            relative_residual_max,
+            solver: "cpu: faer sparse Cholesky of L + MH, one solve per joint".into(),
+            factor_nnz: chol.nnz(),
+            max_influences: k,
+            truncated_vertices,
+            timings_s: SkinTimings {
+                heat: heat_s,
+                factor: factor_s,
+                solve: solve_s,
+                finish: finish_s,
+            },
+        },
+    })
+}
+
+/// f32 weights summing to 1 in f32 arithmetic (the largest absorbs the rounding).
+fn normalised(list: &[(u32, f64)]) -> Vec<(u32, f32)> {
+    let sum: f64 = list.iter().map(|x| x.1).sum();
+    let mut out: Vec<(u32, f32)> = list.iter().map(|&(j, x)| (j, (x / sum) as f32)).collect();
+    let rest: f32 = out[1..].iter().map(|x| x.1).sum();
+    out[0].1 = 1.0 - rest;
+    out
+}
