@@ -8,5 +8,6 @@ mod operators;
 mod poses;
 mod shaders;
 mod skeleton;
+mod skin;
 mod spectral;
 mod support;

@@ -2,6 +2,8 @@
 # Peer comparisons on the same meshes, in one run:
 #   laplacian  autorig's L + M assembly against libigl's cotmatrix + massmatrix
 #   spectrum   autorig's CPU eigen-solve against SciPy eigsh (default SuperLU, and CHOLMOD)
+#   skin       autorig's bone heat against Blender's Automatic Weights on the artist skeletons
+#              of ../shared/data/gt, scored against the artist weights (Debian `blender`)
 #
 #   benches/peers/run.sh                       # both, on 10k, 100k and 1M-vertex meshes
 #   SIZES="100k 1m" KS=10,30 benches/peers/run.sh spectrum
@@ -42,4 +44,12 @@ if [ "$what" = all ] || [ "$what" = laplacian ]; then
 fi
 if [ "$what" = all ] || [ "$what" = spectrum ]; then
   "$venv/bin/python" "$here/spectrum.py" "$bin" "${KS:-10,30}" "${meshes[@]}"
+fi
+if [ "$what" = all ] || [ "$what" = skin ]; then
+  gt="$root/../shared/data/gt"
+  if [ -d "$gt" ]; then
+    python3 "$here/skin.py" "$bin" "$out/peers-skin" "$gt/CesiumMan.json" "$gt/makehuman_cmu.json"
+  else
+    echo "skin: ../shared/data/gt is not here; skipped" >&2
+  fi
 fi

@@ -1,0 +1,271 @@
+//! Bone-heat skinning (issue 5): the weights' invariants on a synthetic tube, scores against the
+//! artist weights with the artist skeleton given, every vertex of a 44-component scan weighted,
+//! and the skinned glTF imported by Blender.
+
+use crate::support::{autorig, data, report, shared};
+use autorig::skeleton::{Joint, Skeleton};
+use autorig::skin::{bone_heat, segments, SkinParams};
+
+fn joint(name: &str, parent: Option<usize>, position: [f32; 3]) -> Joint {
+    Joint {
+        name: name.into(),
+        canonical: None,
+        parent,
+        position,
+    }
+}
+
+/// A closed tube along +x from 0 to `len`, radius `r`, `rings` × `around` vertices plus two caps.
+fn tube(len: f32, r: f32, rings: usize, around: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let mut p = Vec::new();
+    for i in 0..rings {
+        let x = len * i as f32 / (rings - 1) as f32;
+        for k in 0..around {
+            let a = std::f32::consts::TAU * k as f32 / around as f32;
+            p.push([x, r * a.cos(), r * a.sin()]);
+        }
+    }
+    let (c0, c1) = (p.len() as u32, p.len() as u32 + 1);
+    p.push([0.0, 0.0, 0.0]);
+    p.push([len, 0.0, 0.0]);
+    let mut t = Vec::new();
+    let at = |i: usize, k: usize| (i * around + k % around) as u32;
+    for i in 0..rings - 1 {
+        for k in 0..around {
+            t.push([at(i, k), at(i, k + 1), at(i + 1, k + 1)]);
+            t.push([at(i, k), at(i + 1, k + 1), at(i + 1, k)]);
+        }
+    }
+    for k in 0..around {
+        t.push([c0, at(0, k + 1), at(0, k)]);
+        t.push([c1, at(rings - 1, k), at(rings - 1, k + 1)]);
+    }
+    (p, t)
+}
+
+#[test]
+fn bone_segments_follow_the_children_and_leaves_continue_their_parent() {
+    let s = Skeleton {
+        joints: vec![
+            joint("root", None, [0.0, 0.0, 0.0]),
+            joint("a", Some(0), [0.0, 1.0, 0.0]),
+            joint("b", Some(0), [1.0, 0.0, 0.0]),
+            joint("tip", Some(1), [0.0, 2.0, 0.0]),
+        ],
+    };
+    // No mesh to leave: the leaf runs on for half its parent bone.
+    let segs = segments(&s, |_, _| None);
+    let of = |j: usize| segs.iter().filter(|g| g.joint == j).count();
+    assert_eq!((of(0), of(1), of(2), of(3)), (2, 1, 1, 1));
+    let tip = segs.iter().find(|g| g.joint == 3).unwrap();
+    assert!((tip.b - glam::DVec3::new(0.0, 2.5, 0.0)).length() < 1e-12);
+    // With a surface 0.3 beyond the tip, the leaf ends there.
+    let segs = segments(&s, |_, _| Some(0.3));
+    let tip = segs.iter().find(|g| g.joint == 3).unwrap();
+    assert!((tip.b - glam::DVec3::new(0.0, 2.3, 0.0)).length() < 1e-12);
+}
+
+#[test]
+fn bone_heat_on_a_tube_is_normalised_local_and_scale_free() {
+    let run = |scale: f32| {
+        let (p, t) = tube(3.0, 0.3, 61, 24);
+        let p: Vec<[f32; 3]> = p.iter().map(|q| q.map(|x| x * scale)).collect();
+        let s = Skeleton {
+            joints: vec![
+                joint("j0", None, [0.2 * scale, 0.0, 0.0]),
+                joint("j1", Some(0), [1.5 * scale, 0.0, 0.0]),
+                joint("j2", Some(1), [2.5 * scale, 0.0, 0.0]),
+            ],
+        };
+        let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&p, &t);
+        let comp = vec![0u32; p.len()];
+        let sk = bone_heat(&p, &t, &l, &m, &comp, &s, &SkinParams::default()).unwrap();
+        (p, sk)
+    };
+    let (p, sk) = run(1.0);
+    assert_eq!(sk.report.unseen_vertices, 0, "{:?}", sk.report);
+    assert!(sk.report.relative_residual_max < 1e-8);
+    let w_of = |v: usize, j: u32| sk.weights[v].iter().find(|x| x.0 == j).map_or(0.0, |x| x.1);
+    for (v, list) in sk.weights.iter().enumerate() {
+        let s: f32 = list.iter().map(|x| x.1).sum();
+        assert!((s - 1.0).abs() <= 1e-6, "vertex {v}: sum {s}");
+        assert!(!list.is_empty() && list.len() <= 4);
+        assert!(list.iter().all(|x| x.1 > 0.0));
+        // Each stretch of the tube belongs to the bone running through it.
+        let x = p[v][0];
+        if (0.3..1.2).contains(&x) {
+            assert!(w_of(v, 0) > 0.6, "x {x}: {list:?}");
+        }
+        if (1.8..2.2).contains(&x) {
+            assert!(w_of(v, 1) > 0.6, "x {x}: {list:?}");
+        }
+        if x > 2.8 {
+            assert!(w_of(v, 2) > 0.6, "x {x}: {list:?}");
+        }
+    }
+    // j1's weight rises and falls smoothly along the tube (one ring: vertex 24 i + 0), up to a
+    // wobble of < 0.005 on its plateau (measured 0.0043).
+    let profile: Vec<f32> = (0..61).map(|i| w_of(24 * i, 1)).collect();
+    let peak = profile
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .unwrap()
+        .0;
+    assert!(profile[..=peak].windows(2).all(|w| w[1] >= w[0] - 0.005));
+    assert!(profile[peak..].windows(2).all(|w| w[1] <= w[0] + 0.005));
+    // The same tube a thousand times smaller gets the same weights.
+    let (_, small) = run(1e-3);
+    for (a, b) in sk.weights.iter().zip(&small.weights) {
+        for (x, y) in a.iter().zip(b) {
+            assert_eq!(x.0, y.0);
+            assert!((x.1 - y.1).abs() < 1e-3, "{a:?} vs {b:?}");
+        }
+    }
+}
+
+/// Writes a gt rig's bind mesh as an OBJ.
+fn gt_obj(gt: &std::path::Path, out: &std::path::Path) {
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(gt).unwrap()).unwrap();
+    let mut s = String::new();
+    for p in v["vertices"].as_array().unwrap() {
+        s += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+    }
+    for t in v["triangles"].as_array().unwrap() {
+        let i = |k: usize| t[k].as_u64().unwrap() + 1;
+        s += &format!("f {} {} {}\n", i(0), i(1), i(2));
+    }
+    std::fs::write(out, s).unwrap();
+}
+
+/// Issue 5, done-when 1: with the artist skeleton given, the L1 distance to the artist weights
+/// is no worse than Blender's Automatic Weights on the same skeleton and mesh. Blender 3.4 here
+/// (benches/peers/skin.py, same bone ends): 0.230 on CesiumMan, 0.780 on the MakeHuman body;
+/// autorig measured 0.138 and 0.748.
+#[test]
+fn skinning_with_the_artist_skeleton_is_no_worse_than_blender() {
+    for (file, blender) in [("CesiumMan.json", 0.230), ("makehuman_cmu.json", 0.780)] {
+        let Some(gt) = shared(&format!("gt/{file}")) else {
+            report("SKIPPED skinning_with_the_artist_skeleton_is_no_worse_than_blender: ../shared/data/gt is not here");
+            return;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let (obj, glb) = (dir.path().join("body.obj"), dir.path().join("rig.glb"));
+        gt_obj(&gt, &obj);
+        let (code, _, err) = autorig(&[
+            "--backend",
+            "cpu",
+            "rig",
+            obj.to_str().unwrap(),
+            "--skeleton",
+            gt.to_str().unwrap(),
+            "-o",
+            glb.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let (code, json, err) = autorig(&[
+            "eval",
+            glb.to_str().unwrap(),
+            gt.to_str().unwrap(),
+            "--json",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        let s: serde_json::Value = serde_json::from_str(&json).unwrap();
+        let skin = &s["skin"];
+        assert_eq!(
+            skin["matched_by"], "name",
+            "{file}: the given joints keep their names"
+        );
+        let l1 = skin["l1_mean"].as_f64().unwrap();
+        report(&format!(
+            "skin {file} with the artist skeleton: L1 {l1:.4} (Blender here {blender}), precision {:.3}, recall {:.3}",
+            skin["precision"].as_f64().unwrap(),
+            skin["recall"].as_f64().unwrap()
+        ));
+        assert!(l1 <= blender, "{file}: L1 {l1} against Blender's {blender}");
+    }
+}
+
+/// Issue 5, done-when 3: every vertex of the ogre scan (44 components once cleaned) gets weights
+/// summing to 1 ± 1e-6, and the report counts the vertices that fell back.
+#[test]
+fn every_vertex_of_a_many_component_scan_gets_weights() {
+    let Some(ogre) = shared("scans/ogre.obj") else {
+        report("SKIPPED every_vertex_of_a_many_component_scan_gets_weights: ../shared/data is not here");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (glb, rep) = (dir.path().join("ogre.glb"), dir.path().join("report.json"));
+    let (code, _, err) = autorig(&[
+        "--backend",
+        "cpu",
+        "rig",
+        ogre.to_str().unwrap(),
+        "-o",
+        glb.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+    let skin = &r["skin"];
+    let rig = autorig::skeleton::eval::load_rig(&glb).unwrap();
+    let w = rig.weights.expect("the glb is skinned");
+    assert_eq!(w.len() as u64, skin["vertices"].as_u64().unwrap());
+    for (v, list) in w.iter().enumerate() {
+        let s: f64 = list.iter().map(|x| x.1 as f64).sum();
+        assert!((s - 1.0).abs() <= 1e-6, "vertex {v}: {list:?}");
+    }
+    report(&format!(
+        "skin ogre: {} vertices in {} components all weighted; {} see no bone (nearest-bone heat), {} components with no vertex seeing a bone, {} zero-weight fallbacks",
+        w.len(),
+        skin["components"],
+        skin["unseen_vertices"],
+        skin["unseen_components"],
+        skin["zero_vertices"]
+    ));
+    assert!(skin["components"].as_u64().unwrap() > 40);
+}
+
+/// Issue 5, done-when 4: Blender's own glTF importer reads the rig (one armature, a vertex group
+/// for every bone, rotating one upper arm moves that arm and not the other). Runs where
+/// AUTORIG_BLENDER names the Blender binary (CI sets it); otherwise reports itself skipped.
+#[test]
+fn blender_imports_the_rigged_glb() {
+    let Ok(blender) = std::env::var("AUTORIG_BLENDER") else {
+        report("SKIPPED blender_imports_the_rigged_glb: set AUTORIG_BLENDER to a Blender binary");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("cesium.glb");
+    let m = data("CesiumMan.glb");
+    let (code, _, err) = autorig(&[
+        "--backend",
+        "cpu",
+        "rig",
+        m.to_str().unwrap(),
+        "-o",
+        glb.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let script =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/blender_check.py");
+    let out = std::process::Command::new(blender)
+        .args(["-b", "--factory-startup", "--python"])
+        .arg(&script)
+        .arg("--")
+        .arg(&glb)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("BLENDER_CHECK "))
+        .unwrap_or("no BLENDER_CHECK line");
+    report(&format!("blender import: {line}"));
+    assert!(
+        out.status.success(),
+        "{line}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
