@@ -102,6 +102,10 @@ enum Command {
         /// (the skeleton's own; default with --skeleton).
         #[arg(long, value_enum)]
         names: Option<autorig::export::Names>,
+        /// Also write the skinning's linear system (L + D) W = B to this folder as .npy files
+        /// (A_indptr, A_indices, A_data: CSR; B: joints × vertices), for benches/peers.
+        #[arg(long, value_name = "DIR")]
+        skin_system: Option<PathBuf>,
     },
     /// Score a skeleton against a reference rig: CD-J2J, CD-J2B, CD-B2B (RigNet, divided by the
     /// reference's bounding-box maximum dimension), per-named-joint error, joints inside.
@@ -251,6 +255,7 @@ fn run(cli: Cli) -> Result<()> {
             force,
             skeleton,
             names,
+            skin_system,
         } => {
             use autorig::output::write_atomic;
             anyhow::ensure!(
@@ -289,8 +294,25 @@ fn run(cli: Cli) -> Result<()> {
             };
             let backend = backend(&cli)?;
             let mut r = autorig::rig::rig(path, &mesh, &params, backend.gpu.as_ref())?;
+            anyhow::ensure!(
+                glb || skin_system.is_none(),
+                "--skin-system needs a .glb output (the skeleton JSON has no weights)"
+            );
             let bytes = if glb {
-                let s = autorig::rig::skin(&mut r, &Default::default())?;
+                let s = autorig::rig::skin(
+                    &mut r,
+                    &autorig::skin::SkinParams {
+                        keep_system: skin_system.is_some(),
+                        ..Default::default()
+                    },
+                    backend.gpu.as_ref(),
+                )?;
+                if let (Some(note), false) = (&s.report.gpu_note, cli.quiet) {
+                    eprintln!("notice: {note}");
+                }
+                if let (Some(dir), Some(sys)) = (skin_system, &s.system) {
+                    write_skin_system(dir, &r.cleaned, sys)?;
+                }
                 autorig::export::glb(
                     &r.cleaned.positions,
                     &r.cleaned.triangles,
@@ -441,4 +463,33 @@ fn main() {
         eprintln!("error: {e}");
         std::process::exit(code);
     }
+}
+
+/// `rig --skin-system DIR`: A = L + D as CSR and B, as .npy files.
+fn write_skin_system(
+    dir: &std::path::Path,
+    c: &autorig::mesh::clean::Cleaned,
+    sys: &autorig::skin::HeatSystem,
+) -> anyhow::Result<()> {
+    use autorig::output::{npy_bytes, write_atomic};
+    std::fs::create_dir_all(dir).map_err(|e| autorig::Error::Io {
+        path: dir.to_path_buf(),
+        message: format!("cannot create folder: {e}"),
+    })?;
+    let (mut a, _, _) =
+        autorig::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
+    for (i, &d) in sys.diagonal.iter().enumerate() {
+        let (cols, _) = a.row(i);
+        let k = cols.binary_search(&(i as u32)).expect("diagonal stored") + a.row_ptr[i] as usize;
+        a.val[k] += d;
+    }
+    let n = a.n;
+    write_atomic(&dir.join("A_indptr.npy"), &npy_bytes(&[n + 1], &a.row_ptr))?;
+    write_atomic(&dir.join("A_indices.npy"), &npy_bytes(&[a.nnz()], &a.col))?;
+    write_atomic(&dir.join("A_data.npy"), &npy_bytes(&[a.nnz()], &a.val))?;
+    write_atomic(
+        &dir.join("B.npy"),
+        &npy_bytes(&[sys.rhs.len() / n, n], &sys.rhs),
+    )?;
+    Ok(())
 }

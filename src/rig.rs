@@ -209,19 +209,22 @@ pub fn rig(
 
 /// Bone-heat weights for the rig's skeleton on the whole cleaned mesh (every component, not
 /// only the main body); the report gains the skinning figures.
-pub fn skin(r: &mut Rigged, p: &crate::skin::SkinParams) -> Result<crate::skin::Skinning> {
+pub fn skin(
+    r: &mut Rigged,
+    p: &crate::skin::SkinParams,
+    gpu: Option<&crate::gpu::GpuContext>,
+) -> Result<crate::skin::Skinning> {
     let t = Instant::now();
     let c = &r.cleaned;
     let (l, mass, _) = crate::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
-    let s = crate::skin::bone_heat(
-        &c.positions,
-        &c.triangles,
-        &l,
-        &mass,
-        &c.component,
-        &r.skeleton,
-        p,
-    )?;
+    let mesh = crate::skin::SkinMesh {
+        positions: &c.positions,
+        triangles: &c.triangles,
+        laplacian: &l,
+        mass: &mass,
+        component: &c.component,
+    };
+    let s = crate::skin::bone_heat(&mesh, &r.skeleton, p, gpu)?;
     r.report.timings_s.skin = t.elapsed().as_secs_f64();
     r.report.skin = Some(s.report.clone());
     Ok(s)

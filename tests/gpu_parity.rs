@@ -556,3 +556,96 @@ fn rig_on_the_gpu_equals_the_rig_on_the_cpu_twins() {
         ));
     }
 }
+
+/// The bone-heat CG kernels against their CPU twins on a small system, and the whole GPU
+/// skinning against the CPU Cholesky path (issue 5, done-when 2: ≤ 1e-3 per weight entry) on
+/// CesiumMan and the MakeHuman body.
+#[test]
+fn skin_pcg_kernels_match_their_twins() {
+    let Some(g) = gpu("skin_pcg_kernels_match_their_twins") else {
+        return;
+    };
+    use autorig::skin::gpu::{solve, PcgParams};
+    let (pos, tri) = autorig::testing::icosphere(3);
+    let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&pos, &tri);
+    let n = l.n;
+    let cols = 5;
+    let diag: Vec<f64> = (0..n).map(|i| m[i] * (1.0 + (i % 7) as f64)).collect();
+    let rhs: Vec<f64> = (0..n * cols)
+        .map(|t| {
+            if (t / n + t % n) % 5 == 0 {
+                diag[t % n]
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let x0 = vec![0.0; n * cols];
+    let p = PcgParams {
+        tol: 1e-6,
+        max_iter: 2000,
+    };
+    let (xg, ig) = solve(Some(g), &l, &diag, &rhs, &x0, &p).unwrap();
+    let (xc, ic) = solve(None, &l, &diag, &rhs, &x0, &p).unwrap();
+    let worst = xg
+        .iter()
+        .zip(&xc)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    report(&format!(
+        "skin CG: device {} iterations, twins {} iterations, max |Δx| {worst:.2e} ({})",
+        ig.iterations,
+        ic.iterations,
+        if worst == 0.0 {
+            "bit-identical"
+        } else {
+            "not bit-identical"
+        }
+    ));
+    assert!(ig.converged && ic.converged);
+    assert!(ig.iterations.abs_diff(ic.iterations) <= 25, "{ig:?} {ic:?}");
+    assert!(worst <= 1e-5, "{worst}");
+}
+
+#[test]
+fn gpu_skinning_matches_the_cpu() {
+    let Some(g) = gpu("gpu_skinning_matches_the_cpu") else {
+        return;
+    };
+    for (name, mesh) in [
+        ("CesiumMan", crate::support::data("CesiumMan.glb")),
+        ("MakeHuman body", crate::support::data("makehuman-base.obj")),
+    ] {
+        let m = autorig::Mesh::load(&mesh).unwrap();
+        let mut r = autorig::rig::rig(&mesh, &m, &Default::default(), None).unwrap();
+        let t = std::time::Instant::now();
+        let cpu = autorig::rig::skin(&mut r, &Default::default(), None).unwrap();
+        let cpu_s = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        let dev = autorig::rig::skin(&mut r, &Default::default(), Some(g)).unwrap();
+        let gpu_s = t.elapsed().as_secs_f64();
+        let nj = r.skeleton.joints.len();
+        let dense = |w: &[Vec<(u32, f32)>]| -> Vec<f32> {
+            let mut d = vec![0f32; w.len() * nj];
+            for (v, list) in w.iter().enumerate() {
+                for &(j, x) in list {
+                    d[v * nj + j as usize] = x;
+                }
+            }
+            d
+        };
+        let (a, b) = (dense(&cpu.weights), dense(&dev.weights));
+        let worst = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max);
+        let pcg = dev.report.pcg.clone().expect("the GPU solve ran");
+        report(&format!(
+            "skin {name}: GPU ({} iterations, residual {:.1e}, {gpu_s:.2} s) vs CPU ({:.1e}, {cpu_s:.2} s): max |Δw| {worst:.1e}",
+            pcg.iterations, dev.report.relative_residual_max, cpu.report.relative_residual_max
+        ));
+        assert!(pcg.converged, "{name}: {pcg:?}");
+        assert!(worst <= 1e-3, "{name}: max |Δw| {worst}");
+    }
+}

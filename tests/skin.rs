@@ -4,7 +4,7 @@
 
 use crate::support::{autorig, data, report, shared};
 use autorig::skeleton::{Joint, Skeleton};
-use autorig::skin::{bone_heat, segments, SkinParams};
+use autorig::skin::{bone_heat, segments, SkinMesh, SkinParams};
 
 fn joint(name: &str, parent: Option<usize>, position: [f32; 3]) -> Joint {
     Joint {
@@ -79,7 +79,14 @@ fn bone_heat_on_a_tube_is_normalised_local_and_scale_free() {
         };
         let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&p, &t);
         let comp = vec![0u32; p.len()];
-        let sk = bone_heat(&p, &t, &l, &m, &comp, &s, &SkinParams::default()).unwrap();
+        let mesh = SkinMesh {
+            positions: &p,
+            triangles: &t,
+            laplacian: &l,
+            mass: &m,
+            component: &comp,
+        };
+        let sk = bone_heat(&mesh, &s, &SkinParams::default(), None).unwrap();
         (p, sk)
     };
     let (p, sk) = run(1.0);

@@ -4,6 +4,8 @@
 #   spectrum   autorig's CPU eigen-solve against SciPy eigsh (default SuperLU, and CHOLMOD)
 #   skin       autorig's bone heat against Blender's Automatic Weights on the artist skeletons
 #              of ../shared/data/gt, scored against the artist weights (Debian `blender`)
+#   skin-solve the bone-heat linear solve against SciPy (CHOLMOD, and the default SuperLU) on the
+#              same system, on the 100k and 1M meshes
 #
 #   benches/peers/run.sh                       # both, on 10k, 100k and 1M-vertex meshes
 #   SIZES="100k 1m" KS=10,30 benches/peers/run.sh spectrum
@@ -52,4 +54,9 @@ if [ "$what" = all ] || [ "$what" = skin ]; then
   else
     echo "skin: ../shared/data/gt is not here; skipped" >&2
   fi
+fi
+if [ "$what" = all ] || [ "$what" = skin-solve ]; then
+  big=()
+  for m in "${meshes[@]}"; do case "$m" in *-10k.ply) ;; *) big+=("$m") ;; esac; done
+  "$venv/bin/python" "$here/skin_solve.py" "$bin" "${big[@]}"
 fi

@@ -96,6 +96,11 @@ pub const KERNELS: &[&KernelDesc] = &[
     &crate::spectral::cheb_step::KERNEL,
     &crate::segment::kmeans_gpu::ASSIGN,
     &crate::segment::kmeans_gpu::UPDATE,
+    &crate::skin::gpu::HEAT_SPMM,
+    &crate::skin::gpu::HEAT_DOT,
+    &crate::skin::gpu::HEAT_REDUCE,
+    &crate::skin::gpu::PCG_STEP,
+    &crate::skin::gpu::PCG_DIR,
 ];
 
 /// Builds a [`ParamsLayout`] from a `#[repr(C)]` struct and its field names.
@@ -348,6 +353,51 @@ impl GpuContext {
         pass.set_pipeline(&kernel.pipeline);
         pass.set_bind_group(0, &group, &[]);
         pass.dispatch_workgroups(x, y, z);
+    }
+
+    /// A bind group of `kernel` over `buffers` (binding order), to record many times with
+    /// [`GpuContext::pass`].
+    pub fn bind(&self, kernel: &Kernel, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        assert_eq!(
+            buffers.len(),
+            kernel.desc.bindings.len(),
+            "kernel '{}' takes {} bindings",
+            kernel.desc.name,
+            kernel.desc.bindings.len()
+        );
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(kernel.desc.name),
+            layout: &kernel.layout,
+            entries: &entries,
+        })
+    }
+
+    /// Records the dispatches `(kernel, bind group, invocations)` in order in one compute pass
+    /// (one pass per dispatch costs milliseconds each on lavapipe).
+    pub fn pass(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        label: &str,
+        work: &[(&Kernel, &wgpu::BindGroup, usize)],
+    ) {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
+            label: Some(label),
+            timestamp_writes: None,
+        });
+        for (kernel, group, invocations) in work {
+            let [x, y, z] = workgroups(*invocations, kernel.desc.workgroup_size);
+            pass.set_pipeline(&kernel.pipeline);
+            pass.set_bind_group(0, *group, &[]);
+            pass.dispatch_workgroups(x, y, z);
+        }
     }
 
     /// A fresh command encoder.

@@ -41,7 +41,10 @@
 //! Output: weights below 0.025 dropped and those up to 0.05 faded in (Blender's limits), the
 //! `max_influences` (4) largest per vertex kept, renormalised to sum to 1.
 
+pub mod gpu;
+
 use crate::error::Result;
+use crate::gpu::GpuContext;
 use crate::linalg::cholesky::Cholesky;
 use crate::linalg::Csr;
 use crate::skeleton::Skeleton;
@@ -63,6 +66,10 @@ pub struct SkinParams {
     pub drop_below: f64,
     /// ... and those up to this fade in linearly (Blender's limits, 0.025 and 0.05).
     pub fade_below: f64,
+    /// Keep the linear system in the result (for `rig --skin-system`, the peer benchmarks).
+    pub keep_system: bool,
+    /// The GPU solve's stopping rule.
+    pub pcg: gpu::PcgParams,
 }
 
 impl Default for SkinParams {
@@ -72,6 +79,8 @@ impl Default for SkinParams {
             heat: 2.0,
             drop_below: 0.025,
             fade_below: 0.05,
+            keep_system: false,
+            pcg: Default::default(),
         }
     }
 }
@@ -150,6 +159,10 @@ pub struct SkinReport {
     pub relative_residual_max: f64,
     /// Solver used.
     pub solver: String,
+    /// The GPU solve's iterations and batches, when it ran.
+    pub pcg: Option<gpu::PcgInfo>,
+    /// Why the GPU solve was not used although a GPU was given.
+    pub gpu_note: Option<String>,
     /// Entries of the Cholesky factor.
     pub factor_nnz: usize,
     /// Influences per vertex kept, and how many vertices had more before truncation.
@@ -184,6 +197,18 @@ pub struct Skinning {
     pub weights: VertexWeights,
     /// Figures.
     pub report: SkinReport,
+    /// The system solved, when [`SkinParams::keep_system`] asked for it.
+    pub system: Option<HeatSystem>,
+}
+
+/// The bone-heat system (L + D) W = B: D = c·M·H on the diagonal (#V), B (#V × #joints,
+/// column-major: joint j's right-hand side is `rhs[j·#V..(j+1)·#V]`).
+#[derive(Clone, Debug)]
+pub struct HeatSystem {
+    /// The diagonal added to L.
+    pub diagonal: Vec<f64>,
+    /// Right-hand sides, one column per joint.
+    pub rhs: Vec<f64>,
 }
 
 fn closest_on_segment(p: DVec3, s: &Segment) -> (f64, DVec3) {
@@ -332,18 +357,36 @@ fn visible_heat(
     heat
 }
 
-/// Bone-heat weights for `skeleton` on the mesh (`positions` #V × 3, `triangles` #F × 3, every
-/// vertex used), with its cotangent stiffness `l` and lumped masses `mass`, and per vertex its
-/// connected component `component` (0-based ids).
+/// The mesh the weights are computed on.
+#[derive(Clone, Copy, Debug)]
+pub struct SkinMesh<'a> {
+    /// #V × 3 positions (every vertex used by a triangle).
+    pub positions: &'a [[f32; 3]],
+    /// #F × 3 vertex indices.
+    pub triangles: &'a [[u32; 3]],
+    /// Cotangent stiffness L (#V × #V).
+    pub laplacian: &'a Csr,
+    /// Lumped masses (#V, area units).
+    pub mass: &'a [f64],
+    /// Connected component per vertex (0-based ids).
+    pub component: &'a [u32],
+}
+
+/// Bone-heat weights for `skeleton` on `mesh`. With `gpu` the linear solve runs there
+/// ([`gpu::solve`]); a failure falls back to the CPU Cholesky and says so in the report.
 pub fn bone_heat(
-    positions: &[[f32; 3]],
-    triangles: &[[u32; 3]],
-    l: &Csr,
-    mass: &[f64],
-    component: &[u32],
+    mesh: &SkinMesh<'_>,
     skeleton: &Skeleton,
     p: &SkinParams,
+    gpu: Option<&GpuContext>,
 ) -> Result<Skinning> {
+    let SkinMesh {
+        positions,
+        triangles,
+        laplacian: l,
+        mass,
+        component,
+    } = *mesh;
     let n = positions.len();
     let nj = skeleton.joints.len();
     let t = Instant::now();
@@ -378,26 +421,64 @@ pub fn bone_heat(
     let mut zero_vertices = 0;
     let heat_s = t.elapsed().as_secs_f64();
 
-    let t = Instant::now();
     let mh: Vec<f64> = (0..n).map(|i| p.heat * mass[i] * heat.h[i]).collect();
-    let chol = Cholesky::with_diagonal(l, &mh, "L + MH (bone heat)")?;
-    let factor_s = t.elapsed().as_secs_f64();
-
-    let t = Instant::now();
-    let mut rhs = faer::Mat::<f64>::zeros(n, nj);
+    // B, column-major (#V × #joints): joint j's heat where j's bone is the nearest.
+    let mut rhs = vec![0f64; n * nj];
     for i in 0..n {
         let js = &heat.joints[i];
         for &j in js {
-            rhs[(i, j as usize)] = mh[i] / js.len() as f64;
+            rhs[j as usize * n + i] = mh[i] / js.len() as f64;
         }
     }
-    let mut w = rhs.clone();
-    chol.solve(w.as_mut());
-    // Residuals ‖(L + MH) w − b‖ / ‖b‖ per joint.
+    let mut gpu_note = None;
+    let mut pcg = None;
+    let (w, factor_s, solve_s, factor_nnz, solver) = 'solve: {
+        if let Some(g) = gpu {
+            let t = Instant::now();
+            // Start from the nearest-bone indicator (the solution where the heat dominates).
+            let x0: Vec<f64> = (0..n * nj)
+                .map(|t| {
+                    if mh[t % n] > 0.0 {
+                        rhs[t] / mh[t % n]
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            match gpu::solve(Some(g), l, &mh, &rhs, &x0, &p.pcg) {
+                Ok((w, info)) => {
+                    let s = format!(
+                        "gpu ({}): Jacobi-preconditioned CG, {} iterations, all joints at once",
+                        info.device, info.iterations
+                    );
+                    pcg = Some(info);
+                    break 'solve (w, 0.0, t.elapsed().as_secs_f64(), 0, s);
+                }
+                Err(e) => gpu_note = Some(format!("GPU solve failed ({e}); solved on the CPU")),
+            }
+        }
+        let t = Instant::now();
+        let chol = Cholesky::with_diagonal(l, &mh, "L + MH (bone heat)")?;
+        let factor_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let mut w = faer::Mat::<f64>::zeros(n, nj);
+        for j in 0..nj {
+            for i in 0..n {
+                w[(i, j)] = rhs[j * n + i];
+            }
+        }
+        chol.solve(w.as_mut());
+        let w: Vec<f64> = (0..nj)
+            .flat_map(|j| w.col(j).iter().copied().collect::<Vec<_>>())
+            .collect();
+        let s = "cpu: faer sparse Cholesky of L + MH, one solve per joint".to_string();
+        (w, factor_s, t.elapsed().as_secs_f64(), chol.nnz(), s)
+    };
+    // Residuals ‖(L + MH) w − b‖ / ‖b‖ per joint, in f64.
     let relative_residual_max = (0..nj)
         .into_par_iter()
         .map(|j| {
-            let (col, b) = (w.col(j), rhs.col(j));
+            let (col, b) = (&w[j * n..(j + 1) * n], &rhs[j * n..(j + 1) * n]);
             let (mut r2, mut b2) = (0.0, 0.0);
             for i in 0..n {
                 let (c, v) = l.row(i);
@@ -415,7 +496,6 @@ pub fn bone_heat(
             }
         })
         .reduce(|| 0.0, f64::max);
-    let solve_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
     let k = p.max_influences.max(1);
@@ -424,10 +504,9 @@ pub fn bone_heat(
     for i in 0..n {
         let (lo, hi) = (p.drop_below, p.fade_below.max(p.drop_below));
         let mut list: Vec<(u32, f64)> = (0..nj)
-            .map(|j| (j as u32, w[(i, j)]))
+            .map(|j| (j as u32, w[j * n + i]))
             .filter(|&(_, x)| x >= lo)
             .map(|(j, x)| (j, if x < hi { (x - lo) * hi / (hi - lo) } else { x }))
-            .filter(|&(_, x)| x > 0.0 || lo == hi)
             .filter(|&(_, x)| x > 0.0)
             .collect();
         list.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
@@ -443,7 +522,9 @@ pub fn bone_heat(
         weights.push(normalised(&list));
     }
     let finish_s = t.elapsed().as_secs_f64();
+    let system = p.keep_system.then_some(HeatSystem { rhs, diagonal: mh });
     Ok(Skinning {
+        system,
         weights,
         report: SkinReport {
             joints: nj,
@@ -454,8 +535,10 @@ pub fn bone_heat(
             unseen_components,
             zero_vertices,
             relative_residual_max,
-            solver: "cpu: faer sparse Cholesky of L + MH, one solve per joint".into(),
-            factor_nnz: chol.nnz(),
+            solver,
+            pcg,
+            gpu_note,
+            factor_nnz,
             max_influences: k,
             truncated_vertices,
             timings_s: SkinTimings {
