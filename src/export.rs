@@ -11,6 +11,7 @@
 
 use crate::skeleton::Skeleton;
 use serde_json::json;
+use std::path::Path;
 
 /// Joint names written to the file.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -196,6 +197,300 @@ pub fn glb(
         doc["skins"] = json!(skins);
     }
     let mut text = serde_json::to_vec(&doc).expect("JSON of plain values");
+    while text.len() % 4 != 0 {
+        text.push(b' ');
+    }
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let total = 12 + 8 + text.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(text.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
+/// The input glTF/GLB written back with the rig: every node, mesh, primitive, material,
+/// texture, image (external images embedded) and extension kept; the skinned primitives gain
+/// JOINTS_0/WEIGHTS_0 (replacing any the file had); our joint tree is added to the scene; every
+/// node with a skinned mesh becomes a root node with an identity transform (glTF ignores a
+/// skinned node's transform and the validator warns about one) and gets its own skin whose
+/// inverse bind matrices fold in the node's former world transform, so the bind pose is
+/// exactly what the file showed. The input's own skins and animations are dropped: they drove
+/// the old joints, which stay in the file as plain nodes.
+///
+/// `mesh` is the file as loaded (`Mesh::load`), `raw_to_clean` maps its vertices to the rows
+/// of `weights` (the cleaned mesh's), `u32::MAX` for dropped vertices (given the root joint).
+pub fn rewrite_gltf(
+    mesh: &crate::mesh::Mesh,
+    raw_to_clean: &[u32],
+    skeleton: &Skeleton,
+    weights: &[Vec<(u32, f32)>],
+    names: Names,
+) -> crate::Result<Vec<u8>> {
+    use crate::error::Error;
+    use serde_json::Value;
+    let path = &mesh.source.path;
+    let err = |m: String| Error::parse(path, m);
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice(&bytes).map_err(|e| err(format!("not a valid glTF file: {e}")))?;
+    let buffers = gltf::import_buffers(&document, path.parent(), blob)
+        .map_err(|e| err(format!("cannot load glTF buffers: {e}")))?;
+    // The file's own JSON text, so extensions and extras this crate does not model survive.
+    let text: &[u8] = if bytes.starts_with(b"glTF") && bytes.len() >= 20 {
+        let len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]) as usize;
+        bytes
+            .get(20..20 + len)
+            .ok_or_else(|| err("truncated GLB JSON chunk".into()))?
+    } else {
+        &bytes
+    };
+    let mut doc: Value =
+        serde_json::from_slice(text).map_err(|e| err(format!("cannot read the glTF JSON: {e}")))?;
+
+    // One binary chunk: the file's buffers back to back (8-aligned), views re-pointed.
+    let mut bin: Vec<u8> = Vec::new();
+    let mut base = Vec::new();
+    for b in &buffers {
+        while bin.len() % 8 != 0 {
+            bin.push(0);
+        }
+        base.push(bin.len());
+        bin.extend_from_slice(&b.0);
+    }
+    if let Some(views) = doc["bufferViews"].as_array_mut() {
+        for v in views {
+            let b = v["buffer"].as_u64().unwrap_or(0) as usize;
+            let off = v["byteOffset"].as_u64().unwrap_or(0) as usize;
+            v["buffer"] = json!(0);
+            v["byteOffset"] = json!(base.get(b).copied().unwrap_or(0) + off);
+        }
+    }
+    let push_view = |doc: &mut Value, bin: &mut Vec<u8>, data: &[u8], target: Option<u32>| {
+        while bin.len() % 8 != 0 {
+            bin.push(0);
+        }
+        let mut v = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()});
+        if let Some(t) = target {
+            v["target"] = json!(t);
+        }
+        bin.extend_from_slice(data);
+        let views = doc["bufferViews"]
+            .as_array_mut()
+            .expect("bufferViews exists");
+        views.push(v);
+        views.len() - 1
+    };
+    if !doc["bufferViews"].is_array() {
+        doc["bufferViews"] = json!([]);
+    }
+    if !doc["accessors"].is_array() {
+        doc["accessors"] = json!([]);
+    }
+    // External images are embedded (a .glb has no folder next to it).
+    let n_images = doc["images"].as_array().map_or(0, Vec::len);
+    for i in 0..n_images {
+        let uri = doc["images"][i]["uri"].as_str().map(str::to_string);
+        if let Some(uri) = uri.filter(|u| !u.starts_with("data:")) {
+            let file = path.parent().unwrap_or(Path::new(".")).join(&uri);
+            let data = std::fs::read(&file).map_err(|e| Error::io(&file, &e))?;
+            let mime = if uri.to_ascii_lowercase().ends_with(".png") {
+                "image/png"
+            } else {
+                "image/jpeg"
+            };
+            let view = push_view(&mut doc, &mut bin, &data, None);
+            let img = &mut doc["images"][i];
+            img.as_object_mut().expect("image object").remove("uri");
+            img["bufferView"] = json!(view);
+            img["mimeType"] = json!(mime);
+        }
+    }
+
+    // World transforms of the default scene's nodes, as the loader computed them.
+    let n_nodes = document.nodes().len();
+    let mut world = vec![glam::Mat4::IDENTITY; n_nodes];
+    let mut parent = vec![None::<usize>; n_nodes];
+    let scene = document
+        .default_scene()
+        .or_else(|| document.scenes().next());
+    let mut stack: Vec<(gltf::Node, glam::Mat4)> = scene
+        .iter()
+        .flat_map(|s| s.nodes())
+        .map(|n| (n, glam::Mat4::IDENTITY))
+        .collect();
+    while let Some((node, up)) = stack.pop() {
+        let m = up * glam::Mat4::from_cols_array_2d(&node.transform().matrix());
+        world[node.index()] = m;
+        for c in node.children() {
+            parent[c.index()] = Some(node.index());
+            stack.push((c, m));
+        }
+    }
+
+    // Joint nodes.
+    let js = &skeleton.joints;
+    let first_joint = n_nodes;
+    for (i, j) in js.iter().enumerate() {
+        let local = match j.parent {
+            Some(p) => std::array::from_fn::<f32, 3, _>(|c| j.position[c] - js[p].position[c]),
+            None => j.position,
+        };
+        let children: Vec<usize> = (0..js.len())
+            .filter(|&k| js[k].parent == Some(i))
+            .map(|k| first_joint + k)
+            .collect();
+        let mut node = json!({"name": joint_name(j.canonical.as_deref(), &j.name, names),
+                              "translation": local});
+        if !children.is_empty() {
+            node["children"] = json!(children);
+        }
+        doc["nodes"].as_array_mut().expect("nodes").push(node);
+    }
+    let root = js.iter().position(|j| j.parent.is_none()).unwrap_or(0);
+    let scene_index = doc["scene"].as_u64().unwrap_or(0) as usize;
+    if !doc["scenes"].is_array() || doc["scenes"].as_array().is_some_and(Vec::is_empty) {
+        doc["scenes"] = json!([{"nodes": []}]);
+    }
+    let add_root = |doc: &mut Value, node: usize| {
+        let s = &mut doc["scenes"][scene_index];
+        if !s["nodes"].is_array() {
+            s["nodes"] = json!([]);
+        }
+        let list = s["nodes"].as_array_mut().expect("scene nodes");
+        if !list.iter().any(|x| x.as_u64() == Some(node as u64)) {
+            list.push(json!(node));
+        }
+    };
+    add_root(&mut doc, first_joint + root);
+
+    // Per loaded part: JOINTS_0/WEIGHTS_0; per mesh node: a skin; a mesh shared by several
+    // nodes is copied so each instance has its own weights.
+    let obj = doc.as_object_mut().expect("root object");
+    obj.remove("skins");
+    obj.remove("animations");
+    doc["skins"] = json!([]);
+    let mut offset = 0usize;
+    let mut mesh_owner: std::collections::HashMap<usize, usize> = Default::default();
+    let mut node_skin: std::collections::HashMap<usize, usize> = Default::default();
+    for part in &mesh.source.parts {
+        let range = offset..offset + part.vertices;
+        offset += part.vertices;
+        let (Some(nd), Some(mi), Some(pi)) = (part.node, part.mesh, part.primitive) else {
+            continue;
+        };
+        // The mesh this node draws in the output (a copy for a second instance).
+        let mi = match mesh_owner.get(&mi) {
+            Some(&owner) if owner != nd => {
+                let current = doc["nodes"][nd]["mesh"].as_u64().unwrap_or(mi as u64) as usize;
+                if current == mi {
+                    let copy = doc["meshes"][mi].clone();
+                    let meshes = doc["meshes"].as_array_mut().expect("meshes");
+                    meshes.push(copy);
+                    let new = meshes.len() - 1;
+                    doc["nodes"][nd]["mesh"] = json!(new);
+                    new
+                } else {
+                    current
+                }
+            }
+            _ => {
+                mesh_owner.insert(mi, nd);
+                mi
+            }
+        };
+        let mut jb = Vec::with_capacity(8 * part.vertices);
+        let mut wb = Vec::with_capacity(16 * part.vertices);
+        for v in range {
+            let c = raw_to_clean.get(v).copied().unwrap_or(u32::MAX);
+            let fallback = [(root as u32, 1.0f32)];
+            let list: &[(u32, f32)] = match weights.get(c as usize) {
+                Some(l) if c != u32::MAX && !l.is_empty() => l,
+                _ => &fallback,
+            };
+            for k in 0..4 {
+                let (j, w) = list.get(k).copied().unwrap_or((0, 0.0));
+                jb.extend_from_slice(&(j as u16).to_le_bytes());
+                wb.extend_from_slice(&w.to_le_bytes());
+            }
+        }
+        let jv = push_view(&mut doc, &mut bin, &jb, Some(34962));
+        let wv = push_view(&mut doc, &mut bin, &wb, Some(34962));
+        let accessors = doc["accessors"].as_array_mut().expect("accessors");
+        accessors.push(json!({"bufferView": jv, "componentType": 5123, "count": part.vertices, "type": "VEC4"}));
+        accessors.push(json!({"bufferView": wv, "componentType": 5126, "count": part.vertices, "type": "VEC4"}));
+        let (ja, wa) = (accessors.len() - 2, accessors.len() - 1);
+        let attrs = &mut doc["meshes"][mi]["primitives"][pi]["attributes"];
+        if let Some(a) = attrs.as_object_mut() {
+            a.retain(|k, _| !(k.starts_with("JOINTS_") || k.starts_with("WEIGHTS_")));
+        }
+        attrs["JOINTS_0"] = json!(ja);
+        attrs["WEIGHTS_0"] = json!(wa);
+        if let std::collections::hash_map::Entry::Vacant(e) = node_skin.entry(nd) {
+            let mut ib = Vec::with_capacity(64 * js.len());
+            for j in js {
+                let placed = part
+                    .placement
+                    .map_or(world[nd], |m| glam::Mat4::from_cols_array(&m));
+                let m = glam::Mat4::from_translation(-glam::Vec3::from(j.position)) * placed;
+                for x in m.to_cols_array() {
+                    ib.extend_from_slice(&x.to_le_bytes());
+                }
+            }
+            let iv = push_view(&mut doc, &mut bin, &ib, None);
+            let accessors = doc["accessors"].as_array_mut().expect("accessors");
+            accessors.push(
+                json!({"bufferView": iv, "componentType": 5126, "count": js.len(), "type": "MAT4"}),
+            );
+            let ia = accessors.len() - 1;
+            let skins = doc["skins"].as_array_mut().expect("skins");
+            skins.push(json!({
+                "inverseBindMatrices": ia,
+                "joints": (0..js.len()).map(|i| first_joint + i).collect::<Vec<_>>(),
+                "skeleton": first_joint + root,
+            }));
+            e.insert(skins.len() - 1);
+        }
+    }
+    // Skinned nodes: roots with identity transforms, their own skin.
+    for (&nd, &skin) in &node_skin {
+        let node = doc["nodes"][nd].as_object_mut().expect("node object");
+        for k in ["matrix", "translation", "rotation", "scale"] {
+            node.remove(k);
+        }
+        node.insert("skin".into(), json!(skin));
+        if let Some(p) = parent[nd] {
+            if let Some(ch) = doc["nodes"][p]["children"].as_array_mut() {
+                ch.retain(|c| c.as_u64() != Some(nd as u64));
+                if ch.is_empty() {
+                    doc["nodes"][p]
+                        .as_object_mut()
+                        .expect("node")
+                        .remove("children");
+                }
+            }
+        }
+        add_root(&mut doc, nd);
+    }
+    if doc["skins"].as_array().is_some_and(Vec::is_empty) {
+        doc.as_object_mut().expect("root").remove("skins");
+    }
+    doc["buffers"] = json!([{"byteLength": bin.len().next_multiple_of(4)}]);
+    doc["asset"]["generator"] = json!(concat!("autorig ", env!("CARGO_PKG_VERSION")));
+    Ok(pack_glb(&doc, bin))
+}
+
+/// A GLB container around `doc` and `bin`.
+fn pack_glb(doc: &serde_json::Value, mut bin: Vec<u8>) -> Vec<u8> {
+    let mut text = serde_json::to_vec(doc).expect("JSON of plain values");
     while text.len() % 4 != 0 {
         text.push(b' ');
     }

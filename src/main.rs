@@ -313,13 +313,25 @@ fn run(cli: Cli) -> Result<()> {
                 if let (Some(dir), Some(sys)) = (skin_system, &s.system) {
                     write_skin_system(dir, &r.cleaned, sys)?;
                 }
-                autorig::export::glb(
-                    &r.cleaned.positions,
-                    &r.cleaned.triangles,
-                    &r.skeleton,
-                    Some(&s.weights),
-                    names,
-                )
+                match mesh.source.format {
+                    // glTF in, glTF out: the asset itself, with the rig added.
+                    autorig::mesh::Format::Gltf | autorig::mesh::Format::Glb => {
+                        autorig::export::rewrite_gltf(
+                            &mesh,
+                            &r.cleaned.raw_to_clean,
+                            &r.skeleton,
+                            &s.weights,
+                            names,
+                        )?
+                    }
+                    _ => autorig::export::glb(
+                        &r.cleaned.positions,
+                        &r.cleaned.triangles,
+                        &r.skeleton,
+                        Some(&s.weights),
+                        names,
+                    ),
+                }
             } else {
                 serde_json::to_string_pretty(&r.skeleton)?.into_bytes()
             };

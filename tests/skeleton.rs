@@ -535,10 +535,11 @@ fn ncv_method_rigs_the_same_meshes_and_gps_beats_it() {
     }
 }
 
-/// `rig -o X.glb` writes the mesh and the joint tree as glTF nodes: the nodes' world positions
-/// are the skeleton's joints. With `AUTORIG_GLTF_VALIDATOR` naming a Node script around the
-/// Khronos validator (`validateBytes`, exit 1 on errors, as in `../shared/NOTES.md`), the file
-/// must also pass it.
+/// `rig -o X.glb` on a glTF writes the asset back with the rig: the file's vertices, UVs,
+/// normals, material and texture, one skin (the file's own replaced) whose joint nodes sit at
+/// the skeleton's joints, weights summing to 1. With `AUTORIG_GLTF_VALIDATOR` naming a Node
+/// script around the Khronos validator (`validateBytes`, exit 1 on errors, as in
+/// `../shared/NOTES.md`), the file must also pass it with no warnings.
 #[test]
 fn rig_writes_a_glb_with_the_joint_tree() {
     let dir = tempfile::tempdir().unwrap();
@@ -585,12 +586,16 @@ fn rig_writes_a_glb_with_the_joint_tree() {
         if let Some(mesh) = node.mesh() {
             let prim = mesh.primitives().next().unwrap();
             let reader = prim.reader(|b| Some(&buffers[b.index()]));
-            assert_eq!(reader.read_positions().unwrap().count(), 2338);
+            // The asset itself: the file's 3 273 vertices (UV seams unwelded), its UVs and
+            // normals, not the 2 338-vertex cleaned mesh.
+            assert_eq!(reader.read_positions().unwrap().count(), 3273);
             assert_eq!(reader.read_indices().unwrap().into_u32().count(), 3 * 4672);
+            assert!(reader.read_tex_coords(0).is_some() && reader.read_normals().is_some());
+            assert!(prim.material().index().is_some(), "the material is kept");
             let skin = node.skin().expect("the mesh is skinned");
             assert_eq!(skin.joints().count(), skel.joints.len());
             let weights: Vec<[f32; 4]> = reader.read_weights(0).unwrap().into_f32().collect();
-            assert_eq!(weights.len(), 2338);
+            assert_eq!(weights.len(), 3273);
             for w in &weights {
                 let s: f32 = w.iter().sum();
                 assert!(
@@ -602,6 +607,9 @@ fn rig_writes_a_glb_with_the_joint_tree() {
         stack.extend(node.children().map(|c| (c, at)));
     }
     assert_eq!(found, skel.joints.len(), "every joint is a node");
+    assert_eq!(doc.textures().count(), 1, "the texture is kept");
+    assert_eq!(doc.images().count(), 1);
+    assert_eq!(doc.skins().count(), 1, "the file's own skin is replaced");
     match std::env::var("AUTORIG_GLTF_VALIDATOR") {
         Ok(script) => {
             let out = std::process::Command::new("node").arg(&script).arg(&glb).output().unwrap();

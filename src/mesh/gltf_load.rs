@@ -26,8 +26,27 @@ pub(super) fn load(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
     let mut visited = vec![false; document.nodes().len()];
     match scene {
         Some(scene) => {
+            // World transforms first: a skinned mesh is placed by its joints, which may sit
+            // anywhere in the tree.
+            let mut worlds = vec![None::<Mat4>; document.nodes().len()];
+            let mut stack: Vec<(gltf::Node, Mat4)> =
+                scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+            let mut steps = 0usize;
+            while let Some((node, up)) = stack.pop() {
+                steps += 1;
+                if worlds[node.index()].is_some() || steps > 4 * worlds.len() + 16 {
+                    continue;
+                }
+                let m = up * Mat4::from_cols_array_2d(&node.transform().matrix());
+                worlds[node.index()] = Some(m);
+                stack.extend(node.children().map(|c| (c, m)));
+            }
+            let ctx = Walk {
+                buffers: &buffers,
+                worlds: &worlds,
+            };
             for node in scene.nodes() {
-                walk(&node, Mat4::IDENTITY, &buffers, &mut visited, &mut out).map_err(err)?;
+                walk(&node, Mat4::IDENTITY, &ctx, &mut visited, &mut out).map_err(err)?;
             }
         }
         None => {
@@ -74,10 +93,39 @@ struct Builder {
     notes: Vec<String>,
 }
 
+struct Walk<'a> {
+    buffers: &'a [gltf::buffer::Data],
+    /// World transform of every node reachable from the scene.
+    worlds: &'a [Option<Mat4>],
+}
+
+/// Where a skinned mesh is in its bind pose: joint world × inverse bind matrix, when every joint
+/// agrees on it (glTF ignores a skinned node's own transform). `None` when the file has no
+/// inverse bind matrices or the joints disagree (a posed skin), and the node's transform is
+/// used instead.
+fn bind_transform(skin: &gltf::Skin, ctx: &Walk) -> Option<Mat4> {
+    let reader = skin.reader(|b| ctx.buffers.get(b.index()).map(|d| &d.0[..]));
+    let ibms: Vec<[[f32; 4]; 4]> = reader.read_inverse_bind_matrices()?.collect();
+    let mut first: Option<Mat4> = None;
+    for (j, ibm) in skin.joints().zip(&ibms) {
+        let m = (*ctx.worlds.get(j.index())?)? * Mat4::from_cols_array_2d(ibm);
+        match first {
+            None => first = Some(m),
+            Some(f) => {
+                let scale = f.to_cols_array().iter().fold(1f32, |a, x| a.max(x.abs()));
+                if !f.abs_diff_eq(m, 1e-4 * scale) {
+                    return None;
+                }
+            }
+        }
+    }
+    first.filter(|m| m.is_finite())
+}
+
 fn walk(
     node: &gltf::Node,
     parent: Mat4,
-    buffers: &[gltf::buffer::Data],
+    ctx: &Walk,
     visited: &mut [bool],
     out: &mut Builder,
 ) -> std::result::Result<(), String> {
@@ -92,10 +140,14 @@ fn walk(
         return Err(format!("node {i} has a non-finite transform"));
     }
     if let Some(mesh) = node.mesh() {
-        add_mesh(&mesh, Some(node), world, buffers, out)?;
+        let placed = node
+            .skin()
+            .and_then(|s| bind_transform(&s, ctx))
+            .unwrap_or(world);
+        add_mesh(&mesh, Some(node), placed, ctx.buffers, out)?;
     }
     for child in node.children() {
-        walk(&child, world, buffers, visited, out)?;
+        walk(&child, world, ctx, visited, out)?;
     }
     Ok(())
 }
@@ -215,6 +267,7 @@ fn add_mesh(
             mesh: Some(mesh.index()),
             primitive: Some(prim.index()),
             vertices: nv,
+            placement: Some(world.to_cols_array()),
         });
     }
     Ok(())

@@ -86,6 +86,10 @@ pub struct Part {
     pub primitive: Option<usize>,
     /// Vertices this part contributed (in its own numbering).
     pub vertices: usize,
+    /// The transform applied to its positions (glTF: the node's world transform, or for a
+    /// skinned mesh its bind placement, joint world × inverse bind matrix), column-major.
+    #[serde(skip)]
+    pub placement: Option<[f32; 16]>,
 }
 
 /// Where a loaded vertex came from: `part` indexes [`SourceInfo::parts`], `index` is the vertex's

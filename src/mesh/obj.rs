@@ -120,6 +120,7 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
                 mesh: None,
                 primitive: None,
                 vertices: file_vertices,
+                placement: None,
             }],
             notes,
         },

@@ -217,6 +217,7 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
                 mesh: None,
                 primitive: None,
                 vertices: n,
+                placement: None,
             }],
             notes,
         },
