@@ -610,13 +610,5 @@ fn rig_writes_a_glb_with_the_joint_tree() {
     assert_eq!(doc.textures().count(), 1, "the texture is kept");
     assert_eq!(doc.images().count(), 1);
     assert_eq!(doc.skins().count(), 1, "the file's own skin is replaced");
-    match std::env::var("AUTORIG_GLTF_VALIDATOR") {
-        Ok(script) => {
-            let out = std::process::Command::new("node").arg(&script).arg(&glb).output().unwrap();
-            let text = String::from_utf8_lossy(&out.stdout);
-            report(&format!("glTF validator on rig.glb: {text}"));
-            assert!(out.status.success() && text.contains("\"warnings\":0"), "{text}");
-        }
-        Err(_) => report("rig_writes_a_glb_with_the_joint_tree: Khronos validator not run (set AUTORIG_GLTF_VALIDATOR)"),
-    }
+    crate::support::validate_gltf("rig.glb", &glb);
 }

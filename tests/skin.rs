@@ -232,19 +232,7 @@ fn every_vertex_of_a_many_component_scan_gets_weights() {
         skin["zero_vertices"]
     ));
     assert!(skin["components"].as_u64().unwrap() > 40);
-    if let Ok(script) = std::env::var("AUTORIG_GLTF_VALIDATOR") {
-        let out = std::process::Command::new("node")
-            .arg(&script)
-            .arg(&glb)
-            .output()
-            .unwrap();
-        let text = String::from_utf8_lossy(&out.stdout);
-        report(&format!("glTF validator on the ogre rig: {text}"));
-        assert!(
-            out.status.success() && text.contains("\"warnings\":0"),
-            "{text}"
-        );
-    }
+    crate::support::validate_gltf("the ogre rig", &glb);
 }
 
 /// Issue 5, done-when 4: Blender's own glTF importer reads the rig (one armature, a vertex group

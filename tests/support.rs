@@ -69,3 +69,26 @@ pub fn our_lines(stderr: &str) -> Vec<&str> {
         .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
         .collect()
 }
+
+/// Runs the Khronos glTF validator on `path` when `AUTORIG_GLTF_VALIDATOR` names the Node
+/// wrapper (`.ci/run` sets it) and asserts 0 errors and 0 warnings; otherwise says it did not run.
+pub fn validate_gltf(what: &str, path: &Path) {
+    match std::env::var("AUTORIG_GLTF_VALIDATOR") {
+        Ok(script) => {
+            let out = std::process::Command::new("node")
+                .arg(&script)
+                .arg(path)
+                .output()
+                .expect("node runs");
+            let text = String::from_utf8_lossy(&out.stdout);
+            report(&format!("glTF validator on {what}: {text}"));
+            assert!(
+                out.status.success() && text.contains("\"warnings\":0"),
+                "{what}: {text}"
+            );
+        }
+        Err(_) => report(&format!(
+            "{what}: Khronos validator not run (set AUTORIG_GLTF_VALIDATOR)"
+        )),
+    }
+}

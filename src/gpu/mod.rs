@@ -325,26 +325,7 @@ impl GpuContext {
         buffers: &[&wgpu::Buffer],
         invocations: usize,
     ) {
-        assert_eq!(
-            buffers.len(),
-            kernel.desc.bindings.len(),
-            "kernel '{}' takes {} bindings",
-            kernel.desc.name,
-            kernel.desc.bindings.len()
-        );
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry {
-                binding: i as u32,
-                resource: b.as_entire_binding(),
-            })
-            .collect();
-        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(kernel.desc.name),
-            layout: &kernel.layout,
-            entries: &entries,
-        });
+        let group = self.bind(kernel, buffers);
         let [x, y, z] = workgroups(invocations, kernel.desc.workgroup_size);
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some(kernel.desc.name),
