@@ -1,7 +1,7 @@
 //! Skeleton extraction and evaluation: `autorig rig` on the acceptance meshes against the
 //! artist rigs, the metrics on hand-made skeletons, and the refusal of non-humanoid input.
 
-use crate::support::{autorig, data, our_lines, report, shared};
+use crate::support::{autorig, data, eval_json, our_lines, report, rig_cpu, shared};
 use autorig::skeleton::eval::{canonical_name, evaluate, winding_number, Rig};
 use autorig::skeleton::{Joint, Skeleton};
 
@@ -99,25 +99,8 @@ fn rig_and_eval_with(
 ) -> serde_json::Value {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("rig.json");
-    let mut args = vec![
-        "--backend",
-        "cpu",
-        "rig",
-        mesh.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let (code, _, err) = autorig(&args);
-    assert_eq!(code, 0, "{err}");
-    let (code, json, err) = autorig(&[
-        "eval",
-        out.to_str().unwrap(),
-        gt.to_str().unwrap(),
-        "--json",
-    ]);
-    assert_eq!(code, 0, "{err}");
-    serde_json::from_str(&json).unwrap()
+    rig_cpu(mesh, &out, extra);
+    eval_json(&out, gt)
 }
 
 fn check_targets(name: &str, s: &serde_json::Value, j2j_max: f64) {
@@ -279,16 +262,7 @@ fn eval_scores_skinning_weights() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let score = |pred: &std::path::Path| -> serde_json::Value {
-        let (code, json, err) = autorig(&[
-            "eval",
-            pred.to_str().unwrap(),
-            gt.to_str().unwrap(),
-            "--json",
-        ]);
-        assert_eq!(code, 0, "{err}");
-        serde_json::from_str::<serde_json::Value>(&json).unwrap()["skin"].clone()
-    };
+    let score = |pred: &std::path::Path| eval_json(pred, &gt)["skin"].clone();
     let same = score(&gt);
     assert_eq!(same["matched_by"], "name");
     assert_eq!(same["l1_mean"].as_f64(), Some(0.0));
@@ -546,15 +520,7 @@ fn rig_writes_a_glb_with_the_joint_tree() {
     let (glb, json) = (dir.path().join("rig.glb"), dir.path().join("rig.json"));
     let m = data("CesiumMan.glb");
     for out in [&glb, &json] {
-        let (code, _, err) = autorig(&[
-            "--backend",
-            "cpu",
-            "rig",
-            m.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ]);
-        assert_eq!(code, 0, "{err}");
+        rig_cpu(&m, out, &[]);
     }
     let skel: Skeleton = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let (doc, buffers, _) = gltf::import(&glb).unwrap();

@@ -2,7 +2,7 @@
 //! artist weights with the artist skeleton given, every vertex of a 44-component scan weighted,
 //! and the skinned glTF imported by Blender.
 
-use crate::support::{autorig, data, report, shared};
+use crate::support::{data, eval_json, report, rig_cpu, shared};
 use autorig::skeleton::{Joint, Skeleton};
 use autorig::skin::{bone_heat, segments, SkinMesh, SkinParams};
 
@@ -159,25 +159,8 @@ fn skinning_with_the_artist_skeleton_is_no_worse_than_blender() {
         let dir = tempfile::tempdir().unwrap();
         let (obj, glb) = (dir.path().join("body.obj"), dir.path().join("rig.glb"));
         gt_obj(&gt, &obj);
-        let (code, _, err) = autorig(&[
-            "--backend",
-            "cpu",
-            "rig",
-            obj.to_str().unwrap(),
-            "--skeleton",
-            gt.to_str().unwrap(),
-            "-o",
-            glb.to_str().unwrap(),
-        ]);
-        assert_eq!(code, 0, "{err}");
-        let (code, json, err) = autorig(&[
-            "eval",
-            glb.to_str().unwrap(),
-            gt.to_str().unwrap(),
-            "--json",
-        ]);
-        assert_eq!(code, 0, "{err}");
-        let s: serde_json::Value = serde_json::from_str(&json).unwrap();
+        rig_cpu(&obj, &glb, &["--skeleton", gt.to_str().unwrap()]);
+        let s = eval_json(&glb, &gt);
         let skin = &s["skin"];
         assert_eq!(
             skin["matched_by"], "name",
@@ -203,17 +186,7 @@ fn every_vertex_of_a_many_component_scan_gets_weights() {
     };
     let dir = tempfile::tempdir().unwrap();
     let (glb, rep) = (dir.path().join("ogre.glb"), dir.path().join("report.json"));
-    let (code, _, err) = autorig(&[
-        "--backend",
-        "cpu",
-        "rig",
-        ogre.to_str().unwrap(),
-        "-o",
-        glb.to_str().unwrap(),
-        "--report",
-        rep.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    rig_cpu(&ogre, &glb, &["--report", rep.to_str().unwrap()]);
     let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
     let skin = &r["skin"];
     let rig = autorig::skeleton::eval::load_rig(&glb).unwrap();
@@ -247,15 +220,7 @@ fn blender_imports_the_rigged_glb() {
     let dir = tempfile::tempdir().unwrap();
     let glb = dir.path().join("cesium.glb");
     let m = data("CesiumMan.glb");
-    let (code, _, err) = autorig(&[
-        "--backend",
-        "cpu",
-        "rig",
-        m.to_str().unwrap(),
-        "-o",
-        glb.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
+    rig_cpu(&m, &glb, &[]);
     let script =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/blender_check.py");
     let out = std::process::Command::new(blender)

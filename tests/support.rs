@@ -92,3 +92,30 @@ pub fn validate_gltf(what: &str, path: &Path) {
         )),
     }
 }
+
+/// `autorig --backend cpu rig MESH -o OUT EXTRA…`, asserting it succeeds.
+pub fn rig_cpu(mesh: &Path, out: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "--backend",
+        "cpu",
+        "rig",
+        mesh.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let (code, _, err) = autorig(&args);
+    assert_eq!(code, 0, "{err}");
+}
+
+/// `autorig eval PRED REF --json`, asserting it succeeds; the scores.
+pub fn eval_json(pred: &Path, reference: &Path) -> serde_json::Value {
+    let (code, json, err) = autorig(&[
+        "eval",
+        pred.to_str().unwrap(),
+        reference.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    serde_json::from_str(&json).unwrap()
+}
