@@ -74,6 +74,44 @@ pub fn joint_name(canonical: Option<&str>, fallback: &str, names: Names) -> Stri
     }
 }
 
+/// The joint nodes of `skeleton` as glTF JSON (local translations, children numbered from
+/// `first`, names in the `names` convention).
+fn joint_nodes(skeleton: &Skeleton, first: usize, names: Names) -> Vec<serde_json::Value> {
+    let js = &skeleton.joints;
+    js.iter()
+        .enumerate()
+        .map(|(i, j)| {
+            let local = match j.parent {
+                Some(p) => std::array::from_fn::<f32, 3, _>(|c| j.position[c] - js[p].position[c]),
+                None => j.position,
+            };
+            let children: Vec<usize> = (0..js.len())
+                .filter(|&k| js[k].parent == Some(i))
+                .map(|k| first + k)
+                .collect();
+            let name = joint_name(j.canonical.as_deref(), &j.name, names);
+            let mut node = json!({"name": name, "translation": local});
+            if !children.is_empty() {
+                node["children"] = json!(children);
+            }
+            node
+        })
+        .collect()
+}
+
+/// Inverse bind matrices (MAT4 f32 bytes): joints carry translations only, so each is a
+/// translation by minus the joint's bind position, after the mesh's `placement`.
+fn inverse_binds(skeleton: &Skeleton, placement: glam::Mat4) -> Vec<u8> {
+    let mut out = Vec::with_capacity(64 * skeleton.joints.len());
+    for j in &skeleton.joints {
+        let m = glam::Mat4::from_translation(-glam::Vec3::from(j.position)) * placement;
+        for x in m.to_cols_array() {
+            out.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    out
+}
+
 /// The GLB bytes for `positions`/`triangles` and `skeleton`; with `weights` (per vertex, up to
 /// 4 (joint, weight) pairs summing to 1) the mesh is skinned to the joints.
 pub fn glb(
@@ -142,12 +180,7 @@ pub fn glb(
         attributes["JOINTS_0"] = json!(accessors.len() - 2);
         attributes["WEIGHTS_0"] = json!(accessors.len() - 1);
         let start = bin.len();
-        for j in js {
-            let m = glam::Mat4::from_translation(-glam::Vec3::from(j.position));
-            for x in m.to_cols_array() {
-                bin.extend_from_slice(&x.to_le_bytes());
-            }
-        }
+        bin.extend_from_slice(&inverse_binds(skeleton, glam::Mat4::IDENTITY));
         views.push(view(&bin, start, None));
         accessors.push(json!({"bufferView": views.len() - 1, "componentType": 5126,
                               "count": js.len(), "type": "MAT4"}));
@@ -159,22 +192,7 @@ pub fn glb(
         }));
         nodes[0]["skin"] = json!(0);
     }
-    for (i, j) in js.iter().enumerate() {
-        let local = match j.parent {
-            Some(p) => std::array::from_fn::<f32, 3, _>(|c| j.position[c] - js[p].position[c]),
-            None => j.position,
-        };
-        let children: Vec<usize> = (0..js.len())
-            .filter(|&k| js[k].parent == Some(i))
-            .map(|k| first_joint + k)
-            .collect();
-        let name = joint_name(j.canonical.as_deref(), &j.name, names);
-        let mut node = json!({"name": name, "translation": local});
-        if !children.is_empty() {
-            node["children"] = json!(children);
-        }
-        nodes.push(node);
-    }
+    nodes.extend(joint_nodes(skeleton, first_joint, names));
     let roots: Vec<usize> = std::iter::once(0)
         .chain(
             js.iter()
@@ -321,22 +339,10 @@ pub fn rewrite_gltf(
     // Joint nodes.
     let js = &skeleton.joints;
     let first_joint = n_nodes;
-    for (i, j) in js.iter().enumerate() {
-        let local = match j.parent {
-            Some(p) => std::array::from_fn::<f32, 3, _>(|c| j.position[c] - js[p].position[c]),
-            None => j.position,
-        };
-        let children: Vec<usize> = (0..js.len())
-            .filter(|&k| js[k].parent == Some(i))
-            .map(|k| first_joint + k)
-            .collect();
-        let mut node = json!({"name": joint_name(j.canonical.as_deref(), &j.name, names),
-                              "translation": local});
-        if !children.is_empty() {
-            node["children"] = json!(children);
-        }
-        doc["nodes"].as_array_mut().expect("nodes").push(node);
-    }
+    doc["nodes"]
+        .as_array_mut()
+        .expect("nodes")
+        .extend(joint_nodes(skeleton, first_joint, names));
     let root = js.iter().position(|j| j.parent.is_none()).unwrap_or(0);
     let scene_index = doc["scene"].as_u64().unwrap_or(0) as usize;
     if !doc["scenes"].is_array() || doc["scenes"].as_array().is_some_and(Vec::is_empty) {
@@ -417,16 +423,10 @@ pub fn rewrite_gltf(
         attrs["JOINTS_0"] = json!(ja);
         attrs["WEIGHTS_0"] = json!(wa);
         if let std::collections::hash_map::Entry::Vacant(e) = node_skin.entry(nd) {
-            let mut ib = Vec::with_capacity(64 * js.len());
-            for j in js {
-                let placed = part
-                    .placement
-                    .map_or(world[nd], |m| glam::Mat4::from_cols_array(&m));
-                let m = glam::Mat4::from_translation(-glam::Vec3::from(j.position)) * placed;
-                for x in m.to_cols_array() {
-                    ib.extend_from_slice(&x.to_le_bytes());
-                }
-            }
+            let placed = part
+                .placement
+                .map_or(world[nd], |m| glam::Mat4::from_cols_array(&m));
+            let ib = inverse_binds(skeleton, placed);
             let iv = push_view(&mut doc, &mut bin, &ib, None);
             let accessors = doc["accessors"].as_array_mut().expect("accessors");
             accessors.push(

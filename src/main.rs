@@ -311,7 +311,7 @@ fn run(cli: Cli) -> Result<()> {
                     eprintln!("notice: {note}");
                 }
                 if let (Some(dir), Some(sys)) = (skin_system, &s.system) {
-                    write_skin_system(dir, &r.cleaned, sys)?;
+                    write_skin_system(dir, sys)?;
                 }
                 match mesh.source.format {
                     // glTF in, glTF out: the asset itself, with the rig added.
@@ -478,23 +478,13 @@ fn main() {
 }
 
 /// `rig --skin-system DIR`: A = L + D as CSR and B, as .npy files.
-fn write_skin_system(
-    dir: &std::path::Path,
-    c: &autorig::mesh::clean::Cleaned,
-    sys: &autorig::skin::HeatSystem,
-) -> anyhow::Result<()> {
+fn write_skin_system(dir: &std::path::Path, sys: &autorig::skin::HeatSystem) -> anyhow::Result<()> {
     use autorig::output::{npy_bytes, write_atomic};
     std::fs::create_dir_all(dir).map_err(|e| autorig::Error::Io {
         path: dir.to_path_buf(),
         message: format!("cannot create folder: {e}"),
     })?;
-    let (mut a, _, _) =
-        autorig::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
-    for (i, &d) in sys.diagonal.iter().enumerate() {
-        let (cols, _) = a.row(i);
-        let k = cols.binary_search(&(i as u32)).expect("diagonal stored") + a.row_ptr[i] as usize;
-        a.val[k] += d;
-    }
+    let a = &sys.matrix;
     let n = a.n;
     write_atomic(&dir.join("A_indptr.npy"), &npy_bytes(&[n + 1], &a.row_ptr))?;
     write_atomic(&dir.join("A_indices.npy"), &npy_bytes(&[a.nnz()], &a.col))?;

@@ -74,16 +74,11 @@ impl Cholesky {
     /// Factorises the CSR matrix `a` (symmetric, full pattern, diagonal stored) with `diag`
     /// added to its diagonal.
     pub fn with_diagonal(a: &Csr, diag: &[f64], what: &str) -> Result<Cholesky> {
-        let mut val = a.val.clone();
-        for (i, &d) in diag.iter().enumerate() {
-            let (c, _) = a.row(i);
-            let k = c.binary_search(&(i as u32)).expect("diagonal stored") + a.row_ptr[i] as usize;
-            val[k] += d;
-        }
+        let a = a.with_diagonal(diag);
         // CSR of a symmetric matrix = CSC of the same matrix.
         let sym =
             faer::sparse::SymbolicSparseColMatRef::new_checked(a.n, a.n, &a.row_ptr, None, &a.col);
-        Cholesky::new(faer::sparse::SparseColMatRef::new(sym, &val), what)
+        Cholesky::new(faer::sparse::SparseColMatRef::new(sym, &a.val), what)
     }
 
     fn solve_split(&self, rhs: faer::MatMut<'_, f64>, threads: usize) {

@@ -48,6 +48,19 @@ impl Csr {
         });
     }
 
+    /// A copy with `d` added to the diagonal (every diagonal entry must be stored).
+    pub fn with_diagonal(&self, d: &[f64]) -> Csr {
+        assert_eq!(d.len(), self.n, "one diagonal entry per row");
+        let mut a = self.clone();
+        for (i, &di) in d.iter().enumerate() {
+            let (c, _) = self.row(i);
+            let k =
+                c.binary_search(&(i as u32)).expect("diagonal stored") + self.row_ptr[i] as usize;
+            a.val[k] += di;
+        }
+        a
+    }
+
     /// The values rounded to f32, for the GPU.
     pub fn values_f32(&self) -> Vec<f32> {
         self.val.iter().map(|&v| v as f32).collect()

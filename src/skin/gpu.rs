@@ -319,16 +319,17 @@ pub fn solve(
             .collect();
         // r = b − A x0 in f64 on the host (once).
         let mut r = vec![0f32; nc * n];
-        r.par_chunks_mut(n).enumerate().for_each(|(c, rc)| {
-            for (i, ri) in rc.iter_mut().enumerate() {
-                let (cc, vv) = l.row(i);
-                let mut ax = diag[i] * x0[(c0 + c) * n + i];
-                for (&k, &v) in cc.iter().zip(vv) {
-                    ax += v * x0[(c0 + c) * n + k as usize];
-                }
-                *ri = (rhs[(c0 + c) * n + i] - ax) as f32;
+        let mut ax = vec![0f64; n];
+        for c in 0..nc {
+            let (x0c, bc) = (
+                &x0[(c0 + c) * n..(c0 + c + 1) * n],
+                &rhs[(c0 + c) * n..(c0 + c + 1) * n],
+            );
+            l.mul_vec(x0c, &mut ax);
+            for i in 0..n {
+                r[c * n + i] = (bc[i] - ax[i] - diag[i] * x0c[i]) as f32;
             }
-        });
+        }
         let bb: Vec<f64> = (0..nc)
             .map(|c| {
                 b[c * n..(c + 1) * n]

@@ -201,12 +201,12 @@ pub struct Skinning {
     pub system: Option<HeatSystem>,
 }
 
-/// The bone-heat system (L + D) W = B: D = c·M·H on the diagonal (#V), B (#V × #joints,
+/// The bone-heat system A W = B with A = L + D, D = c·M·H on the diagonal, B (#V × #joints,
 /// column-major: joint j's right-hand side is `rhs[j·#V..(j+1)·#V]`).
 #[derive(Clone, Debug)]
 pub struct HeatSystem {
-    /// The diagonal added to L.
-    pub diagonal: Vec<f64>,
+    /// A = L + D.
+    pub matrix: Csr,
     /// Right-hand sides, one column per joint.
     pub rhs: Vec<f64>,
 }
@@ -475,27 +475,20 @@ pub fn bone_heat(
         (w, factor_s, t.elapsed().as_secs_f64(), chol.nnz(), s)
     };
     // Residuals ‖(L + MH) w − b‖ / ‖b‖ per joint, in f64.
-    let relative_residual_max = (0..nj)
-        .into_par_iter()
-        .map(|j| {
-            let (col, b) = (&w[j * n..(j + 1) * n], &rhs[j * n..(j + 1) * n]);
-            let (mut r2, mut b2) = (0.0, 0.0);
-            for i in 0..n {
-                let (c, v) = l.row(i);
-                let mut ax = mh[i] * col[i];
-                for (&k, &x) in c.iter().zip(v) {
-                    ax += x * col[k as usize];
-                }
-                r2 += (ax - b[i]).powi(2);
-                b2 += b[i] * b[i];
-            }
-            if b2 > 0.0 {
-                (r2 / b2).sqrt()
-            } else {
-                0.0
-            }
-        })
-        .reduce(|| 0.0, f64::max);
+    let mut aw = vec![0f64; n];
+    let mut relative_residual_max = 0f64;
+    for j in 0..nj {
+        let (col, b) = (&w[j * n..(j + 1) * n], &rhs[j * n..(j + 1) * n]);
+        l.mul_vec(col, &mut aw);
+        let (mut r2, mut b2) = (0.0, 0.0);
+        for i in 0..n {
+            r2 += (aw[i] + mh[i] * col[i] - b[i]).powi(2);
+            b2 += b[i] * b[i];
+        }
+        if b2 > 0.0 {
+            relative_residual_max = relative_residual_max.max((r2 / b2).sqrt());
+        }
+    }
 
     let t = Instant::now();
     let k = p.max_influences.max(1);
@@ -522,7 +515,10 @@ pub fn bone_heat(
         weights.push(normalised(&list));
     }
     let finish_s = t.elapsed().as_secs_f64();
-    let system = p.keep_system.then_some(HeatSystem { rhs, diagonal: mh });
+    let system = p.keep_system.then(|| HeatSystem {
+        matrix: l.with_diagonal(&mh),
+        rhs,
+    });
     Ok(Skinning {
         system,
         weights,
