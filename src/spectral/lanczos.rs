@@ -43,6 +43,28 @@ pub trait KrylovBackend {
         let beta = self.dots(std::slice::from_ref(w), w)[0].max(0.0).sqrt();
         (c, beta)
     }
+    /// Classical Gram–Schmidt twice for a whole block: `wᵢ ← (I − VVᵀM)² wᵢ` for every `wᵢ`
+    /// (against `basis` only, not against each other); returns each `wᵢ`'s summed
+    /// coefficients. A backend may read the basis once per pass for the whole block (the CPU one
+    /// does: three reads of the basis per block instead of three per vector).
+    fn orthogonalize_block(
+        &mut self,
+        basis: &[Self::Vector],
+        ws: &mut [Self::Vector],
+    ) -> Vec<Vec<f64>> {
+        ws.iter_mut()
+            .map(|w| {
+                let mut c = self.dots(basis, w);
+                self.subtract(basis, &c, w);
+                let c2 = self.dots(basis, w);
+                self.subtract(basis, &c2, w);
+                for (a, d) in c.iter_mut().zip(&c2) {
+                    *a += d;
+                }
+                c
+            })
+            .collect()
+    }
 }
 
 /// Parameters of [`lanczos`].
@@ -134,15 +156,22 @@ pub fn lanczos<B: KrylovBackend>(
         let mut j = basis.len() - bs;
         while j < m {
             let hi = (j + bs).min(m);
-            let ws = {
+            let mut ws = {
                 let refs: Vec<&B::Vector> = basis[j..hi].iter().collect();
                 b.apply(&refs)
             };
             info.applications += hi - j;
             info.passes += 1;
-            for (col, mut w) in (j..hi).zip(ws) {
-                b.deflate(&mut w);
-                let (c, beta) = b.reorthogonalize(&basis, &mut w);
+            for w in ws.iter_mut() {
+                b.deflate(w);
+            }
+            // Against the basis so far, the whole block at once; then each vector against the
+            // ones this block has added before it.
+            let old = basis.len();
+            let c_old = b.orthogonalize_block(&basis, &mut ws);
+            for ((col, mut w), mut c) in (j..hi).zip(ws).zip(c_old) {
+                let (c_new, beta) = b.reorthogonalize(&basis[old..], &mut w);
+                c.extend(c_new);
                 for (i, &ci) in c.iter().enumerate() {
                     // Columns of kept Ritz vectors are diagonal; their couplings to the vectors
                     // that follow them are read in the first block after a restart.

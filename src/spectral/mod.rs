@@ -197,6 +197,23 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
             });
         out
     }
+    fn orthogonalize_block(&mut self, basis: &[Vec<f64>], ws: &mut [Vec<f64>]) -> Vec<Vec<f64>> {
+        // The same three passes as `reorthogonalize`, each reading the basis once for the whole
+        // block; the norms come after the driver's within-block step.
+        if basis.is_empty() {
+            return vec![Vec::new(); ws.len()];
+        }
+        let mass = self.mass;
+        let mut c = multi_pass(basis, mass, ws, None, true);
+        let c2 = multi_pass(basis, mass, ws, Some(&c), true);
+        multi_pass(basis, mass, ws, Some(&c2), false);
+        for (a, d) in c.iter_mut().zip(&c2) {
+            for (x, y) in a.iter_mut().zip(d) {
+                *x += y;
+            }
+        }
+        c
+    }
     fn reorthogonalize(&mut self, basis: &[Vec<f64>], w: &mut Vec<f64>) -> (Vec<f64>, f64) {
         // Three passes over the basis instead of four: dots; subtract fused with the second
         // pass's dots (a row block of w is updated, then dotted while it is in cache); subtract
@@ -238,6 +255,72 @@ fn blocked_dots(basis: &[Vec<f64>], mass: &[f64], w: &[f64]) -> Vec<f64> {
                 a
             },
         )
+}
+
+/// One pass over the basis in row blocks for a block of vectors `ws`: first (with `c`)
+/// `w ← w − Σᵢ c[w]ᵢ vᵢ` for each w, then (with `dots`) ⟨vᵢ, w⟩_M for every i and w, returned
+/// per w (empty without `dots`).
+fn multi_pass(
+    basis: &[Vec<f64>],
+    mass: &[f64],
+    ws: &mut [Vec<f64>],
+    c: Option<&[Vec<f64>]>,
+    dots: bool,
+) -> Vec<Vec<f64>> {
+    let (nb, nw) = (basis.len(), ws.len());
+    let n = ws.first().map_or(0, Vec::len);
+    let mut blocks: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(ROWS)).map(|_| Vec::new()).collect();
+    for w in ws.iter_mut() {
+        for (blk, ch) in w.chunks_mut(ROWS).enumerate() {
+            blocks[blk].push(ch);
+        }
+    }
+    let nout = if dots { nw * nb } else { 0 };
+    let flat = blocks
+        .into_par_iter()
+        .enumerate()
+        .map(|(blk, mut chs)| {
+            let (o, len) = (blk * ROWS, chs[0].len());
+            if let Some(c) = c {
+                for (i, v) in basis.iter().enumerate() {
+                    let vb = &v[o..o + len];
+                    for (cw, ch) in c.iter().zip(chs.iter_mut()) {
+                        let ci = cw[i];
+                        for (x, &vi) in ch.iter_mut().zip(vb) {
+                            *x -= ci * vi;
+                        }
+                    }
+                }
+            }
+            let mut out = vec![0f64; nout];
+            if dots {
+                let mws: Vec<Vec<f64>> = chs
+                    .iter()
+                    .map(|ch| ch.iter().zip(&mass[o..]).map(|(a, m)| a * m).collect())
+                    .collect();
+                for (i, v) in basis.iter().enumerate() {
+                    let vb = &v[o..o + len];
+                    for (wi, mw) in mws.iter().enumerate() {
+                        out[wi * nb + i] = dot(vb, mw);
+                    }
+                }
+            }
+            out
+        })
+        .reduce(
+            || vec![0f64; nout],
+            |mut a, b| {
+                for (x, y) in a.iter_mut().zip(b) {
+                    *x += y;
+                }
+                a
+            },
+        );
+    if dots {
+        flat.chunks(nb.max(1)).map(<[f64]>::to_vec).collect()
+    } else {
+        vec![Vec::new(); nw]
+    }
 }
 
 /// `w ← w − Σ cᵢ vᵢ`, then either ⟨vᵢ, w⟩_M for every i or (`norm_only`) just ⟨w, w⟩_M,
