@@ -40,6 +40,7 @@ fn bench(c: &mut Criterion) {
             laplacian: &l,
             mass: &m,
             component: &comp,
+            symbolic: None,
         };
         group.bench_with_input(
             BenchmarkId::new(

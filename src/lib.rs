@@ -12,6 +12,7 @@
 //! checked against, and it runs everywhere: with no GPU adapter, [`pipeline::select_backend`]
 //! falls back to it with a notice.
 
+pub mod bench;
 pub mod dims;
 pub mod error;
 pub mod export;

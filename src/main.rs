@@ -2,6 +2,7 @@
 
 use anyhow::Result;
 use autorig::pipeline::{select_backend, Backend, BackendChoice};
+use autorig::rig::Progress;
 use autorig::Mesh;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -106,6 +107,10 @@ enum Command {
         /// (A_indptr, A_indices, A_data: CSR; B: joints × vertices), for benches/peers.
         #[arg(long, value_name = "DIR")]
         skin_system: Option<PathBuf>,
+        /// GPU skinning: conjugate-gradient iterations at most (default 20000); a solve that
+        /// stops short of its tolerance is redone on the CPU, with a notice
+        #[arg(long, value_name = "N")]
+        skin_iterations: Option<usize>,
     },
     /// Score a skeleton against a reference rig: CD-J2J, CD-J2B, CD-B2B (RigNet, divided by the
     /// reference's bounding-box maximum dimension), per-named-joint error, joints inside.
@@ -129,6 +134,25 @@ enum Command {
         /// Output .ply file.
         #[arg(short, long)]
         output: PathBuf,
+    },
+    /// Time the whole rig (load, clean, operators, eigen-solve, segmentation and skeleton,
+    /// skinning, export) on a real scan refined to each size, one child process per size and
+    /// backend (--backend cpu, gpu or both; auto = cpu); prints per-stage seconds, peak memory,
+    /// residuals and iterations, and how the total grows with the size
+    Bench {
+        /// Vertex counts (comma-separated: 10k,100k,1m,2m)
+        #[arg(long, default_value = "100k,1m", value_parser = autorig::bench::parse_sizes)]
+        sizes: std::vec::Vec<usize>,
+        /// The mesh to refine (default: ../shared/data/scans/armadillo.obj when present, else
+        /// tests/data/CesiumMan.glb)
+        #[arg(long)]
+        mesh: Option<PathBuf>,
+        /// Folder for the refined meshes, outputs and reports (kept between runs)
+        #[arg(long, default_value = "bench-out/bench")]
+        work: PathBuf,
+        /// Print the report as JSON
+        #[arg(long)]
+        json: bool,
     },
 }
 
@@ -256,8 +280,10 @@ fn run(cli: Cli) -> Result<()> {
             skeleton,
             names,
             skin_system,
+            skin_iterations,
         } => {
             use autorig::output::write_atomic;
+            let started = std::time::Instant::now();
             anyhow::ensure!(
                 *dims >= 3,
                 "--dims must be at least 3 (six segments need it)"
@@ -282,7 +308,11 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 autorig::export::Names::Vrm
             });
+            let spinner = Spinner::new(cli.quiet);
+            spinner.stage("loading");
+            let t = std::time::Instant::now();
             let mesh = Mesh::load(path)?;
+            let load_s = t.elapsed().as_secs_f64();
             let params = autorig::rig::RigParams {
                 method: *method,
                 humanoid: autorig::skeleton::humanoid::HumanoidParams {
@@ -293,26 +323,37 @@ fn run(cli: Cli) -> Result<()> {
                 skeleton: given,
             };
             let backend = backend(&cli)?;
-            let mut r = autorig::rig::rig(path, &mesh, &params, backend.gpu.as_ref())?;
+            let mut r = autorig::rig::rig_with_progress(
+                path,
+                &mesh,
+                &params,
+                backend.gpu.as_ref(),
+                &spinner,
+            )?;
+            r.report.timings_s.load = load_s;
             anyhow::ensure!(
                 glb || skin_system.is_none(),
                 "--skin-system needs a .glb output (the skeleton JSON has no weights)"
             );
+            let mut export_started = std::time::Instant::now();
             let bytes = if glb {
-                let s = autorig::rig::skin(
-                    &mut r,
-                    &autorig::skin::SkinParams {
-                        keep_system: skin_system.is_some(),
-                        ..Default::default()
-                    },
-                    backend.gpu.as_ref(),
-                )?;
+                let mut sp = autorig::skin::SkinParams {
+                    keep_system: skin_system.is_some(),
+                    ..Default::default()
+                };
+                if let Some(n) = skin_iterations {
+                    sp.pcg.max_iter = *n;
+                }
+                spinner.stage("skinning (bone heat)");
+                let s = autorig::rig::skin(&mut r, &sp, backend.gpu.as_ref())?;
                 if let (Some(note), false) = (&s.report.gpu_note, cli.quiet) {
-                    eprintln!("notice: {note}");
+                    spinner.0.suspend(|| eprintln!("notice: {note}"));
                 }
                 if let (Some(dir), Some(sys)) = (skin_system, &s.system) {
                     write_skin_system(dir, sys)?;
                 }
+                export_started = std::time::Instant::now();
+                spinner.stage("writing the glTF");
                 match mesh.source.format {
                     // glTF in, glTF out: the asset itself, with the rig added.
                     autorig::mesh::Format::Gltf | autorig::mesh::Format::Glb => {
@@ -336,9 +377,13 @@ fn run(cli: Cli) -> Result<()> {
                 serde_json::to_string_pretty(&r.skeleton)?.into_bytes()
             };
             write_atomic(output, &bytes)?;
+            r.report.timings_s.export = export_started.elapsed().as_secs_f64();
+            r.report.timings_s.total = started.elapsed().as_secs_f64();
+            r.report.peak_memory_bytes = autorig::rig::peak_memory_bytes();
             if let Some(rp) = report {
                 write_atomic(rp, serde_json::to_string_pretty(&r.report)?.as_bytes())?;
             }
+            spinner.0.finish_and_clear();
             if !cli.quiet {
                 let checks = match &r.report.humanoid {
                     Some(h) if h.reasons.is_empty() => format!("confidence {:.2}", h.confidence),
@@ -422,6 +467,25 @@ fn run(cli: Cli) -> Result<()> {
                 emit(&t)?;
             }
         }
+        Command::Bench {
+            sizes,
+            mesh,
+            work,
+            json,
+        } => {
+            let exe = std::env::current_exe()?;
+            let report = autorig::bench::run(
+                &exe,
+                &autorig::bench::BenchParams {
+                    sizes: sizes.clone(),
+                    backend: cli.backend,
+                    mesh: mesh.clone(),
+                    work: work.clone(),
+                },
+                !cli.quiet,
+            )?;
+            emit_report(&report, *json)?;
+        }
         Command::Refine {
             mesh: path,
             vertices,
@@ -445,6 +509,38 @@ fn run(cli: Cli) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The stage spinner on stderr: hidden with `--quiet`, and by indicatif when stderr is not a
+/// terminal.
+struct Spinner(indicatif::ProgressBar);
+
+impl Spinner {
+    fn new(quiet: bool) -> Spinner {
+        if quiet {
+            return Spinner(indicatif::ProgressBar::hidden());
+        }
+        let pb =
+            indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stderr());
+        if let Ok(style) = indicatif::ProgressStyle::with_template("{spinner} {elapsed:>4} {msg}") {
+            pb.set_style(style);
+        }
+        pb.enable_steady_tick(std::time::Duration::from_millis(120));
+        Spinner(pb)
+    }
+}
+
+impl autorig::rig::Progress for Spinner {
+    fn stage(&self, name: &str) {
+        self.0.set_message(name.to_string());
+    }
+}
+
+impl Drop for Spinner {
+    fn drop(&mut self) {
+        // An error on the way out must not leave a half-drawn line above its message.
+        self.0.finish_and_clear();
+    }
 }
 
 /// Prints a report as pretty JSON or as its text form.

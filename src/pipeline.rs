@@ -14,6 +14,8 @@ pub enum BackendChoice {
     Cpu,
     /// The GPU; fail if there is no adapter.
     Gpu,
+    /// Both, one after the other (`autorig bench` only; other commands refuse it).
+    Both,
 }
 
 /// The backend actually used, with the notice to print when `auto` fell back.
@@ -35,6 +37,9 @@ pub fn select_backend(choice: BackendChoice) -> Result<Backend> {
             gpu: Some(GpuContext::new()?),
             notice: None,
         }),
+        BackendChoice::Both => Err(Error::numerical(
+            "--backend both is only for `autorig bench`; choose auto, cpu or gpu",
+        )),
         BackendChoice::Auto => match GpuContext::new() {
             Ok(g) => Ok(Backend {
                 gpu: Some(g),

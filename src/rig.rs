@@ -51,13 +51,20 @@ pub struct RigReport {
     pub ncv: Option<crate::skeleton::ncv_method::NcvReport>,
     /// The skinning's figures (when weights were computed).
     pub skin: Option<crate::skin::SkinReport>,
+    /// The eigen-solve's figures (GPS method): residuals, Lanczos counters, factor size.
+    pub eigen: Option<crate::spectral::EigenInfo>,
     /// Seconds per step.
     pub timings_s: RigTimings,
+    /// The process's peak resident memory in bytes when the report was written (Linux:
+    /// `VmHWM` of /proc/self/status; absent elsewhere).
+    pub peak_memory_bytes: Option<u64>,
 }
 
-/// Seconds per step of [`rig`].
+/// Seconds per step of [`rig`] (and, filled in by the CLI, of loading and export).
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct RigTimings {
+    /// Reading and parsing the file (set by the caller; [`rig`] leaves it 0).
+    pub load: f64,
     /// Cleaning and main-body extraction.
     pub clean: f64,
     /// L and M.
@@ -68,6 +75,10 @@ pub struct RigTimings {
     pub skeleton: f64,
     /// Skinning weights (operators of the whole mesh, heat, solve).
     pub skin: f64,
+    /// Building and writing the output file (set by the caller).
+    pub export: f64,
+    /// Wall time of the whole command, start to report (set by the caller).
+    pub total: f64,
 }
 
 /// The rig of a mesh and its report.
@@ -80,6 +91,20 @@ pub struct Rigged {
     pub segment: Vec<u32>,
     /// The whole cleaned mesh (what the export writes; the main body is its component 0).
     pub cleaned: crate::mesh::clean::Cleaned,
+    /// The eigensolver's Cholesky analysis of the main body's L, which [`skin`] reuses when
+    /// the body is the whole mesh (the same pattern).
+    pub symbolic: Option<crate::linalg::cholesky::Symbolic>,
+}
+
+/// Told as each stage of [`rig_with_progress`] starts, with a short human name ("eigen-solve");
+/// the CLI shows it as a spinner. `()` ignores it.
+pub trait Progress {
+    /// A stage begins.
+    fn stage(&self, name: &str);
+}
+
+impl Progress for () {
+    fn stage(&self, _: &str) {}
 }
 
 /// Rigs `mesh` (read from `path`); the k-means steps run on `gpu` if given. Fails, naming `path`, when the humanoid checks fail and
@@ -90,6 +115,18 @@ pub fn rig(
     p: &RigParams,
     gpu: Option<&crate::gpu::GpuContext>,
 ) -> Result<Rigged> {
+    rig_with_progress(path, mesh, p, gpu, &())
+}
+
+/// [`rig`], telling `progress` as each stage starts.
+pub fn rig_with_progress(
+    path: &Path,
+    mesh: &Mesh,
+    p: &RigParams,
+    gpu: Option<&crate::gpu::GpuContext>,
+    progress: &dyn Progress,
+) -> Result<Rigged> {
+    progress.stage("cleaning, main body, L and M");
     let body = crate::spectrum::main_body(path, mesh)?;
     if let Some((skeleton, source)) = &p.skeleton {
         return Ok(Rigged {
@@ -102,17 +139,21 @@ pub fn rig(
                 humanoid: None,
                 ncv: None,
                 skin: None,
+                eigen: None,
                 timings_s: RigTimings {
                     clean: body.clean_s,
                     operators: body.operators_s,
                     ..Default::default()
                 },
+                peak_memory_bytes: None,
             },
             segment: vec![0; body.body.positions.len()],
             cleaned: body.cleaned,
+            symbolic: None,
         });
     }
     if p.method == Method::Ncv {
+        progress.stage("NCV joints");
         let t = Instant::now();
         let (skeleton, ncv) = crate::skeleton::ncv_method::rig(
             &body.body.positions,
@@ -132,19 +173,25 @@ pub fn rig(
                 humanoid: None,
                 ncv: Some(ncv),
                 skin: None,
+                eigen: None,
                 timings_s: RigTimings {
                     clean: body.clean_s,
                     operators: body.operators_s,
-                    eigs: 0.0,
                     skeleton: t.elapsed().as_secs_f64(),
-                    skin: 0.0,
+                    ..Default::default()
                 },
+                peak_memory_bytes: None,
             },
             segment: vec![0; body.body.positions.len()],
             cleaned: body.cleaned,
+            symbolic: None,
         });
     }
     let d = p.humanoid.d.max(1);
+    progress.stage(&format!(
+        "eigen-solve ({d} pairs, {} vertices)",
+        body.body.positions.len()
+    ));
     let t = Instant::now();
     let e = eigs(
         &body.laplacian,
@@ -161,6 +208,7 @@ pub fn rig(
         crate::mesh::UpAxis::PlusY => Some([0.0, 1.0, 0.0]),
         crate::mesh::UpAxis::Unspecified => None,
     };
+    progress.stage("segmentation and joints");
     let h = humanoid::rig(
         &body.body.positions,
         &body.body.triangles,
@@ -194,17 +242,28 @@ pub fn rig(
             humanoid: Some(h.report),
             ncv: None,
             skin: None,
+            eigen: Some(e.info.clone()),
             timings_s: RigTimings {
                 clean: body.clean_s,
                 operators: body.operators_s,
                 eigs: eigs_s,
                 skeleton: skeleton_s,
-                skin: 0.0,
+                ..Default::default()
             },
+            peak_memory_bytes: None,
         },
         segment: h.segment,
         cleaned: body.cleaned,
+        symbolic: e.symbolic,
     })
+}
+
+/// The process's peak resident memory (bytes), where the OS tells it (Linux `VmHWM`).
+pub fn peak_memory_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }
 
 /// Bone-heat weights for the rig's skeleton on the whole cleaned mesh (every component, not
@@ -223,6 +282,7 @@ pub fn skin(
         laplacian: &l,
         mass: &mass,
         component: &c.component,
+        symbolic: r.symbolic.as_ref(),
     };
     let s = crate::skin::bone_heat(&mesh, &r.skeleton, p, gpu)?;
     r.report.timings_s.skin = t.elapsed().as_secs_f64();

@@ -85,6 +85,7 @@ fn bone_heat_on_a_tube_is_normalised_local_and_scale_free() {
             laplacian: &l,
             mass: &m,
             component: &comp,
+            symbolic: None,
         };
         let sk = bone_heat(&mesh, &s, &SkinParams::default(), None).unwrap();
         (p, sk)

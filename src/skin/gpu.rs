@@ -271,6 +271,8 @@ pub struct PcgInfo {
     pub batch_columns: usize,
     /// Whether every column met the tolerance.
     pub converged: bool,
+    /// Seconds of the whole device solve (uploads, iterations, read-back).
+    pub seconds: f64,
 }
 
 /// Iterations between convergence checks (one read-back of n_cols floats).

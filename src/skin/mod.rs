@@ -165,6 +165,8 @@ pub struct SkinReport {
     pub gpu_note: Option<String>,
     /// Entries of the Cholesky factor.
     pub factor_nnz: usize,
+    /// Whether the factorisation reused the eigensolver's ordering and symbolic analysis.
+    pub ordering_reused: bool,
     /// Influences per vertex kept, and how many vertices had more before truncation.
     pub max_influences: usize,
     /// Vertices whose weights were truncated to `max_influences`.
@@ -370,6 +372,10 @@ pub struct SkinMesh<'a> {
     pub mass: &'a [f64],
     /// Connected component per vertex (0-based ids).
     pub component: &'a [u32],
+    /// An earlier Cholesky analysis (the eigensolver's, from [`crate::spectral::Eigenpairs`]):
+    /// reused when it was made for `laplacian`'s pattern, which saves the fill-reducing
+    /// ordering.
+    pub symbolic: Option<&'a crate::linalg::cholesky::Symbolic>,
 }
 
 /// Bone-heat weights for `skeleton` on `mesh`. With `gpu` the linear solve runs there
@@ -386,6 +392,7 @@ pub fn bone_heat(
         laplacian: l,
         mass,
         component,
+        symbolic,
     } = *mesh;
     let n = positions.len();
     let nj = skeleton.joints.len();
@@ -432,6 +439,7 @@ pub fn bone_heat(
     }
     let mut gpu_note = None;
     let mut pcg = None;
+    let mut ordering_reused = false;
     let (w, factor_s, solve_s, factor_nnz, solver) = 'solve: {
         if let Some(g) = gpu {
             let t = Instant::now();
@@ -446,19 +454,31 @@ pub fn bone_heat(
                 })
                 .collect();
             match gpu::solve(Some(g), l, &mh, &rhs, &x0, &p.pcg) {
-                Ok((w, info)) => {
-                    let s = format!(
-                        "gpu ({}): Jacobi-preconditioned CG, {} iterations, all joints at once",
-                        info.device, info.iterations
-                    );
-                    pcg = Some(info);
-                    break 'solve (w, 0.0, t.elapsed().as_secs_f64(), 0, s);
+                Ok((w, mut info)) => {
+                    info.seconds = t.elapsed().as_secs_f64();
+                    if !info.converged {
+                        // Weights short of the tolerance are not what was asked for.
+                        gpu_note = Some(format!(
+                            "the GPU's CG stopped at {} iterations ({:.1} s) short of the \
+                             tolerance {:.0e}; solved on the CPU",
+                            info.iterations, info.seconds, p.pcg.tol
+                        ));
+                        pcg = Some(info);
+                    } else {
+                        let s = format!(
+                            "gpu ({}): Jacobi-preconditioned CG, {} iterations, all joints at once",
+                            info.device, info.iterations
+                        );
+                        pcg = Some(info);
+                        break 'solve (w, 0.0, t.elapsed().as_secs_f64(), 0, s);
+                    }
                 }
                 Err(e) => gpu_note = Some(format!("GPU solve failed ({e}); solved on the CPU")),
             }
         }
         let t = Instant::now();
-        let chol = Cholesky::with_diagonal(l, &mh, "L + MH (bone heat)")?;
+        let chol = Cholesky::with_diagonal_reusing(l, &mh, symbolic, "L + MH (bone heat)")?;
+        ordering_reused = symbolic.is_some_and(|s| chol.shares(s));
         let factor_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let mut w = faer::Mat::<f64>::zeros(n, nj);
@@ -535,6 +555,7 @@ pub fn bone_heat(
             pcg,
             gpu_note,
             factor_nnz,
+            ordering_reused,
             max_influences: k,
             truncated_vertices,
             timings_s: SkinTimings {

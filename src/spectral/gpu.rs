@@ -416,6 +416,7 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
             values,
             vectors,
             zero_modes: 1,
+            symbolic: None,
             info: EigenInfo {
                 method: format!(
                     "gpu ({}): Chebyshev-filtered Lanczos in f32 (degree {degree}, cut {cut:.3e}, bound {b:.3e}), then {steps} host f64 Jacobi-preconditioned LOBPCG steps",

@@ -55,6 +55,9 @@ pub struct Eigenpairs {
     pub vectors: Vec<Vec<f64>>,
     /// Number of zero eigenvalues (connected components), deflated exactly.
     pub zero_modes: usize,
+    /// The CPU path's Cholesky ordering and symbolic analysis, for a later factorisation of
+    /// the same pattern (the bone heat's L + MH).
+    pub symbolic: Option<crate::linalg::cholesky::Symbolic>,
     /// What was done.
     pub info: EigenInfo,
 }
@@ -439,6 +442,7 @@ pub fn eigs(l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
     let res = residuals(l, mass, &values, &vectors);
     Ok(Eigenpairs {
         zero_modes: backend.null.count,
+        symbolic: Some(backend.llt.symbolic()),
         info: EigenInfo {
             method: "cpu: shift-invert thick-restart Lanczos on a faer sparse Cholesky factor"
                 .into(),

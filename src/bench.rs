@@ -1,0 +1,360 @@
+//! `autorig bench`: the whole rig, end to end, on meshes of growing size, one table.
+//!
+//! Each mesh is a real scan refined by longest-edge bisection ([`crate::testing::refine_to`]) to
+//! the requested vertex count and cached as PLY in the work folder. Each (size, backend) runs as
+//! its own child process — `autorig --backend B -q rig MESH -o OUT.glb --report R.json --force` —
+//! so that its peak memory is its own (the child's `VmHWM`, in the report) and a crash or an
+//! out-of-memory kill in one size does not take the table with it. The rows are read back from
+//! the children's reports.
+
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Parameters of [`run`].
+#[derive(Clone, Debug)]
+pub struct BenchParams {
+    /// Vertex counts, ascending.
+    pub sizes: Vec<usize>,
+    /// Backends: `cpu`, `gpu`, `both`; `auto` means the CPU (lavapipe counts as an adapter, and
+    /// its 1M-vertex rows take hours).
+    pub backend: crate::pipeline::BackendChoice,
+    /// The mesh to refine; `None` picks the Armadillo scan of `../shared/data` when present,
+    /// else the bundled CesiumMan.
+    pub mesh: Option<PathBuf>,
+    /// Where refined meshes, outputs and reports go.
+    pub work: PathBuf,
+}
+
+/// One row: a size on a backend.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BenchRow {
+    /// The refined mesh.
+    pub mesh: String,
+    /// Its vertex count.
+    pub vertices: usize,
+    /// `cpu` or `gpu`.
+    pub backend: String,
+    /// Seconds: load, clean, operators, eigs, skeleton, skin, export, total (the child's own
+    /// count, start to report).
+    pub load_s: f64,
+    /// See `load_s`.
+    pub clean_s: f64,
+    /// See `load_s`.
+    pub operators_s: f64,
+    /// See `load_s`.
+    pub eigs_s: f64,
+    /// See `load_s`.
+    pub skeleton_s: f64,
+    /// See `load_s`.
+    pub skin_s: f64,
+    /// See `load_s`.
+    pub export_s: f64,
+    /// See `load_s`.
+    pub total_s: f64,
+    /// Wall time of the child process as seen from here (includes process start and exit).
+    pub wall_s: f64,
+    /// The child's peak resident memory, bytes.
+    pub peak_memory_bytes: Option<u64>,
+    /// Largest relative eigen-residual ‖Lφ − λMφ‖ / (|λ|·‖Mφ‖).
+    pub eigen_residual_max: f64,
+    /// Lanczos operator applications.
+    pub lanczos_applications: u64,
+    /// The skinning solver (Cholesky, or the GPU's CG with its iterations).
+    pub skin_solver: String,
+    /// The skinning solve's largest relative residual.
+    pub skin_residual_max: f64,
+}
+
+/// What [`run`] returns.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct BenchReport {
+    /// The mesh the sizes were refined from.
+    pub base: String,
+    /// The rows, by size then backend.
+    pub rows: Vec<BenchRow>,
+    /// Per backend, between consecutive sizes: (from, to, exponent of total time).
+    pub scaling: Vec<Scaling>,
+}
+
+/// How total time grows between two sizes: t ∝ n^exponent.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Scaling {
+    /// Backend.
+    pub backend: String,
+    /// Smaller vertex count.
+    pub from: usize,
+    /// Larger vertex count.
+    pub to: usize,
+    /// log(t₂/t₁) / log(n₂/n₁) on the children's total seconds.
+    pub exponent: f64,
+}
+
+/// Parses `10k`, `100k`, `1m`, `2M`, `250000` (a comma-separated list).
+pub fn parse_sizes(s: &str) -> std::result::Result<Vec<usize>, String> {
+    let mut out = Vec::new();
+    for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let lower = part.to_ascii_lowercase();
+        let (num, mul) = match lower.chars().last() {
+            Some('k') => (&lower[..lower.len() - 1], 1e3),
+            Some('m') => (&lower[..lower.len() - 1], 1e6),
+            _ => (lower.as_str(), 1.0),
+        };
+        let v: f64 = num
+            .parse()
+            .map_err(|_| format!("size '{part}' is not a number like 100k or 1m"))?;
+        let n = (v * mul).round();
+        if !(n >= 4.0 && n <= 50e6) {
+            return Err(format!("size '{part}' is outside 4 .. 50m vertices"));
+        }
+        out.push(n as usize);
+    }
+    if out.is_empty() {
+        return Err("no sizes given".into());
+    }
+    out.sort_unstable();
+    out.dedup();
+    Ok(out)
+}
+
+/// `100k`, `1m`, `2.5m`, `12345`.
+pub fn size_label(n: usize) -> String {
+    if n >= 1_000_000 && n % 100_000 == 0 {
+        let m = n as f64 / 1e6;
+        format!("{}m", trim(m))
+    } else if n >= 1000 && n % 100 == 0 {
+        format!("{}k", trim(n as f64 / 1e3))
+    } else {
+        n.to_string()
+    }
+}
+
+fn trim(x: f64) -> String {
+    let s = format!("{x:.1}");
+    s.strip_suffix(".0").map(str::to_string).unwrap_or(s)
+}
+
+/// The default base mesh: the Armadillo scan when `../shared/data` is here, else the bundled
+/// CesiumMan.
+pub fn default_base() -> Option<PathBuf> {
+    [
+        "../shared/data/scans/armadillo.obj",
+        "tests/data/CesiumMan.glb",
+    ]
+    .iter()
+    .map(PathBuf::from)
+    .find(|p| p.is_file())
+}
+
+/// Runs the bench with the `autorig` executable `exe`; `progress` prints a line per row on
+/// stderr as it finishes.
+pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
+    let base = match &p.mesh {
+        Some(m) => m.clone(),
+        None => default_base().ok_or_else(|| Error::Io {
+            path: "../shared/data/scans/armadillo.obj".into(),
+            message: "no base mesh (neither it nor tests/data/CesiumMan.glb is here); \
+                      pass --mesh FILE"
+                .into(),
+        })?,
+    };
+    std::fs::create_dir_all(&p.work).map_err(|e| Error::io(&p.work, &e))?;
+    let mesh = crate::mesh::Mesh::load(&base)?;
+    let cleaned = crate::mesh::clean::clean(&mesh);
+    let have = cleaned.positions.len();
+    let stem = base
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "mesh".into());
+    use crate::pipeline::BackendChoice;
+    let backends: &[&str] = match p.backend {
+        BackendChoice::Auto | BackendChoice::Cpu => &["cpu"],
+        BackendChoice::Gpu => &["gpu"],
+        BackendChoice::Both => &["cpu", "gpu"],
+    };
+    let mut rows = Vec::new();
+    for &size in &p.sizes {
+        if size < have {
+            return Err(Error::InvalidMesh {
+                path: base.clone(),
+                message: format!(
+                    "size {} is below the base mesh's {have} vertices (bisection only refines); \
+                     pass a smaller --mesh or larger sizes",
+                    size_label(size)
+                ),
+            });
+        }
+        let file = p
+            .work
+            .join(format!("{stem}-{have}-{}.ply", size_label(size)));
+        if !file.is_file() {
+            let (pos, tri) =
+                crate::testing::refine_to(&cleaned.positions, &cleaned.triangles, size);
+            crate::output::write_atomic(&file, &crate::output::ply_bytes(&pos, &tri))?;
+        }
+        for &b in backends {
+            let out = p.work.join(format!("{stem}-{}-{b}.glb", size_label(size)));
+            let rep = p.work.join(format!("{stem}-{}-{b}.json", size_label(size)));
+            let _ = std::fs::remove_file(&rep);
+            let t = std::time::Instant::now();
+            let status = Command::new(exe)
+                .args(["--backend", b, "-q", "rig"])
+                .arg(&file)
+                .arg("-o")
+                .arg(&out)
+                .arg("--report")
+                .arg(&rep)
+                .arg("--force")
+                .status()
+                .map_err(|e| Error::io(exe, &e))?;
+            let wall_s = t.elapsed().as_secs_f64();
+            if !status.success() {
+                return Err(Error::numerical(format!(
+                    "{}: the {b} rig failed ({status})",
+                    file.display()
+                )));
+            }
+            let text = std::fs::read_to_string(&rep).map_err(|e| Error::io(&rep, &e))?;
+            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
+                Error::numerical(format!("{}: unreadable report ({e})", rep.display()))
+            })?;
+            let row = row_from_report(&file, b, wall_s, &v);
+            if progress {
+                eprintln!(
+                    "bench: {} on {b}: {:.2} s",
+                    file.file_name().unwrap_or_default().to_string_lossy(),
+                    row.total_s
+                );
+            }
+            rows.push(row);
+        }
+    }
+    let mut scaling = Vec::new();
+    for &b in backends {
+        let r: Vec<&BenchRow> = rows.iter().filter(|r| r.backend == b).collect();
+        for w in r.windows(2) {
+            scaling.push(Scaling {
+                backend: b.into(),
+                from: w[0].vertices,
+                to: w[1].vertices,
+                exponent: (w[1].total_s / w[0].total_s).ln()
+                    / (w[1].vertices as f64 / w[0].vertices as f64).ln(),
+            });
+        }
+    }
+    Ok(BenchReport {
+        base: base.display().to_string(),
+        rows,
+        scaling,
+    })
+}
+
+fn row_from_report(file: &Path, backend: &str, wall_s: f64, v: &serde_json::Value) -> BenchRow {
+    let f = |path: &[&str]| -> f64 {
+        let mut x = v;
+        for k in path {
+            x = &x[*k];
+        }
+        x.as_f64().unwrap_or(f64::NAN)
+    };
+    let max = |x: &serde_json::Value| -> f64 {
+        x.as_array()
+            .map(|a| a.iter().filter_map(|e| e.as_f64()).fold(0.0, f64::max))
+            .unwrap_or(f64::NAN)
+    };
+    BenchRow {
+        mesh: file
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned(),
+        vertices: v["vertices"].as_u64().unwrap_or(0) as usize,
+        backend: backend.into(),
+        load_s: f(&["timings_s", "load"]),
+        clean_s: f(&["timings_s", "clean"]),
+        operators_s: f(&["timings_s", "operators"]),
+        eigs_s: f(&["timings_s", "eigs"]),
+        skeleton_s: f(&["timings_s", "skeleton"]),
+        skin_s: f(&["timings_s", "skin"]),
+        export_s: f(&["timings_s", "export"]),
+        total_s: f(&["timings_s", "total"]),
+        wall_s,
+        peak_memory_bytes: v["peak_memory_bytes"].as_u64(),
+        eigen_residual_max: max(&v["eigen"]["residuals"]),
+        lanczos_applications: v["eigen"]["lanczos"]["applications"].as_u64().unwrap_or(0),
+        skin_solver: v["skin"]["solver"].as_str().unwrap_or("").to_string(),
+        skin_residual_max: f(&["skin", "relative_residual_max"]),
+    }
+}
+
+impl std::fmt::Display for BenchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "autorig bench: {} refined by longest-edge bisection",
+            self.base
+        )?;
+        writeln!(
+            f,
+            "| mesh | vertices | backend | load | clean | operators | eigs | skeleton | skin | export | total | peak memory | eigen residual | Lanczos applications | skin solve |"
+        )?;
+        writeln!(
+            f,
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        )?;
+        for r in &self.rows {
+            let mem = r
+                .peak_memory_bytes
+                .map_or("—".into(), |b| format!("{:.0} MiB", b as f64 / 1048576.0));
+            writeln!(
+                f,
+                "| {} | {} | {} | {:.2} s | {:.2} s | {:.2} s | {:.2} s | {:.2} s | {:.2} s | {:.2} s | **{:.2} s** | {} | {:.1e} | {} | {} (residual {:.1e}) |",
+                r.mesh,
+                r.vertices,
+                r.backend,
+                r.load_s,
+                r.clean_s,
+                r.operators_s,
+                r.eigs_s,
+                r.skeleton_s,
+                r.skin_s,
+                r.export_s,
+                r.total_s,
+                mem,
+                r.eigen_residual_max,
+                r.lanczos_applications,
+                r.skin_solver,
+                r.skin_residual_max
+            )?;
+        }
+        for s in &self.scaling {
+            writeln!(
+                f,
+                "scaling ({}): {} → {} vertices: total time ∝ n^{:.2}",
+                s.backend, s.from, s.to, s.exponent
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_parse_and_print() {
+        assert_eq!(
+            parse_sizes("1m, 10k,100K,2M").unwrap(),
+            vec![10_000, 100_000, 1_000_000, 2_000_000]
+        );
+        assert_eq!(parse_sizes("250000").unwrap(), vec![250_000]);
+        assert!(parse_sizes("ten").is_err());
+        assert!(parse_sizes("").is_err());
+        assert!(parse_sizes("1").is_err());
+        assert_eq!(size_label(10_000), "10k");
+        assert_eq!(size_label(2_500_000), "2.5m");
+        assert_eq!(size_label(1_000_000), "1m");
+        assert_eq!(size_label(12_345), "12345");
+    }
+}
