@@ -29,6 +29,7 @@ use crate::error::Result;
 use crate::gpu::GpuContext;
 use crate::segment::kmeans_gpu;
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// Parameters of [`rig`].
 #[derive(Clone, Debug)]
@@ -266,7 +267,7 @@ pub fn rig(
             *m = m.min(gdist(e, v));
         }
     }
-    let fields: Vec<Vec<f64>> = ext.iter().map(|&e| g.dijkstra(&[e], None)).collect();
+    let fields: Vec<Vec<f64>> = ext.par_iter().map(|&e| g.dijkstra(&[e], None)).collect();
     let pair = |i: usize, j: usize| fields[i][ext[j]];
     let head_i = (0..5)
         .min_by(|&a, &b| {
@@ -637,8 +638,14 @@ pub fn rig(
         });
     }
     let mut moved_inside = Vec::new();
-    for j in joints.iter_mut() {
-        if let Some(q) = push_inside(j.position, positions, triangles) {
+    // Each joint's test reads the whole mesh (a winding number over every triangle): joints in
+    // parallel, applied in order.
+    let inside: Vec<Option<[f32; 3]>> = joints
+        .par_iter()
+        .map(|j| push_inside(j.position, positions, triangles))
+        .collect();
+    for (j, q) in joints.iter_mut().zip(inside) {
+        if let Some(q) = q {
             j.position = q;
             moved_inside.push(j.name.clone());
         }
@@ -667,28 +674,69 @@ pub fn rig(
 fn contour(pos: &[[f32; 3]], tris: &[[u32; 3]], field: &[f64], t: f64) -> (f64, DVec3) {
     let (mut len, mut c) = (0.0, DVec3::ZERO);
     for tri in tris {
+        if let Some((l, m)) = crossing(pos, tri, field, t) {
+            len += l;
+            c += l * 0.5 * m;
+        }
+    }
+    (len, if len > 0.0 { c / len } else { DVec3::ZERO })
+}
+
+/// [`contour`] at each of the ascending `levels`, in one pass over the triangles: each
+/// triangle is visited only at the levels it crosses (min f < t ≤ max f), in the same order as
+/// `contour` visits them, so the results are identical. On a 1M-vertex mesh the 121 levels of
+/// a limb took 121 passes over 2M triangles before.
+fn contours(
+    pos: &[[f32; 3]],
+    tris: &[[u32; 3]],
+    field: &[f64],
+    levels: &[f64],
+) -> Vec<(f64, DVec3)> {
+    let mut acc = vec![(0.0, DVec3::ZERO); levels.len()];
+    for tri in tris {
         let f = tri.map(|i| field[i as usize]);
         if !f.iter().all(|x| x.is_finite()) {
             continue;
         }
-        let mut pts = [DVec3::ZERO; 2];
-        let mut k = 0;
-        for (a, b) in [(0, 1), (1, 2), (2, 0)] {
-            let (fa, fb) = (f[a], f[b]);
-            if (fa < t) != (fb < t) && k < 2 {
-                let s = (t - fa) / (fb - fa);
-                let (pa, pb) = (v3(pos[tri[a] as usize]), v3(pos[tri[b] as usize]));
-                pts[k] = pa + s * (pb - pa);
-                k += 1;
+        let (mn, mx) = (f[0].min(f[1]).min(f[2]), f[0].max(f[1]).max(f[2]));
+        let first = levels.partition_point(|&t| t <= mn);
+        for (i, &t) in levels.iter().enumerate().skip(first) {
+            if t > mx {
+                break;
+            }
+            if let Some((l, m)) = crossing(pos, tri, field, t) {
+                acc[i].0 += l;
+                acc[i].1 += l * 0.5 * m;
             }
         }
-        if k == 2 {
-            let l = (pts[1] - pts[0]).length();
-            len += l;
-            c += l * 0.5 * (pts[0] + pts[1]);
+    }
+    acc.into_iter()
+        .map(|(len, c)| (len, if len > 0.0 { c / len } else { DVec3::ZERO }))
+        .collect()
+}
+
+/// The piece of {field = t} inside one triangle: its length and the sum of its two end points
+/// (twice its midpoint), if it crosses.
+fn crossing(pos: &[[f32; 3]], tri: &[u32; 3], field: &[f64], t: f64) -> Option<(f64, DVec3)> {
+    let f = tri.map(|i| field[i as usize]);
+    if !f.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let mut pts = [DVec3::ZERO; 2];
+    let mut k = 0;
+    for (a, b) in [(0, 1), (1, 2), (2, 0)] {
+        let (fa, fb) = (f[a], f[b]);
+        if (fa < t) != (fb < t) && k < 2 {
+            let s = (t - fa) / (fb - fa);
+            let (pa, pb) = (v3(pos[tri[a] as usize]), v3(pos[tri[b] as usize]));
+            pts[k] = pa + s * (pb - pa);
+            k += 1;
         }
     }
-    (len, if len > 0.0 { c / len } else { DVec3::ZERO })
+    (k == 2).then(|| {
+        let l = (pts[1] - pts[0]).length();
+        (l, pts[0] + pts[1])
+    })
 }
 
 /// Where a limb meets the torso, walking the level sets of the extremity's distance field from
@@ -710,9 +758,8 @@ fn limb_root(
     }
     let mut lens: Vec<f64> = Vec::new();
     let mut last = None;
-    for i in 0..=steps {
-        let t = t_end + i as f64 * h;
-        let (l, c) = contour(pos, tris, field, t);
+    let levels: Vec<f64> = (0..=steps).map(|i| t_end + i as f64 * h).collect();
+    for (&t, (l, c)) in levels.iter().zip(contours(pos, tris, field, &levels)) {
         if l <= 0.0 {
             continue;
         }
