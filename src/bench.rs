@@ -19,8 +19,8 @@ pub struct BenchParams {
     /// Backends: `cpu`, `gpu`, `both`; `auto` means the CPU (lavapipe counts as an adapter, and
     /// its 1M-vertex rows take hours).
     pub backend: crate::pipeline::BackendChoice,
-    /// The mesh to refine; `None` picks the Armadillo scan of `../shared/data` when present,
-    /// else the bundled CesiumMan.
+    /// The mesh to refine; `None` picks, per size, the largest of [`default_bases`] that is
+    /// not larger than the size.
     pub mesh: Option<PathBuf>,
     /// Where refined meshes, outputs and reports go.
     pub work: PathBuf,
@@ -31,6 +31,8 @@ pub struct BenchParams {
 pub struct BenchRow {
     /// The refined mesh.
     pub mesh: String,
+    /// The base mesh's name (file stem) it was refined from.
+    pub base: String,
     /// Its vertex count.
     pub vertices: usize,
     /// `cpu` or `gpu`.
@@ -69,11 +71,11 @@ pub struct BenchRow {
 /// What [`run`] returns.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct BenchReport {
-    /// The mesh the sizes were refined from.
-    pub base: String,
+    /// The meshes the sizes were refined from.
+    pub bases: Vec<String>,
     /// The rows, by size then backend.
     pub rows: Vec<BenchRow>,
-    /// Per backend, between consecutive sizes: (from, to, exponent of total time).
+    /// Per backend, between consecutive sizes of the same base: the exponent of total time.
     pub scaling: Vec<Scaling>,
 }
 
@@ -104,7 +106,7 @@ pub fn parse_sizes(s: &str) -> std::result::Result<Vec<usize>, String> {
             .parse()
             .map_err(|_| format!("size '{part}' is not a number like 100k or 1m"))?;
         let n = (v * mul).round();
-        if !(n >= 4.0 && n <= 50e6) {
+        if !(4.0..=50e6).contains(&n) {
             return Err(format!("size '{part}' is outside 4 .. 50m vertices"));
         }
         out.push(n as usize);
@@ -134,38 +136,46 @@ fn trim(x: f64) -> String {
     s.strip_suffix(".0").map(str::to_string).unwrap_or(s)
 }
 
-/// The default base mesh: the Armadillo scan when `../shared/data` is here, else the bundled
-/// CesiumMan.
-pub fn default_base() -> Option<PathBuf> {
+/// The default base meshes that are here: the Armadillo scan (43 243 vertices) when
+/// `../shared/data` is, and the bundled CesiumMan (2 338) for sizes below the scan's.
+pub fn default_bases() -> Vec<PathBuf> {
     [
         "../shared/data/scans/armadillo.obj",
         "tests/data/CesiumMan.glb",
     ]
     .iter()
     .map(PathBuf::from)
-    .find(|p| p.is_file())
+    .filter(|p| p.is_file())
+    .collect()
 }
 
 /// Runs the bench with the `autorig` executable `exe`; `progress` prints a line per row on
 /// stderr as it finishes.
 pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
-    let base = match &p.mesh {
-        Some(m) => m.clone(),
-        None => default_base().ok_or_else(|| Error::Io {
+    let candidates = match &p.mesh {
+        Some(m) => vec![m.clone()],
+        None => default_bases(),
+    };
+    if candidates.is_empty() {
+        return Err(Error::Io {
             path: "../shared/data/scans/armadillo.obj".into(),
             message: "no base mesh (neither it nor tests/data/CesiumMan.glb is here); \
                       pass --mesh FILE"
                 .into(),
-        })?,
-    };
+        });
+    }
     std::fs::create_dir_all(&p.work).map_err(|e| Error::io(&p.work, &e))?;
-    let mesh = crate::mesh::Mesh::load(&base)?;
-    let cleaned = crate::mesh::clean::clean(&mesh);
-    let have = cleaned.positions.len();
-    let stem = base
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "mesh".into());
+    // Each candidate cleaned once: (path, stem, cleaned).
+    let mut bases = Vec::new();
+    for path in &candidates {
+        let mesh = crate::mesh::Mesh::load(path)?;
+        let cleaned = crate::mesh::clean::clean(&mesh);
+        let stem = path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "mesh".into());
+        bases.push((path.clone(), stem, cleaned));
+    }
     use crate::pipeline::BackendChoice;
     let backends: &[&str] = match p.backend {
         BackendChoice::Auto | BackendChoice::Cpu => &["cpu"],
@@ -173,16 +183,28 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
         BackendChoice::Both => &["cpu", "gpu"],
     };
     let mut rows = Vec::new();
+    let mut used = Vec::new();
     for &size in &p.sizes {
-        if size < have {
+        // The largest base that bisection can refine to this size.
+        let Some((base, stem, cleaned)) = bases
+            .iter()
+            .filter(|b| b.2.positions.len() <= size)
+            .max_by_key(|b| b.2.positions.len())
+        else {
+            let (path, _, c) = &bases[0];
             return Err(Error::InvalidMesh {
-                path: base.clone(),
+                path: path.clone(),
                 message: format!(
-                    "size {} is below the base mesh's {have} vertices (bisection only refines); \
+                    "size {} is below the base mesh's {} vertices (bisection only refines); \
                      pass a smaller --mesh or larger sizes",
-                    size_label(size)
+                    size_label(size),
+                    c.positions.len()
                 ),
             });
+        };
+        let have = cleaned.positions.len();
+        if !used.contains(&base.display().to_string()) {
+            used.push(base.display().to_string());
         }
         let file = p
             .work
@@ -218,7 +240,8 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
             let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
                 Error::numerical(format!("{}: unreadable report ({e})", rep.display()))
             })?;
-            let row = row_from_report(&file, b, wall_s, &v);
+            let mut row = row_from_report(&file, b, wall_s, &v);
+            row.base = stem.clone();
             if progress {
                 eprintln!(
                     "bench: {} on {b}: {:.2} s",
@@ -232,7 +255,7 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
     let mut scaling = Vec::new();
     for &b in backends {
         let r: Vec<&BenchRow> = rows.iter().filter(|r| r.backend == b).collect();
-        for w in r.windows(2) {
+        for w in r.windows(2).filter(|w| w[0].base == w[1].base) {
             scaling.push(Scaling {
                 backend: b.into(),
                 from: w[0].vertices,
@@ -243,7 +266,7 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
         }
     }
     Ok(BenchReport {
-        base: base.display().to_string(),
+        bases: used,
         rows,
         scaling,
     })
@@ -263,6 +286,7 @@ fn row_from_report(file: &Path, backend: &str, wall_s: f64, v: &serde_json::Valu
             .unwrap_or(f64::NAN)
     };
     BenchRow {
+        base: String::new(),
         mesh: file
             .file_name()
             .unwrap_or_default()
@@ -292,7 +316,7 @@ impl std::fmt::Display for BenchReport {
         writeln!(
             f,
             "autorig bench: {} refined by longest-edge bisection",
-            self.base
+            self.bases.join(", ")
         )?;
         writeln!(
             f,

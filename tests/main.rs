@@ -1,5 +1,6 @@
 //! Integration tests, compiled as one binary (see DESIGN: one link instead of many).
 
+mod bench;
 mod cli;
 mod gpu_parity;
 mod loaders;
