@@ -581,30 +581,36 @@ fn skin_pcg_kernels_match_their_twins() {
         })
         .collect();
     let x0 = vec![0.0; n * cols];
-    let p = PcgParams {
-        tol: 1e-6,
-        max_iter: 2000,
-    };
-    let (xg, ig) = solve(Some(g), &l, &diag, &rhs, &x0, &p).unwrap();
-    let (xc, ic) = solve(None, &l, &diag, &rhs, &x0, &p).unwrap();
-    let worst = xg
-        .iter()
-        .zip(&xc)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0, f64::max);
-    report(&format!(
-        "skin CG: device {} iterations, twins {} iterations, max |Δx| {worst:.2e} ({})",
-        ig.iterations,
-        ic.iterations,
-        if worst == 0.0 {
-            "bit-identical"
-        } else {
-            "not bit-identical"
-        }
-    ));
-    assert!(ig.converged && ic.converged);
-    assert!(ig.iterations.abs_diff(ic.iterations) <= 25, "{ig:?} {ic:?}");
-    assert!(worst <= 1e-5, "{worst}");
+    // Plain Jacobi, then the two-level preconditioner (forced on at this size).
+    for (what, coarse_from) in [("Jacobi", 0), ("two-level", 1)] {
+        let p = PcgParams {
+            tol: 1e-6,
+            max_iter: 2000,
+            coarse_from,
+        };
+        let (xg, ig) = solve(Some(g), &l, &diag, &rhs, &x0, &p).unwrap();
+        let (xc, ic) = solve(None, &l, &diag, &rhs, &x0, &p).unwrap();
+        let worst = xg
+            .iter()
+            .zip(&xc)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        report(&format!(
+            "skin CG ({what}, coarse {}): device {} iterations, twins {} iterations, max |Δx| {worst:.2e} ({})",
+            ig.coarse_unknowns,
+            ig.iterations,
+            ic.iterations,
+            if worst == 0.0 {
+                "bit-identical"
+            } else {
+                "not bit-identical"
+            }
+        ));
+        assert!(ig.converged && ic.converged);
+        assert_eq!(ig.coarse_unknowns > 0, coarse_from > 0);
+        assert!(ig.iterations.abs_diff(ic.iterations) <= 25, "{ig:?} {ic:?}");
+        assert!(worst <= 1e-5, "{worst}");
+    }
 }
 
 #[test]

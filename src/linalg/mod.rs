@@ -1,5 +1,6 @@
 //! Sparse matrices and the kernels that the eigensolver and the skinning solver share.
 
+pub mod aggregation;
 pub mod block_axpy;
 pub mod cholesky;
 pub mod csr;

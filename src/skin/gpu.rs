@@ -1,17 +1,22 @@
-//! The bone-heat solve on the GPU: Jacobi-preconditioned conjugate gradients for every joint's
-//! column at once, (L + D) W = B, in f32.
+//! The bone-heat solve on the GPU: preconditioned conjugate gradients for every joint's column at
+//! once, (L + D) W = B, in f32.
 //!
 //! Plain Jacobi sweeps (what the user first asked for) need O(n) sweeps on a large mesh; CG with
 //! the Jacobi preconditioner is built from the same pieces (a pass over the matrix, a diagonal
-//! scaling, vector updates) and needs O(√κ). Each iteration is one [`HEAT_SPMM`] pass over L
-//! shared by all columns, two per-column reductions ([`HEAT_DOT`] then [`HEAT_REDUCE`]), and
-//! the two element-wise updates [`PCG_STEP`], [`PCG_DIR`], all recorded in one compute pass
-//! with bind groups built once; the scalars α and β stay on the device. The reductions use
-//! serial partial sums instead of workgroup barrier trees, which lavapipe runs slowly (25
-//! CesiumMan iterations: 1.37 s with the tree, 0.87 s serial, both measured on a loaded machine).
-//! On lavapipe an iteration costs 13 ms on CesiumMan and 90 ms on the MakeHuman file (19 158 ×
-//! 21 unknowns), so there the CPU Cholesky is far faster; the kernels are written for real GPUs. Every `CHECK_EVERY` iterations r·r comes back (one float per column) to test the
-//! stopping rule ‖r‖ ≤ tol·‖b‖ for every column.
+//! scaling, vector updates) and needs O(√κ): 575 iterations on armadillo-100k. Meshes of 5 000
+//! vertices and more add a coarse level to the preconditioner ([`CoarseLevel`]: z = D⁻¹r +
+//! P (PᵀAP)⁻¹ Pᵀ r, a smoothed-aggregation coarse space with about n/12 unknowns, factorised
+//! once on the host), which makes the count nearly independent of the mesh: 50 iterations on
+//! the MakeHuman file, 38 on armadillo-100k, 44 on armadillo-1m. Each iteration is one
+//! [`HEAT_SPMM`] pass over L shared by all columns, two per-column reductions ([`HEAT_DOT`]
+//! then [`HEAT_REDUCE`]), and the element-wise updates [`PCG_STEP`], [`PCG_DIR`], with bind
+//! groups built once; the scalars α and β stay on the device. With the coarse level, r comes
+//! back to the host after [`PCG_STEP`] and the corrected z goes back before the next reduction
+//! (two submissions per iteration); without it, `CHECK_EVERY` iterations go in one submission
+//! and only r·r comes back to test the stopping rule ‖r‖ ≤ tol·‖b‖ for every column. The
+//! reductions use serial partial sums instead of workgroup barrier trees, which lavapipe runs
+//! slowly (25 CesiumMan iterations: 1.37 s with the tree, 0.87 s serial, both measured on a
+//! loaded machine).
 //!
 //! Each kernel has a CPU twin doing the same f32 operations in the same order; [`solve`] with
 //! `gpu = None` runs the identical iteration on the twins (the reference the parity tests
@@ -249,6 +254,9 @@ pub struct PcgParams {
     pub tol: f64,
     /// Iterations at most.
     pub max_iter: usize,
+    /// Meshes with at least this many vertices get the two-level preconditioner
+    /// ([`CoarseLevel`]); smaller ones (and 0 = never) plain Jacobi.
+    pub coarse_from: usize,
 }
 
 impl Default for PcgParams {
@@ -256,7 +264,59 @@ impl Default for PcgParams {
         PcgParams {
             tol: 1e-5,
             max_iter: 20_000,
+            coarse_from: 5_000,
         }
+    }
+}
+
+/// The coarse level of the two-level preconditioner z = D⁻¹ r + P (Pᵀ A P)⁻¹ Pᵀ r (additive, so
+/// symmetric positive definite like A): a smoothed-aggregation coarse space
+/// ([`crate::linalg::aggregation`]) and a Cholesky factor of its Galerkin operator, applied on
+/// the host between device iterations. Jacobi alone leaves the smooth error, which CG needs
+/// O(√κ) ∝ O(mesh resolution) iterations to remove; the coarse space removes it. One level of
+/// aggregation (about n/12 unknowns) was measured against two (about n/130) on the CPU twins:
+/// armadillo-100k 38 against 110 iterations (plain Jacobi: 575), armadillo-1m 44 against 131.
+pub struct CoarseLevel {
+    p: crate::linalg::aggregation::Prolongation,
+    llt: crate::linalg::cholesky::Cholesky,
+}
+
+impl CoarseLevel {
+    /// For A = L + diag(d): one level of aggregation.
+    pub fn new(l: &Csr, d: &[f64]) -> Result<CoarseLevel> {
+        use crate::linalg::aggregation::{galerkin, prolongation};
+        let a = l.with_diagonal(d);
+        let p = prolongation(&a, a.n);
+        let ac = galerkin(&a, &p);
+        let zero = vec![0f64; ac.n];
+        let llt =
+            crate::linalg::cholesky::Cholesky::with_diagonal(&ac, &zero, "the coarse heat system")?;
+        Ok(CoarseLevel { p, llt })
+    }
+
+    /// Coarse unknowns.
+    pub fn size(&self) -> usize {
+        self.p.nc
+    }
+
+    /// z += P (Pᵀ A P)⁻¹ Pᵀ r for each of the `nc` column-major columns of `r` (n rows each).
+    pub fn correct(&self, r: &[f32], z: &mut [f32], nc: usize) {
+        let n = self.p.n();
+        let cols: Vec<Vec<f64>> = (0..nc)
+            .into_par_iter()
+            .map(|c| {
+                let rc: Vec<f64> = r[c * n..(c + 1) * n].iter().map(|&v| v as f64).collect();
+                self.p.restrict(&rc)
+            })
+            .collect();
+        let mut m = faer::Mat::<f64>::from_fn(self.p.nc, nc, |i, c| cols[c][i]);
+        self.llt.solve(m.as_mut());
+        z.par_chunks_mut(n).enumerate().for_each(|(c, zc)| {
+            let y: Vec<f64> = m.col(c).iter().copied().collect();
+            for (zi, v) in zc.iter_mut().zip(self.p.apply_seq(&y)) {
+                *zi += v as f32;
+            }
+        });
     }
 }
 
@@ -273,6 +333,8 @@ pub struct PcgInfo {
     pub converged: bool,
     /// Seconds of the whole device solve (uploads, iterations, read-back).
     pub seconds: f64,
+    /// Unknowns of the two-level preconditioner's coarse space (0: plain Jacobi).
+    pub coarse_unknowns: usize,
 }
 
 /// Iterations between convergence checks (one read-back of n_cols floats).
@@ -299,13 +361,20 @@ pub fn solve(
             (1.0 / (v[k] + diag[i])) as f32
         })
         .collect();
+    let coarse = if p.coarse_from > 0 && n >= p.coarse_from {
+        Some(CoarseLevel::new(l, diag)?)
+    } else {
+        None
+    };
     let limit = gpu.map_or(u64::MAX, |g| g.max_binding_bytes());
+    let coarse_unknowns = coarse.as_ref().map_or(0, CoarseLevel::size);
     let batch = ((limit / (4 * n.max(1) as u64)) as usize).clamp(1, cols.max(1));
     let mut out = vec![0f64; rhs.len()];
     let mut info = PcgInfo {
         device: gpu.map_or("cpu twins".into(), |g| g.info.name.clone()),
         batch_columns: batch,
         converged: true,
+        coarse_unknowns,
         ..Default::default()
     };
     let mut c0 = 0;
@@ -341,8 +410,8 @@ pub fn solve(
             })
             .collect();
         let (xs, iters, ok) = match gpu {
-            Some(g) => run_gpu(g, l, &val, &d32, &inv, x, r, &bb, nc, p)?,
-            None => run_cpu(l, &val, &d32, &inv, x, r, &bb, nc, p),
+            Some(g) => run_gpu(g, l, &val, &d32, &inv, x, r, &bb, nc, p, coarse.as_ref())?,
+            None => run_cpu(l, &val, &d32, &inv, x, r, &bb, nc, p, coarse.as_ref()),
         };
         for (o, v) in out[c0 * n..(c0 + nc) * n].iter_mut().zip(&xs) {
             *o = *v as f64;
@@ -371,19 +440,27 @@ fn run_cpu(
     bb: &[f64],
     nc: usize,
     p: &PcgParams,
+    coarse: Option<&CoarseLevel>,
 ) -> (Vec<f32>, usize, bool) {
     let n = l.n;
     let mut z: Vec<f32> = r.iter().enumerate().map(|(t, &v)| v * inv[t % n]).collect();
+    if let Some(cl) = coarse {
+        cl.correct(&r, &mut z, nc);
+    }
     let mut dir = z.clone();
     let mut ap = vec![0f32; nc * n];
     let mut rz = dot_cpu(&r, &z, n, nc);
+    let every = if coarse.is_some() { 1 } else { CHECK_EVERY };
     for it in 0..p.max_iter {
-        if it % CHECK_EVERY == 0 && converged(&dot_cpu(&r, &r, n, nc), bb, p.tol) {
+        if it % every == 0 && converged(&dot_cpu(&r, &r, n, nc), bb, p.tol) {
             return (x, it, true);
         }
         spmm_cpu(&l.row_ptr, &l.col, val, diag, &dir, &mut ap);
         let pap = dot_cpu(&dir, &ap, n, nc);
         step_cpu(&rz, &pap, &dir, &ap, inv, &mut x, &mut r, &mut z);
+        if let Some(cl) = coarse {
+            cl.correct(&r, &mut z, nc);
+        }
         let rz_new = dot_cpu(&r, &z, n, nc);
         dir_cpu(&rz_new, &rz, &z, &mut dir);
         rz = rz_new;
@@ -404,9 +481,15 @@ fn run_gpu(
     bb: &[f64],
     nc: usize,
     p: &PcgParams,
+    coarse: Option<&CoarseLevel>,
 ) -> Result<(Vec<f32>, usize, bool)> {
     let n = l.n;
-    let z0: Vec<f32> = r.iter().enumerate().map(|(t, &v)| v * inv[t % n]).collect();
+    let mut z0: Vec<f32> = r.iter().enumerate().map(|(t, &v)| v * inv[t % n]).collect();
+    if let Some(cl) = coarse {
+        cl.correct(&r, &mut z0, nc);
+    }
+    let r_host = r.clone();
+    let inv_host: &[f32] = inv;
     let (k_spmm, k_dot, k_red, k_step, k_dir) = (
         g.kernel(&HEAT_SPMM)?,
         g.kernel(&HEAT_DOT)?,
@@ -492,6 +575,61 @@ fn run_gpu(
     g.submit_wait(enc)?;
     let mut cur = 0;
     let mut it = 0;
+    if let Some(cl) = coarse {
+        // Two-level: every iteration, r comes back, the host adds the coarse correction to
+        // z = D⁻¹r and sends z over; the rest stays on the device. The stopping rule is tested
+        // on the host's copy of r (the twins' r·r, so both paths stop alike).
+        let mut r = r_host;
+        loop {
+            if converged(&dot_cpu(&r, &r, n, nc), bb, p.tol) {
+                break;
+            }
+            if it >= p.max_iter {
+                let out =
+                    g.submit_and_read::<f32>("bone-heat CG", g.encoder("heat.x"), &[(&xb, elems)])?;
+                return Ok((out.into_iter().next().unwrap_or_default(), it, false));
+            }
+            let mut enc = g.encoder("heat.step");
+            g.pass(
+                &mut enc,
+                "heat.step",
+                &[
+                    (&*k_spmm, &spmm, n),
+                    (&*k_dot, &dot_pap, dot_threads),
+                    (&*k_red, &red_pap, nc),
+                    (&*k_step, &step[cur], n),
+                ],
+            );
+            r = g
+                .submit_and_read::<f32>("bone-heat CG", enc, &[(&rb, elems)])?
+                .into_iter()
+                .next()
+                .unwrap_or_default();
+            let mut z: Vec<f32> = r
+                .iter()
+                .enumerate()
+                .map(|(t, &v)| v * inv_host[t % n])
+                .collect();
+            cl.correct(&r, &mut z, nc);
+            g.queue.write_buffer(&zb, 0, bytemuck::cast_slice(&z));
+            let mut enc = g.encoder("heat.dir");
+            g.pass(
+                &mut enc,
+                "heat.dir",
+                &[
+                    (&*k_dot, &dot_rz, dot_threads),
+                    (&*k_red, &red_rz[1 - cur], nc),
+                    (&*k_dir, &dir[cur], n),
+                ],
+            );
+            g.submit_wait(enc)?;
+            cur = 1 - cur;
+            it += 1;
+        }
+        let out = g.submit_and_read::<f32>("bone-heat CG", g.encoder("heat.x"), &[(&xb, elems)])?;
+        return Ok((out.into_iter().next().unwrap_or_default(), it, true));
+    }
+    drop(r_host);
     loop {
         let mut enc = g.encoder("heat.check");
         g.pass(

@@ -465,8 +465,14 @@ pub fn bone_heat(
                         ));
                         pcg = Some(info);
                     } else {
+                        let pre = match info.coarse_unknowns {
+                            0 => "Jacobi-preconditioned CG".to_string(),
+                            c => format!(
+                                "CG preconditioned by Jacobi + a {c}-unknown aggregation coarse space"
+                            ),
+                        };
                         let s = format!(
-                            "gpu ({}): Jacobi-preconditioned CG, {} iterations, all joints at once",
+                            "gpu ({}): {pre}, {} iterations, all joints at once",
                             info.device, info.iterations
                         );
                         pcg = Some(info);
