@@ -6,6 +6,10 @@
 #              of ../shared/data/gt, scored against the artist weights (Debian `blender`)
 #   skin-solve the bone-heat linear solve against SciPy (CHOLMOD, and the default SuperLU) on the
 #              same system, on the 100k and 1M meshes
+#   pipeline   the whole `autorig rig` against the equivalent Python pipeline (igl operators,
+#              SciPy eigsh shift-invert, scikit-learn KMeans, CHOLMOD bone heat on autorig's
+#              skeleton) and Blender's Automatic Weights on the same bones, on the 100k and 1M
+#              meshes (BLENDER_TIMEOUT, default 1800 s)
 #
 #   benches/peers/run.sh                       # both, on 10k, 100k and 1M-vertex meshes
 #   SIZES="100k 1m" KS=10,30 benches/peers/run.sh spectrum
@@ -24,7 +28,7 @@ out="$root/bench-out"
 mkdir -p "$out"
 if [ ! -x "$venv/bin/python" ]; then
   python3 -m venv "$venv"
-  "$venv/bin/pip" install -q libigl numpy scipy
+  "$venv/bin/pip" install -q libigl numpy scipy scikit-learn
   "$venv/bin/pip" install -q "scikit-sparse==0.4.16" ||
     echo "scikit-sparse did not build (apt-get install libsuitesparse-dev): CHOLMOD skipped" >&2
 fi
@@ -59,4 +63,10 @@ if [ "$what" = all ] || [ "$what" = skin-solve ]; then
   big=()
   for m in "${meshes[@]}"; do case "$m" in *-10k.ply) ;; *) big+=("$m") ;; esac; done
   "$venv/bin/python" "$here/skin_solve.py" "$bin" "${big[@]}"
+fi
+if [ "$what" = all ] || [ "$what" = pipeline ]; then
+  "$venv/bin/python" -c "import sklearn" 2>/dev/null || "$venv/bin/pip" install -q scikit-learn
+  big=()
+  for m in "${meshes[@]}"; do case "$m" in *-10k.ply) ;; *) big+=("$m") ;; esac; done
+  "$venv/bin/python" "$here/pipeline.py" "$bin" "${big[@]}"
 fi
