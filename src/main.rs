@@ -447,8 +447,8 @@ fn run(cli: Cli) -> Result<()> {
                 match &s.skin {
                     Some(k) => {
                         t += &format!(
-                            "  skinning    L1 {:.4} per vertex, influence precision {:.3} / recall {:.3} (weights ≥ {}, joints matched by {}, {} vertices)\n",
-                            k.l1_mean, k.precision, k.recall, k.threshold, k.matched_by, k.vertices
+                            "  skinning    L1 {:.4} per vertex, largest entry difference {:.1e}, influence precision {:.3} / recall {:.3} (weights ≥ {}, joints matched by {}, {} vertices)\n",
+                            k.l1_mean, k.max_abs_diff, k.precision, k.recall, k.threshold, k.matched_by, k.vertices
                         );
                         let top: Vec<String> = k
                             .l1_by_joint

@@ -438,11 +438,16 @@ fn kmeans_kernels_match_their_twins() {
     let Some(g) = gpu("kmeans_kernels_match_their_twins") else {
         return;
     };
-    use autorig::segment::kmeans_gpu::{assign_cpu, lloyd, update_cpu, ASSIGN, UPDATE};
+    use autorig::segment::kmeans_gpu::{
+        assign_cpu, lloyd, update_cpu, UpdateParams, ASSIGN, BLOCK, FINISH, UPDATE,
+    };
+    // The last case passes lavapipe's 65 535 loop iterations per invocation for a kernel that
+    // strides over all points (the first update kernel did, and disagreed from ~500k points).
     for &(n, d, k, restarts) in &[
         (1000usize, 8usize, 6usize, 4usize),
         (13380, 8, 8, 8),
         (70000, 4, 3, 2),
+        (600_000, 8, 4, 1),
     ] {
         let (pts, w) = blobs(n, d, n as u64);
         let c0 = starts(&pts, d, k, restarts, 7);
@@ -490,17 +495,33 @@ fn kmeans_kernels_match_their_twins() {
         // One update step from the same labels.
         let mut cpu_c = c0.clone();
         update_cpu(&pts, d, &w, &cpu_lab, k, &mut cpu_c);
-        let kup = g.kernel(&UPDATE).unwrap();
+        let (kup, kfin) = (g.kernel(&UPDATE).unwrap(), g.kernel(&FINISH).unwrap());
+        let nb = n.div_ceil(BLOCK);
+        let uparams = g.uniform(
+            "up",
+            &UpdateParams {
+                n_points: n as u32,
+                d: d as u32,
+                k: k as u32,
+                n_restarts: restarts as u32,
+                n_blocks: nb as u32,
+                ..Default::default()
+            },
+        );
         let bw = g.storage_from("w", &w).unwrap();
         let blab = g.storage_from("lab", &cpu_lab).unwrap();
         let bc2 = g.storage_from("c2", &c0).unwrap();
+        let bpart = g
+            .storage_zeroed::<f32>("partials", restarts * k * nb * 33)
+            .unwrap();
         let mut enc = g.encoder("update");
         g.dispatch(
             &mut enc,
             &kup,
-            &[&params, &bp, &bw, &blab, &bc2],
-            restarts * k * 64,
+            &[&uparams, &bp, &bw, &blab, &bpart],
+            restarts * k * nb * 64,
         );
+        g.dispatch(&mut enc, &kfin, &[&uparams, &bpart, &bc2], restarts * k * d);
         let gpu_c = g
             .submit_and_read::<f32>("c2", enc, &[(&bc2, restarts * k * d)])
             .unwrap()

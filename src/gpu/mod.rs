@@ -96,6 +96,7 @@ pub const KERNELS: &[&KernelDesc] = &[
     &crate::spectral::cheb_step::KERNEL,
     &crate::segment::kmeans_gpu::ASSIGN,
     &crate::segment::kmeans_gpu::UPDATE,
+    &crate::segment::kmeans_gpu::FINISH,
     &crate::skin::gpu::HEAT_SPMM,
     &crate::skin::gpu::HEAT_DOT,
     &crate::skin::gpu::HEAT_REDUCE,

@@ -23,8 +23,36 @@ pub struct Params {
     pub n_restarts: u32,
 }
 
+/// Params of the update step's two kernels.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct UpdateParams {
+    /// Points.
+    pub n_points: u32,
+    /// Coordinates per point (≤ [`MAX_D`]).
+    pub d: u32,
+    /// Centres per restart.
+    pub k: u32,
+    /// Restarts in the batch.
+    pub n_restarts: u32,
+    /// Blocks of [`BLOCK`] points.
+    pub n_blocks: u32,
+    /// Padding to 32 bytes.
+    pub _pad0: u32,
+    /// Padding.
+    pub _pad1: u32,
+    /// Padding.
+    pub _pad2: u32,
+}
+
 /// Largest dimension the update kernel's shared memory holds.
 pub const MAX_D: usize = 32;
+
+/// Points per block of the update step's partial sums (`kmeans_update.wgsl`'s `BLOCK`): a
+/// thread's loops stay far below lavapipe's 65 535-iteration limit per invocation, which a
+/// single pass over all points broke from about 500k points (measured: 300k points agreed with
+/// the twins, 500k did not).
+pub const BLOCK: usize = 4096;
 
 /// `kmeans_assign.wgsl`.
 pub const ASSIGN: KernelDesc = KernelDesc {
@@ -53,9 +81,31 @@ pub const UPDATE: KernelDesc = KernelDesc {
         Binding::read("points"),
         Binding::read("weights"),
         Binding::read("labels"),
+        Binding::read_write("partials"),
+    ],
+    params: crate::params_layout!(
+        "UpdateParams",
+        UpdateParams,
+        [n_points, d, k, n_restarts, n_blocks, _pad0, _pad1, _pad2]
+    ),
+};
+
+/// `kmeans_finish.wgsl`.
+pub const FINISH: KernelDesc = KernelDesc {
+    name: "kmeans_finish",
+    path: "shaders/segment/kmeans_finish.wgsl",
+    source: include_str!("../../shaders/segment/kmeans_finish.wgsl"),
+    workgroup_size: 64,
+    bindings: &[
+        Binding::uniform("params"),
+        Binding::read("partials"),
         Binding::read_write("centres"),
     ],
-    params: crate::params_layout!("Params", Params, [n_points, d, k, n_restarts]),
+    params: crate::params_layout!(
+        "UpdateParams",
+        UpdateParams,
+        [n_points, d, k, n_restarts, n_blocks, _pad0, _pad1, _pad2]
+    ),
 };
 
 /// CPU twin of `kmeans_assign`: (labels, squared distance to the chosen centre), R × #N.
@@ -85,7 +135,9 @@ pub fn assign_cpu(points: &[f32], d: usize, centres: &[f32], k: usize) -> (Vec<u
     out.into_iter().unzip()
 }
 
-/// CPU twin of `kmeans_update` (in place on `centres`).
+/// CPU twin of `kmeans_update` then `kmeans_finish` (in place on `centres`): per block of
+/// [`BLOCK`] points the 64 strided partial sums and their pairwise tree, then per coordinate the
+/// blocks added in order.
 pub fn update_cpu(
     points: &[f32],
     d: usize,
@@ -96,38 +148,49 @@ pub fn update_cpu(
 ) {
     let n = weights.len();
     let stride = MAX_D + 1;
+    let nb = n.div_ceil(BLOCK).max(1);
     centres
         .par_chunks_mut(d)
         .enumerate()
-        .for_each(|(wg, centre)| {
-            let (r, c) = (wg / k, (wg % k) as u32);
+        .for_each(|(rc, centre)| {
+            let (r, c) = (rc / k, (rc % k) as u32);
+            let mut blocks = vec![0f32; nb * stride];
             let mut partial = vec![0f32; 64 * stride];
-            for t in 0..64 {
-                let mut i = t;
-                while i < n {
-                    if labels[r * n + i] == c {
-                        let w = weights[i];
-                        for j in 0..d {
-                            partial[t * stride + j] += w * points[i * d + j];
+            for (b, out) in blocks.chunks_mut(stride).enumerate() {
+                partial.iter_mut().for_each(|x| *x = 0.0);
+                let end = ((b + 1) * BLOCK).min(n);
+                for t in 0..64 {
+                    let mut i = b * BLOCK + t;
+                    while i < end {
+                        if labels[r * n + i] == c {
+                            let w = weights[i];
+                            for j in 0..d {
+                                partial[t * stride + j] += w * points[i * d + j];
+                            }
+                            partial[t * stride + MAX_D] += w;
                         }
-                        partial[t * stride + MAX_D] += w;
-                    }
-                    i += 64;
-                }
-            }
-            let mut s = 32;
-            while s > 0 {
-                for t in 0..s {
-                    for j in 0..stride {
-                        partial[t * stride + j] += partial[(t + s) * stride + j];
+                        i += 64;
                     }
                 }
-                s /= 2;
+                let mut s = 32;
+                while s > 0 {
+                    for t in 0..s {
+                        for j in 0..stride {
+                            partial[t * stride + j] += partial[(t + s) * stride + j];
+                        }
+                    }
+                    s /= 2;
+                }
+                out.copy_from_slice(&partial[..stride]);
             }
-            let w = partial[MAX_D];
-            if w > 0.0 {
-                for j in 0..d {
-                    centre[j] = partial[j] / w;
+            for (j, cj) in centre.iter_mut().enumerate() {
+                let (mut sum, mut w) = (0f32, 0f32);
+                for blk in blocks.chunks(stride) {
+                    sum += blk[j];
+                    w += blk[MAX_D];
+                }
+                if w > 0.0 {
+                    *cj = sum / w;
                 }
             }
         });
@@ -204,7 +267,24 @@ pub fn lloyd(
             iterations,
         });
     };
-    let (ka, ku) = (gpu.kernel(&ASSIGN)?, gpu.kernel(&UPDATE)?);
+    let (ka, ku, kf) = (
+        gpu.kernel(&ASSIGN)?,
+        gpu.kernel(&UPDATE)?,
+        gpu.kernel(&FINISH)?,
+    );
+    let nb = n.div_ceil(BLOCK).max(1);
+    let uparams = gpu.uniform(
+        "kmeans.update_params",
+        &UpdateParams {
+            n_points: n as u32,
+            d: d as u32,
+            k: k as u32,
+            n_restarts: r as u32,
+            n_blocks: nb as u32,
+            ..Default::default()
+        },
+    );
+    let partials = gpu.storage_zeroed::<f32>("kmeans.partials", r * k * nb * (MAX_D + 1))?;
     let params = gpu.uniform(
         "kmeans.params",
         &Params {
@@ -228,7 +308,13 @@ pub fn lloyd(
     for _ in 0..max_iter {
         iterations += 1;
         let mut enc = gpu.encoder("kmeans.step");
-        gpu.dispatch(&mut enc, &ku, &[&params, &pts, &w, &lab, &cen], r * k * 64);
+        gpu.dispatch(
+            &mut enc,
+            &ku,
+            &[&uparams, &pts, &w, &lab, &partials],
+            r * k * nb * 64,
+        );
+        gpu.dispatch(&mut enc, &kf, &[&uparams, &partials, &cen], r * k * d);
         gpu.dispatch(&mut enc, &ka, &[&params, &pts, &cen, &lab, &best], r * n);
         let next = gpu
             .submit_and_read::<u32>("kmeans.labels", enc, &[(&lab, r * n)])?

@@ -367,6 +367,9 @@ pub struct SkinScores {
     pub max_vertex_offset: f64,
     /// Mean over vertices of Σ_joints |w_pred − w_ref| (0 = identical, 2 = disjoint).
     pub l1_mean: f64,
+    /// Largest |w_pred − w_ref| of any vertex and joint (group): the per-entry difference
+    /// between two backends' rigs of one mesh.
+    pub max_abs_diff: f64,
     /// Influence precision: of the (vertex, joint) pairs with predicted weight ≥ `threshold`,
     /// the fraction that also have reference weight ≥ `threshold`.
     pub precision: f64,
@@ -438,7 +441,7 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
     let gr = joint_groups(&reference.skeleton, by_name, &mut groups);
     let near = nearest_vertices(rv, pv);
     let norm = if dim > 0.0 { dim } else { 1.0 };
-    let (mut l1, mut offset) = (0.0, 0f64);
+    let (mut l1, mut offset, mut worst) = (0.0, 0f64, 0f64);
     let (mut both, mut npred, mut nref) = (0usize, 0usize, 0usize);
     let t = INFLUENCE_THRESHOLD;
     let mut by_group = vec![0f64; groups.len()];
@@ -456,6 +459,7 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
         }
         for (g, (x, y)) in a.iter().zip(&b).enumerate() {
             l1 += (x - y).abs();
+            worst = worst.max((x - y).abs());
             by_group[g] += (x - y).abs();
             npred += (*x >= t) as usize;
             nref += (*y >= t) as usize;
@@ -468,6 +472,7 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
         vertices: rv.len(),
         max_vertex_offset: offset,
         l1_mean: l1 / rv.len() as f64,
+        max_abs_diff: worst,
         precision: ratio(both, npred),
         recall: ratio(both, nref),
         threshold: t,
