@@ -7,8 +7,9 @@
 // the points b * BLOCK + t, + 64, + 128, ... of the block whose label is c (in that order, f32),
 // then the 64 partial sums are reduced pairwise in shared memory (stride 32, 16, ..., 1) and
 // written to partials[(rc * n_blocks + b) * 33 + j] (j < 32: coordinates, j = 32: weight).
-// Blocks keep every invocation's loops short: lavapipe (llvmpipe) ends a shader's loops after
-// 65 535 iterations in all, which a thread striding over 500k points × d coordinates passes.
+// Blocks keep every invocation's loops short: a thread striding over all points disagreed with
+// the twin on lavapipe from about 500k points (300k agreed), consistent with llvmpipe's limit
+// of 65 535 loop iterations per invocation.
 // Layouts as in kmeans_assign: points[i * d + j], weights[i], labels[r * n + i]. d ≤ 32.
 // Dispatch: n_restarts * k * n_blocks workgroups, spilling into y above 65535.
 // Bindings (group 0):

@@ -48,10 +48,10 @@ pub struct UpdateParams {
 /// Largest dimension the update kernel's shared memory holds.
 pub const MAX_D: usize = 32;
 
-/// Points per block of the update step's partial sums (`kmeans_update.wgsl`'s `BLOCK`): a
-/// thread's loops stay far below lavapipe's 65 535-iteration limit per invocation, which a
-/// single pass over all points broke from about 500k points (measured: 300k points agreed with
-/// the twins, 500k did not).
+/// Points per block of the update step's partial sums (`kmeans_update.wgsl`'s `BLOCK`), so
+/// that a thread's loops stay short: a single strided pass over all points disagreed with the
+/// twin on lavapipe from about 500k points (300k agreed, 500k did not), consistent with
+/// llvmpipe's limit of 65 535 loop iterations per invocation.
 pub const BLOCK: usize = 4096;
 
 /// `kmeans_assign.wgsl`.
