@@ -26,6 +26,7 @@ def read_ply(path):
         data = f.read()
     end = data.index(b"end_header\n") + len(b"end_header\n")
     header = data[:end].decode().split("\n")
+    assert "format binary_little_endian 1.0" in header, "binary little-endian PLY expected"
     nv = int(next(l for l in header if l.startswith("element vertex")).split()[2])
     nf = int(next(l for l in header if l.startswith("element face")).split()[2])
     v = np.frombuffer(data, dtype="<f4", count=3 * nv, offset=end).reshape(nv, 3)

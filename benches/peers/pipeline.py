@@ -49,6 +49,8 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import eigsh
 from sklearn.cluster import KMeans
 
+from laplacian import read_ply  # this folder's binary PLY reader
+
 here = os.path.dirname(os.path.abspath(__file__))
 K = 8            # GPS dimensions (non-zero eigenpairs), as autorig
 TOL = 1e-10
@@ -56,21 +58,6 @@ HEAT = 2.0       # c of H = c m / d^2, as autorig
 INFLUENCES = 4
 CHUNK = 32768    # vertices per distance chunk (CHUNK x segments x 3 doubles per temporary)
 BLENDER_TIMEOUT = float(os.environ.get("BLENDER_TIMEOUT", "1800"))
-
-
-def read_ply(path):
-    with open(path, "rb") as f:
-        data = f.read()
-    end = data.index(b"end_header\n") + len(b"end_header\n")
-    header = data[:end].decode().split("\n")
-    assert "format binary_little_endian 1.0" in header, "binary little-endian PLY expected"
-    nv = int(next(l for l in header if l.startswith("element vertex")).split()[2])
-    nf = int(next(l for l in header if l.startswith("element face")).split()[2])
-    v = np.frombuffer(data, dtype="<f4", count=3 * nv, offset=end).reshape(nv, 3)
-    rec = np.dtype([("n", "u1"), ("i", "<u4", (3,))])
-    f = np.frombuffer(data, dtype=rec, count=nf, offset=end + 12 * nv)
-    assert (f["n"] == 3).all()
-    return v.astype(np.float64), f["i"].astype(np.int64)
 
 
 def ours(binary, mesh, d):

@@ -167,25 +167,14 @@ pub fn prolongation(l: &Csr, target: usize) -> Prolongation {
         .into_par_iter()
         .map(|i| {
             let (c, v) = l.row(i);
-            let d = c
-                .iter()
-                .zip(v)
-                .find(|(&j, _)| j as usize == i)
-                .map_or(0.0, |(_, &x)| x);
+            let d = l.get(i, i);
             let mut r: Vec<(u32, f64)> = vec![(agg[i], 1.0)];
             if d > 0.0 {
                 for (&j, &x) in c.iter().zip(v) {
                     r.push((agg[j as usize], -OMEGA * x / d));
                 }
             }
-            r.sort_unstable_by_key(|e| e.0);
-            let mut out: Vec<(u32, f64)> = Vec::with_capacity(r.len());
-            for (a, x) in r {
-                match out.last_mut() {
-                    Some(last) if last.0 == a => last.1 += x,
-                    _ => out.push((a, x)),
-                }
-            }
+            let mut out = merge_sorted(r);
             out.retain(|e| e.1 != 0.0);
             out
         })
@@ -208,6 +197,19 @@ pub fn prolongation(l: &Csr, target: usize) -> Prolongation {
     }
 }
 
+/// Sparse-row entries (column, value) sorted by column, duplicates summed.
+fn merge_sorted(mut r: Vec<(u32, f64)>) -> Vec<(u32, f64)> {
+    r.sort_unstable_by_key(|e| e.0);
+    let mut out: Vec<(u32, f64)> = Vec::with_capacity(r.len());
+    for (a, x) in r {
+        match out.last_mut() {
+            Some(last) if last.0 == a => last.1 += x,
+            _ => out.push((a, x)),
+        }
+    }
+    out
+}
+
 /// The Galerkin coarse operator Pᵀ L P (CSR, symmetric, diagonal stored).
 pub fn galerkin(l: &Csr, p: &Prolongation) -> Csr {
     let n = l.n;
@@ -222,15 +224,7 @@ pub fn galerkin(l: &Csr, p: &Prolongation) -> Csr {
                 let (pc, pv) = p.row(j as usize);
                 r.extend(pc.iter().zip(pv).map(|(&a, &y)| (a, x * y)));
             }
-            r.sort_unstable_by_key(|e| e.0);
-            let mut out: Vec<(u32, f64)> = Vec::with_capacity(r.len());
-            for (a, x) in r {
-                match out.last_mut() {
-                    Some(last) if last.0 == a => last.1 += x,
-                    _ => out.push((a, x)),
-                }
-            }
-            out
+            merge_sorted(r)
         })
         .collect();
     // Pᵀ as lists of (fine row, weight) per coarse column.
