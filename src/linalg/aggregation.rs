@@ -32,19 +32,9 @@ impl Prolongation {
         (&self.col[r.clone()], &self.val[r])
     }
 
-    /// `P y` (#V long) for a coarse vector `y` (nc long).
+    /// `P y` (#V long) for a coarse vector `y` (nc long), on the calling thread (callers
+    /// parallelise over their several vectors).
     pub fn apply(&self, y: &[f64]) -> Vec<f64> {
-        (0..self.n())
-            .into_par_iter()
-            .map(|i| {
-                let (c, v) = self.row(i);
-                c.iter().zip(v).map(|(&a, &p)| p * y[a as usize]).sum()
-            })
-            .collect()
-    }
-
-    /// `P y` on the calling thread (for callers that parallelise over several vectors).
-    pub fn apply_seq(&self, y: &[f64]) -> Vec<f64> {
         (0..self.n())
             .map(|i| {
                 let (c, v) = self.row(i);

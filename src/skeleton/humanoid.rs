@@ -672,20 +672,13 @@ pub fn rig(
 /// centroid. Along a limb it is the cross-section loop; where the limb meets the torso its
 /// length jumps.
 fn contour(pos: &[[f32; 3]], tris: &[[u32; 3]], field: &[f64], t: f64) -> (f64, DVec3) {
-    let (mut len, mut c) = (0.0, DVec3::ZERO);
-    for tri in tris {
-        if let Some((l, m)) = crossing(pos, tri, field, t) {
-            len += l;
-            c += l * 0.5 * m;
-        }
-    }
-    (len, if len > 0.0 { c / len } else { DVec3::ZERO })
+    contours(pos, tris, field, &[t])[0]
 }
 
 /// [`contour`] at each of the ascending `levels`, in one pass over the triangles: each
-/// triangle is visited only at the levels it crosses (min f < t ≤ max f), in the same order as
-/// `contour` visits them, so the results are identical. On a 1M-vertex mesh the 121 levels of
-/// a limb took 121 passes over 2M triangles before.
+/// triangle is visited only at the levels it crosses (min f < t ≤ max f), in triangle order,
+/// so the sums are those of one pass per level. On a 1M-vertex mesh the 121 levels of a limb
+/// took 121 passes over 2M triangles before.
 fn contours(
     pos: &[[f32; 3]],
     tris: &[[u32; 3]],

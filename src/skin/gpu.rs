@@ -313,7 +313,7 @@ impl CoarseLevel {
         self.llt.solve(m.as_mut());
         z.par_chunks_mut(n).enumerate().for_each(|(c, zc)| {
             let y: Vec<f64> = m.col(c).iter().copied().collect();
-            for (zi, v) in zc.iter_mut().zip(self.p.apply_seq(&y)) {
+            for (zi, v) in zc.iter_mut().zip(self.p.apply(&y)) {
                 *zi += v as f32;
             }
         });
