@@ -269,3 +269,22 @@ impl Rng {
         (z >> 40) as f32 / (1u64 << 24) as f32
     }
 }
+
+/// Runs one loader on `bytes` the way `autorig info` would (parse, validate, clean) and returns
+/// the one-line error or the cleaned vertex count. Shared by the fuzz targets (`fuzz/`) and the
+/// corpus regression test, so both exercise exactly the same code; a panic anywhere inside is
+/// the bug they look for.
+pub fn exercise_loader(bytes: &[u8], format: crate::mesh::Format) -> Result<usize, String> {
+    let name = match format {
+        crate::mesh::Format::Obj => "fuzz.obj",
+        crate::mesh::Format::Gltf => "fuzz.gltf",
+        crate::mesh::Format::Glb => "fuzz.glb",
+        crate::mesh::Format::Ply => "fuzz.ply",
+        crate::mesh::Format::Stl => "fuzz.stl",
+    };
+    // A path that exists nowhere, so a .gltf's external buffer URIs resolve to nothing.
+    let path = std::path::Path::new("/nonexistent-autorig-fuzz").join(name);
+    let mesh = crate::Mesh::from_bytes(bytes, format, &path).map_err(|e| e.to_string())?;
+    let cleaned = crate::mesh::clean::clean(&mesh);
+    Ok(cleaned.positions.len())
+}
