@@ -33,10 +33,14 @@ pub fn select_backend(choice: BackendChoice) -> Result<Backend> {
             gpu: None,
             notice: None,
         }),
-        BackendChoice::Gpu => Ok(Backend {
-            gpu: Some(GpuContext::new()?),
-            notice: None,
-        }),
+        BackendChoice::Gpu => {
+            let g = GpuContext::new()?;
+            g.set_strict(true);
+            Ok(Backend {
+                gpu: Some(g),
+                notice: None,
+            })
+        }
         BackendChoice::Both => Err(Error::numerical(
             "--backend both is only for `autorig bench`; choose auto, cpu or gpu",
         )),

@@ -144,13 +144,17 @@ pub fn spectrum(
         clean_s: clean,
         operators_s: operators,
     } = main_body(path, mesh)?;
-    let e = match gpu {
-        Some(g) => crate::spectral::gpu::eigs_gpu(g, &l, &m, params)?,
-        None => eigs(&l, &m, params).map_err(|e| Error::InvalidMesh {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?,
-    };
+    let e = crate::gpu::with_fallback(
+        gpu,
+        "the eigen-solve",
+        |g| crate::spectral::gpu::eigs_gpu(g, &l, &m, params),
+        || {
+            eigs(&l, &m, params).map_err(|e| Error::InvalidMesh {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })
+        },
+    )?;
     Ok(SpectrumReport {
         path: path.display().to_string(),
         vertices: cleaned.positions.len(),

@@ -293,15 +293,17 @@ fn cheb_step_matches_its_twin() {
             g.storage_zeroed::<f32>("out", n).unwrap(),
         ];
         let k = g.kernel(&cheb_step::KERNEL).unwrap();
-        let params = g.uniform(
-            "p",
-            &cheb_step::Params {
-                n_rows: n as u32,
-                alpha: coefs.0,
-                beta: coefs.1,
-                gamma: coefs.2,
-            },
-        );
+        let params = g
+            .uniform(
+                "p",
+                &cheb_step::Params {
+                    n_rows: n as u32,
+                    alpha: coefs.0,
+                    beta: coefs.1,
+                    gamma: coefs.2,
+                },
+            )
+            .unwrap();
         let mut enc = g.encoder("cheb_step");
         g.dispatch(
             &mut enc,
@@ -454,15 +456,17 @@ fn kmeans_kernels_match_their_twins() {
         // One assignment step.
         let (cpu_lab, cpu_best) = assign_cpu(&pts, d, &c0, k);
         let kas = g.kernel(&ASSIGN).unwrap();
-        let params = g.uniform(
-            "p",
-            &autorig::segment::kmeans_gpu::Params {
-                n_points: n as u32,
-                d: d as u32,
-                k: k as u32,
-                n_restarts: restarts as u32,
-            },
-        );
+        let params = g
+            .uniform(
+                "p",
+                &autorig::segment::kmeans_gpu::Params {
+                    n_points: n as u32,
+                    d: d as u32,
+                    k: k as u32,
+                    n_restarts: restarts as u32,
+                },
+            )
+            .unwrap();
         let bp = g.storage_from("pts", &pts).unwrap();
         let bc = g.storage_from("c", &c0).unwrap();
         let bl = g.storage_zeroed::<u32>("l", restarts * n).unwrap();
@@ -497,17 +501,19 @@ fn kmeans_kernels_match_their_twins() {
         update_cpu(&pts, d, &w, &cpu_lab, k, &mut cpu_c);
         let (kup, kfin) = (g.kernel(&UPDATE).unwrap(), g.kernel(&FINISH).unwrap());
         let nb = n.div_ceil(BLOCK);
-        let uparams = g.uniform(
-            "up",
-            &UpdateParams {
-                n_points: n as u32,
-                d: d as u32,
-                k: k as u32,
-                n_restarts: restarts as u32,
-                n_blocks: nb as u32,
-                ..Default::default()
-            },
-        );
+        let uparams = g
+            .uniform(
+                "up",
+                &UpdateParams {
+                    n_points: n as u32,
+                    d: d as u32,
+                    k: k as u32,
+                    n_restarts: restarts as u32,
+                    n_blocks: nb as u32,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
         let bw = g.storage_from("w", &w).unwrap();
         let blab = g.storage_from("lab", &cpu_lab).unwrap();
         let bc2 = g.storage_from("c2", &c0).unwrap();

@@ -59,17 +59,19 @@ impl Operators {
         let laplacian_mass_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let vf = VertexFaces::build(positions.len(), triangles);
-        let (normals, ncv, backend) = match gpu {
-            Some(g) => {
+        let (normals, ncv, backend) = crate::gpu::with_fallback(
+            gpu,
+            "normals and NCV",
+            |g| {
                 let (n, c) = normals_ncv_gpu(g, positions, triangles, &vf, &laplacian)?;
-                (n, c, g.describe())
-            }
-            None => {
+                Ok((n, c, g.describe()))
+            },
+            || {
                 let n = normals::cpu(positions, triangles, &vf);
                 let c = ncv::cpu(&n, &laplacian.row_ptr, &laplacian.col);
-                (n, c, "cpu".to_string())
-            }
-        };
+                Ok((n, c, "cpu".to_string()))
+            },
+        )?;
         let normals_ncv_s = t.elapsed().as_secs_f64();
         let ncv_mean = ncv.iter().map(|&x| x as f64).sum::<f64>() / ncv.len().max(1) as f64;
         Ok(Operators {
@@ -115,14 +117,14 @@ pub fn normals_ncv_gpu(
             n_vertices: n as u32,
             ..Default::default()
         },
-    );
+    )?;
     let pc = gpu.uniform(
         "ncv.params",
         &ncv::Params {
             n_vertices: n as u32,
             ..Default::default()
         },
-    );
+    )?;
     let mut enc = gpu.encoder("normals+ncv");
     gpu.dispatch(&mut enc, &kn, &[&pn, &pos, &tri, &vf_ptr, &vf_idx, &nrm], n);
     gpu.dispatch(&mut enc, &kc, &[&pc, &nrm, &row_ptr, &col, &out], n);

@@ -10,7 +10,6 @@
 
 use crate::error::{Error, Result};
 use std::sync::Arc;
-use wgpu::util::DeviceExt;
 
 /// How a kernel binding is accessed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -125,9 +124,53 @@ pub struct GpuContext {
     pub queue: wgpu::Queue,
     /// Adapter name, backend, driver.
     pub info: wgpu::AdapterInfo,
-    /// The limits the device was created with (the adapter's own).
+    /// The limits the device was created with (the adapter's own, or lower where
+    /// `AUTORIG_GPU_MAX_BINDING` asks for it).
     pub limits: wgpu::Limits,
     pipelines: std::sync::Mutex<std::collections::HashMap<&'static str, Arc<Kernel>>>,
+    health: Arc<Health>,
+}
+
+/// What went wrong on the device, shared with wgpu's callbacks, and the fallback policy.
+#[derive(Default)]
+struct Health {
+    /// `--backend gpu`: a GPU fault fails the run instead of falling back.
+    strict: std::sync::atomic::AtomicBool,
+    /// Set after the first fault: later stages go straight to the CPU.
+    faulted: std::sync::atomic::AtomicBool,
+    /// The device-lost message, once lost.
+    lost: std::sync::Mutex<Option<String>>,
+    /// Errors raised outside any error scope (wgpu's default would panic on them).
+    uncaptured: std::sync::Mutex<Vec<String>>,
+    /// One-line notices of the fallbacks taken, for the caller to print.
+    notices: std::sync::Mutex<Vec<String>>,
+}
+
+/// Runs a stage on the GPU when there is a healthy device, else (or when the GPU part fails with
+/// [`Error::Gpu`]: a validation error, out of memory, a limit exceeded, a lost device) on the CPU.
+/// A fallback is recorded as a notice ([`GpuContext::take_notices`]) and later stages go straight
+/// to the CPU; when the context is strict (`--backend gpu`), the GPU error is returned instead.
+/// Errors other than [`Error::Gpu`] are returned as they are.
+pub fn with_fallback<T>(
+    gpu: Option<&GpuContext>,
+    stage: &str,
+    on_gpu: impl FnOnce(&GpuContext) -> Result<T>,
+    on_cpu: impl FnOnce() -> Result<T>,
+) -> Result<T> {
+    match gpu {
+        Some(g) if g.healthy() => match on_gpu(g).and_then(|t| {
+            g.check()?;
+            Ok(t)
+        }) {
+            Ok(t) => Ok(t),
+            Err(e @ Error::Gpu(_)) => {
+                g.fall_back(stage, e)?;
+                on_cpu()
+            }
+            Err(e) => Err(e),
+        },
+        _ => on_cpu(),
+    }
 }
 
 /// A compiled kernel: pipeline and bind-group layout.
@@ -153,7 +196,16 @@ impl GpuContext {
             .await
             .map_err(|e| Error::gpu(format!("no GPU adapter available ({e})")))?;
         let info = adapter.get_info();
-        let limits = adapter.limits();
+        let mut limits = adapter.limits();
+        if let Some(cap) = std::env::var("AUTORIG_GPU_MAX_BINDING")
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+        {
+            // Diagnostics and tests: behave like a device with a smaller storage binding.
+            limits.max_storage_buffer_binding_size = limits
+                .max_storage_buffer_binding_size
+                .min(cap.max(limits.min_storage_buffer_offset_alignment as u64));
+        }
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("autorig"),
@@ -165,13 +217,85 @@ impl GpuContext {
             })
             .await
             .map_err(|e| Error::gpu(format!("cannot open device on {}: {e}", info.name)))?;
+        let health = Arc::new(Health::default());
+        let h = health.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            h.uncaptured.lock().unwrap().push(e.to_string());
+        }));
+        let h = health.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            *h.lost.lock().unwrap() = Some(format!("device lost ({reason:?}: {message})"));
+        });
+        if std::env::var("AUTORIG_GPU_FAULT").as_deref() == Ok("lost") {
+            // Diagnostics and tests: a real device loss, as a driver reset would cause.
+            device.destroy();
+        }
         Ok(GpuContext {
             device,
             queue,
             info,
             limits,
             pipelines: Default::default(),
+            health,
         })
+    }
+
+    /// `--backend gpu`: GPU faults fail the run instead of falling back to the CPU.
+    pub fn set_strict(&self, strict: bool) {
+        self.health
+            .strict
+            .store(strict, std::sync::atomic::Ordering::Relaxed);
+    }
+
+    /// Whether no GPU fault has happened yet (after one, stages run on the CPU).
+    pub fn healthy(&self) -> bool {
+        !self
+            .health
+            .faulted
+            .load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    /// Records a GPU fault in `stage`: returns `err` (named with the stage) when strict, else
+    /// notes the fallback to the CPU, which the caller then takes.
+    pub fn fall_back(&self, stage: &str, err: Error) -> Result<()> {
+        use std::sync::atomic::Ordering::Relaxed;
+        self.health.faulted.store(true, Relaxed);
+        let why = match err {
+            Error::Gpu(why) => why,
+            e => e.to_string(),
+        };
+        if self.health.strict.load(Relaxed) {
+            return Err(Error::Gpu(format!(
+                "{stage}: {why} (--backend gpu: no fallback)"
+            )));
+        }
+        self.health.notices.lock().unwrap().push(format!(
+            "the GPU failed in {stage} ({why}); this and the later stages run on the CPU"
+        ));
+        Ok(())
+    }
+
+    /// Adds a notice for the caller to print (a GPU result not used, say), without a fault.
+    pub fn notice(&self, text: String) {
+        self.health.notices.lock().unwrap().push(text);
+    }
+
+    /// The notices of the fallbacks taken so far (each once).
+    pub fn take_notices(&self) -> Vec<String> {
+        std::mem::take(&mut *self.health.notices.lock().unwrap())
+    }
+
+    /// Fails with [`Error::Gpu`] when the device was lost or an error was raised outside an
+    /// error scope since the last check.
+    pub fn check(&self) -> Result<()> {
+        if let Some(why) = self.health.lost.lock().unwrap().clone() {
+            return Err(Error::gpu(why));
+        }
+        let errors = std::mem::take(&mut *self.health.uncaptured.lock().unwrap());
+        match errors.first() {
+            Some(e) => Err(Error::gpu(e)),
+            None => Ok(()),
+        }
     }
 
     /// `name (backend, device type)`, for notices and reports.
@@ -274,19 +398,40 @@ impl GpuContext {
     }
 
     /// A storage buffer initialised from `data` (at least 4 bytes, so empty inputs still bind).
+    ///
+    /// Created empty and filled through the queue: wgpu's `create_buffer_init` maps the buffer at
+    /// creation and panics when the device is lost or out of memory, where this reports it.
     pub fn storage_from<T: bytemuck::Pod>(&self, label: &str, data: &[T]) -> Result<wgpu::Buffer> {
         let bytes: &[u8] = bytemuck::cast_slice(data);
         self.check_size(label, bytes.len() as u64)?;
-        let pad = [0u8; 4];
-        Ok(self
-            .device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents: if bytes.is_empty() { &pad } else { bytes },
-                usage: wgpu::BufferUsages::STORAGE
-                    | wgpu::BufferUsages::COPY_SRC
-                    | wgpu::BufferUsages::COPY_DST,
-            }))
+        self.filled(
+            label,
+            bytes,
+            wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+        )
+    }
+
+    fn filled(&self, label: &str, bytes: &[u8], usage: wgpu::BufferUsages) -> Result<wgpu::Buffer> {
+        self.check()?;
+        let size = (bytes.len() as u64).next_multiple_of(4).max(4);
+        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: usage | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        if !bytes.is_empty() {
+            let whole = bytes.len() / 4 * 4;
+            self.queue.write_buffer(&buffer, 0, &bytes[..whole]);
+            if whole < bytes.len() {
+                let mut tail = [0u8; 4];
+                tail[..bytes.len() - whole].copy_from_slice(&bytes[whole..]);
+                self.queue.write_buffer(&buffer, whole as u64, &tail);
+            }
+        }
+        Ok(buffer)
     }
 
     /// A zero-filled storage buffer of `len` elements of `T`.
@@ -307,14 +452,13 @@ impl GpuContext {
         }))
     }
 
-    /// A uniform buffer holding `params`.
-    pub fn uniform<T: bytemuck::Pod>(&self, label: &str, params: &T) -> wgpu::Buffer {
-        self.device
-            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some(label),
-                contents: bytemuck::bytes_of(params),
-                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            })
+    /// A uniform buffer holding `params` (fails only when the device is lost).
+    pub fn uniform<T: bytemuck::Pod>(&self, label: &str, params: &T) -> Result<wgpu::Buffer> {
+        self.filled(
+            label,
+            bytemuck::bytes_of(params),
+            wgpu::BufferUsages::UNIFORM,
+        )
     }
 
     /// Records one dispatch of `kernel` over `invocations` threads with `buffers` bound in table
@@ -390,11 +534,12 @@ impl GpuContext {
 
     /// Submits `encoder` and blocks until the device has finished it (for timing).
     pub fn submit_wait(&self, encoder: wgpu::CommandEncoder) -> Result<()> {
+        self.check()?;
         self.queue.submit([encoder.finish()]);
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| Error::gpu(format!("device poll failed: {e}")))?;
-        Ok(())
+        self.check()
     }
 
     /// Submits `encoder`, then copies each buffer back and returns its first `len` elements.
@@ -406,6 +551,8 @@ impl GpuContext {
         mut encoder: wgpu::CommandEncoder,
         reads: &[(&wgpu::Buffer, usize)],
     ) -> Result<Vec<Vec<T>>> {
+        self.check()?;
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let staging: Vec<(wgpu::Buffer, usize)> = reads
             .iter()
@@ -433,6 +580,10 @@ impl GpuContext {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(Error::gpu(format!("{label}: {e}")));
         }
+        if let Some(e) = pollster::block_on(oom.pop()) {
+            return Err(Error::gpu(format!("{label}: {e}")));
+        }
+        self.check()?;
         let mut out = Vec::with_capacity(staging.len());
         for (s, len) in staging {
             let view = s

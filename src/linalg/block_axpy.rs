@@ -71,7 +71,7 @@ pub fn record(
             n_out: n_out as u32,
             beta,
         },
-    );
+    )?;
     gpu.dispatch(encoder, &k, &[&params, x, coef, y], n_rows);
     Ok(())
 }

@@ -122,7 +122,7 @@ pub fn record(
             per_thread: per_thread as u32,
             n_groups: groups as u32,
         },
-    );
+    )?;
     let p2 = gpu.uniform(
         "mdot_reduce.params",
         &mdot_reduce::Params {
@@ -130,7 +130,7 @@ pub fn record(
             n_cols: n_cols as u32,
             ..Default::default()
         },
-    );
+    )?;
     gpu.dispatch(enc, &k1, &[&p1, x, y, w, &partials], groups * THREADS);
     gpu.dispatch(enc, &k2, &[&p2, &partials, &result], n_cols * THREADS);
     enc.copy_buffer_to_buffer(&result, 0, out, (4 * offset) as u64, (4 * n_cols) as u64);

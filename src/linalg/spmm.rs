@@ -74,7 +74,7 @@ pub fn record(
             n_cols: n_cols as u32,
             ..Default::default()
         },
-    );
+    )?;
     let (row_ptr, col, val) = a.buffers();
     gpu.dispatch(encoder, &k, &[&params, row_ptr, col, val, x, y], a.n);
     Ok(())

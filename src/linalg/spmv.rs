@@ -92,7 +92,7 @@ impl GpuCsr {
                 n_rows: self.n as u32,
                 ..Default::default()
             },
-        );
+        )?;
         gpu.dispatch(
             encoder,
             &k,

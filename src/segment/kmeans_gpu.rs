@@ -283,7 +283,7 @@ pub fn lloyd(
             n_blocks: nb as u32,
             ..Default::default()
         },
-    );
+    )?;
     let partials = gpu.storage_zeroed::<f32>("kmeans.partials", r * k * nb * (MAX_D + 1))?;
     let params = gpu.uniform(
         "kmeans.params",
@@ -293,7 +293,7 @@ pub fn lloyd(
             k: k as u32,
             n_restarts: r as u32,
         },
-    );
+    )?;
     let pts = gpu.storage_from("kmeans.points", points)?;
     let w = gpu.storage_from("kmeans.weights", weights)?;
     let cen = gpu.storage_from("kmeans.centres", centres)?;

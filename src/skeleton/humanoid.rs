@@ -211,7 +211,9 @@ fn seeded_kmeans(
         .iter()
         .flat_map(|&v| gps[v * d..v * d + d].iter().copied())
         .collect();
-    Ok(kmeans_gpu::lloyd(gpu, &pts, d, &w, seeds.len(), &centres, max_iter)?.labels)
+    let run =
+        |g: Option<&GpuContext>| kmeans_gpu::lloyd(g, &pts, d, &w, seeds.len(), &centres, max_iter);
+    Ok(crate::gpu::with_fallback(gpu, "k-means", |g| run(Some(g)), || run(None))?.labels)
 }
 
 /// Length-weighted centre of the edges between label `a` and label `b` (the cut loop), if any.

@@ -522,7 +522,7 @@ fn run_gpu(
             n_cols: nc as u32,
             ..Default::default()
         },
-    );
+    )?;
     let dotp = g.uniform(
         "heat.dot",
         &DotParams {
@@ -531,7 +531,7 @@ fn run_gpu(
             chunk: chunk as u32,
             n_groups: groups as u32,
         },
-    );
+    )?;
     let redp = g.uniform(
         "heat.reduce",
         &ReduceParams {
@@ -539,7 +539,7 @@ fn run_gpu(
             n_cols: nc as u32,
             ..Default::default()
         },
-    );
+    )?;
     let elems = n * nc;
     let dot_threads = groups * nc;
     // Bind groups built once; rz ping-pongs between two buffers.

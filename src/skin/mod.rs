@@ -43,7 +43,7 @@
 
 pub mod gpu;
 
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::linalg::cholesky::Cholesky;
 use crate::linalg::Csr;
@@ -441,7 +441,7 @@ pub fn bone_heat(
     let mut pcg = None;
     let mut ordering_reused = false;
     let (w, factor_s, solve_s, factor_nnz, solver) = 'solve: {
-        if let Some(g) = gpu {
+        if let Some(g) = gpu.filter(|g| g.healthy()) {
             let t = Instant::now();
             // Start from the nearest-bone indicator (the solution where the heat dominates).
             let x0: Vec<f64> = (0..n * nj)
@@ -458,11 +458,13 @@ pub fn bone_heat(
                     info.seconds = t.elapsed().as_secs_f64();
                     if !info.converged {
                         // Weights short of the tolerance are not what was asked for.
-                        gpu_note = Some(format!(
+                        let note = format!(
                             "the GPU's CG stopped at {} iterations ({:.1} s) short of the \
                              tolerance {:.0e}; solved on the CPU",
                             info.iterations, info.seconds, p.pcg.tol
-                        ));
+                        );
+                        g.notice(note.clone());
+                        gpu_note = Some(note);
                         pcg = Some(info);
                     } else {
                         let pre = match info.coarse_unknowns {
@@ -479,7 +481,11 @@ pub fn bone_heat(
                         break 'solve (w, 0.0, t.elapsed().as_secs_f64(), 0, s);
                     }
                 }
-                Err(e) => gpu_note = Some(format!("GPU solve failed ({e}); solved on the CPU")),
+                Err(e @ Error::Gpu(_)) => {
+                    gpu_note = Some(format!("GPU solve failed ({e}); solved on the CPU"));
+                    g.fall_back("the bone-heat solve", e)?;
+                }
+                Err(e) => return Err(e),
             }
         }
         let t = Instant::now();

@@ -48,7 +48,7 @@ impl<'a> FilteredGpu<'a> {
         let total: f64 = mass.iter().sum();
         let inv: Vec<f32> = mass.iter().map(|&m| (1.0 / m) as f32).collect();
         let m32: Vec<f32> = mass.iter().map(|&m| m as f32).collect();
-        let placeholder = gpu.uniform("cheb.params", &cheb_step::Params::default());
+        let placeholder = gpu.uniform("cheb.params", &cheb_step::Params::default())?;
         Ok(FilteredGpu {
             gpu,
             n,
@@ -73,12 +73,14 @@ impl<'a> FilteredGpu<'a> {
             beta: beta as f32,
             gamma,
         };
-        self.first_step = self
-            .gpu
-            .uniform("cheb.first", &params(-1.0 / e, c / e, 0.0));
-        self.next_step = self
-            .gpu
-            .uniform("cheb.next", &params(-2.0 / e, 2.0 * c / e, -1.0));
+        self.first_step = Self::must(
+            self.gpu
+                .uniform("cheb.first", &params(-1.0 / e, c / e, 0.0)),
+        );
+        self.next_step = Self::must(
+            self.gpu
+                .uniform("cheb.next", &params(-2.0 / e, 2.0 * c / e, -1.0)),
+        );
         self.degree = degree;
     }
 
