@@ -44,6 +44,10 @@ pub enum Error {
     /// No GPU adapter, a device request failure, a shader or validation error, or a lost device.
     #[error("GPU: {0}")]
     Gpu(String),
+    /// The command line asks for something that cannot be done (an option out of range, an
+    /// output that would overwrite the input); the message says which option.
+    #[error("{0}")]
+    Argument(String),
 }
 
 impl Error {
@@ -80,7 +84,13 @@ impl Error {
         Error::Gpu(parts.join(" | "))
     }
 
-    /// The process exit code this error maps to: 2 bad input, 3 GPU failure.
+    /// A command-line error (exit code 2, like clap's own usage errors).
+    pub fn argument(message: impl Into<String>) -> Self {
+        Error::Argument(message.into())
+    }
+
+    /// The process exit code this error maps to: 1 internal failure (a numerical stage could
+    /// not finish), 2 bad input (the file or the command line), 3 GPU failure.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Gpu(_) => 3,

@@ -18,6 +18,10 @@ struct Cli {
     /// No progress output or notices on stderr.
     #[arg(long, short, global = true)]
     quiet: bool,
+    /// Refuse meshes with more vertices than this (a rig needs about 1.5 KiB of memory per
+    /// vertex: the default, 16M, is about 24 GiB). Accepts 100k, 2m, ...
+    #[arg(long, global = true, value_parser = parse_count, default_value = "16m")]
+    max_vertices: usize,
     #[command(subcommand)]
     command: Command,
 }
@@ -92,7 +96,7 @@ enum Command {
         #[arg(long, default_value_t = 8)]
         dims: usize,
         /// Write the rig even when the mesh does not look like a humanoid (flagged in the
-        /// report).
+        /// report), and allow -o to be the input file (it is read in full first).
         #[arg(long)]
         force: bool,
         /// Use this skeleton (JSON as in ../shared/data/gt: joints with name, canonical, parent,
@@ -181,14 +185,82 @@ fn backend(cli: &Cli) -> Result<Backend> {
     Ok(backend)
 }
 
+/// Prints the GPU context's notices (fallbacks to the CPU, unused GPU results) above the spinner.
+fn notices(cli: &Cli, backend: &Backend, spinner: &Spinner) {
+    if let Some(g) = &backend.gpu {
+        for n in g.take_notices() {
+            if !cli.quiet {
+                spinner.0.suspend(|| eprintln!("notice: {n}"));
+            }
+        }
+    }
+}
+
+/// Loads a mesh, refusing one with more vertices than `--max-vertices` before any stage
+/// allocates for it (the loaders themselves hold a few bytes per byte of file).
+fn load(cli: &Cli, path: &std::path::Path) -> Result<Mesh> {
+    let mesh = Mesh::load(path)?;
+    if mesh.positions.len() > cli.max_vertices {
+        return Err(autorig::Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: format!(
+                "{} vertices, more than --max-vertices {} (about 1.5 KiB of memory per vertex); \
+                 raise the limit to go on",
+                mesh.positions.len(),
+                cli.max_vertices
+            ),
+        }
+        .into());
+    }
+    Ok(mesh)
+}
+
+/// Refuses an output path that is one of the inputs (or another output of the same run), so a
+/// run never overwrites what it reads; `force` allows overwriting the input.
+fn guard_outputs(
+    inputs: &[&std::path::Path],
+    outputs: &[&std::path::Path],
+    force: bool,
+) -> Result<()> {
+    let same = |a: &std::path::Path, b: &std::path::Path| match (
+        std::fs::canonicalize(a),
+        std::fs::canonicalize(b),
+    ) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    };
+    for (k, o) in outputs.iter().enumerate() {
+        for i in inputs {
+            if !force && same(i, o) {
+                return Err(autorig::Error::argument(format!(
+                    "{}: the output would overwrite the input; choose another -o (or --force)",
+                    o.display()
+                ))
+                .into());
+            }
+        }
+        for o2 in &outputs[..k] {
+            if same(o, o2) {
+                return Err(autorig::Error::argument(format!(
+                    "{}: named as two outputs of the same run",
+                    o.display()
+                ))
+                .into());
+            }
+        }
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<()> {
     match &cli.command {
         Command::Info { mesh: path, json } => {
             let t = Instant::now();
-            let mesh = Mesh::load(path)?;
+            let mesh = load(&cli, path)?;
             let load = t.elapsed().as_secs_f64();
             let backend = backend(&cli)?;
             let report = autorig::info::info(path, &mesh, load, backend.gpu.as_ref())?;
+            notices(&cli, &backend, &Spinner::new(true));
             emit_report(&report, *json)?;
         }
         Command::Spectrum {
@@ -198,7 +270,7 @@ fn run(cli: Cli) -> Result<()> {
             json,
         } => {
             let t = Instant::now();
-            let mesh = Mesh::load(path)?;
+            let mesh = load(&cli, path)?;
             let load = t.elapsed().as_secs_f64();
             // The GPU eigensolver runs when asked for; `auto` keeps the CPU path, which is
             // faster on every machine measured so far (see BENCHMARKS.md).
@@ -222,17 +294,16 @@ fn run(cli: Cli) -> Result<()> {
             clusters,
             json,
         } => {
-            let mesh = Mesh::load(path)?;
-            anyhow::ensure!(
-                *max_d >= 1 && *clusters >= 1,
-                "--max-d and --clusters must be ≥ 1"
-            );
+            let mesh = load(&cli, path)?;
+            if *max_d < 1 || *clusters < 1 {
+                return Err(autorig::Error::argument("--max-d and --clusters must be ≥ 1").into());
+            }
             let report = autorig::dims::dimension_study(path, &mesh, *max_d, *clusters)?;
             emit_report(&report, *json)?;
         }
         Command::Operators { mesh: path, output } => {
             use autorig::output::{npy_bytes, write_atomic};
-            let mesh = Mesh::load(path)?;
+            let mesh = load(&cli, path)?;
             let autorig::spectrum::MainBody {
                 body,
                 laplacian: l,
@@ -284,18 +355,34 @@ fn run(cli: Cli) -> Result<()> {
         } => {
             use autorig::output::write_atomic;
             let started = std::time::Instant::now();
-            anyhow::ensure!(
-                *dims >= 3,
-                "--dims must be at least 3 (six segments need it)"
-            );
+            if *dims < 3 {
+                return Err(autorig::Error::argument(
+                    "--dims must be at least 3 (six segments need it)",
+                )
+                .into());
+            }
             let glb = match output.extension().and_then(|e| e.to_str()) {
                 Some(e) if e.eq_ignore_ascii_case("glb") => true,
                 Some(e) if e.eq_ignore_ascii_case("json") => false,
-                _ => anyhow::bail!(
-                    "{}: unknown output format (expected .glb or .json)",
-                    output.display()
-                ),
+                _ => {
+                    return Err(autorig::Error::argument(format!(
+                        "{}: unknown output format (expected .glb or .json)",
+                        output.display()
+                    ))
+                    .into())
+                }
             };
+            if !glb && skin_system.is_some() {
+                return Err(autorig::Error::argument(
+                    "--skin-system needs a .glb output (the skeleton JSON has no weights)",
+                )
+                .into());
+            }
+            let mut inputs = vec![path.as_path()];
+            inputs.extend(skeleton.as_deref());
+            let mut outputs = vec![output.as_path()];
+            outputs.extend(report.as_deref());
+            guard_outputs(&inputs, &outputs, *force)?;
             let given = match skeleton {
                 Some(f) => {
                     let rig = autorig::skeleton::eval::load_rig(f)?;
@@ -311,7 +398,7 @@ fn run(cli: Cli) -> Result<()> {
             let spinner = Spinner::new(cli.quiet);
             spinner.stage("loading");
             let t = std::time::Instant::now();
-            let mesh = Mesh::load(path)?;
+            let mesh = load(&cli, path)?;
             let load_s = t.elapsed().as_secs_f64();
             let params = autorig::rig::RigParams {
                 method: *method,
@@ -331,10 +418,7 @@ fn run(cli: Cli) -> Result<()> {
                 &spinner,
             )?;
             r.report.timings_s.load = load_s;
-            anyhow::ensure!(
-                glb || skin_system.is_none(),
-                "--skin-system needs a .glb output (the skeleton JSON has no weights)"
-            );
+            notices(&cli, &backend, &spinner);
             let mut export_started = std::time::Instant::now();
             let bytes = if glb {
                 let mut sp = autorig::skin::SkinParams {
@@ -346,9 +430,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 spinner.stage("skinning (bone heat)");
                 let s = autorig::rig::skin(&mut r, &sp, backend.gpu.as_ref())?;
-                if let (Some(note), false) = (&s.report.gpu_note, cli.quiet) {
-                    spinner.0.suspend(|| eprintln!("notice: {note}"));
-                }
+                notices(&cli, &backend, &spinner);
                 if let (Some(dir), Some(sys)) = (skin_system, &s.system) {
                     write_skin_system(dir, sys)?;
                 }
@@ -491,7 +573,8 @@ fn run(cli: Cli) -> Result<()> {
             vertices,
             output,
         } => {
-            let mesh = Mesh::load(path)?;
+            guard_outputs(&[path], &[output], false)?;
+            let mesh = load(&cli, path)?;
             let c = autorig::mesh::clean::clean(&mesh);
             let t = Instant::now();
             let (p, f) = autorig::testing::refine_to(&c.positions, &c.triangles, *vertices);
@@ -564,7 +647,15 @@ fn emit(text: &str) -> Result<()> {
 
 fn main() {
     let cli = Cli::parse();
-    if let Err(e) = run(cli) {
+    let result = run(cli);
+    // Diagnostics and tests: the process's own peak resident memory (VmHWM), which a parent's
+    // `wait4` cannot give exactly (a child's maximum includes the parent's memory at the fork).
+    if let Some(f) = std::env::var_os("AUTORIG_PEAK_MEMORY_FILE") {
+        if let Some(b) = autorig::rig::peak_memory_bytes() {
+            let _ = std::fs::write(f, format!("{b}\n"));
+        }
+    }
+    if let Err(e) = result {
         let code = e
             .downcast_ref::<autorig::Error>()
             .map_or(1, autorig::Error::exit_code);

@@ -107,6 +107,9 @@ impl Progress for () {
     fn stage(&self, _: &str) {}
 }
 
+/// Fewer vertices than this in the main body cannot carry a skeleton: refused before any stage.
+pub const MIN_BODY_VERTICES: usize = 50;
+
 /// Rigs `mesh` (read from `path`); the k-means steps run on `gpu` if given. Fails, naming `path`, when the humanoid checks fail and
 /// `force` is off.
 pub fn rig(
@@ -150,6 +153,17 @@ pub fn rig_with_progress(
             segment: vec![0; body.body.positions.len()],
             cleaned: body.cleaned,
             symbolic: None,
+        });
+    }
+    if body.body.positions.len() < MIN_BODY_VERTICES {
+        return Err(Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: format!(
+                "the main body has {} vertices: too small to rig (at least {MIN_BODY_VERTICES} \
+                 are needed to place {} joints)",
+                body.body.positions.len(),
+                crate::skeleton::ncv_method::JOINTS
+            ),
         });
     }
     if p.method == Method::Ncv {
@@ -200,7 +214,11 @@ pub fn rig_with_progress(
             k: d,
             ..Default::default()
         },
-    )?;
+    )
+    .map_err(|e| Error::InvalidMesh {
+        path: path.to_path_buf(),
+        message: format!("the eigen-solve failed: {e}"),
+    })?;
     let eigs_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let g = gps(&e, d);
