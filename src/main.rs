@@ -482,8 +482,14 @@ fn run(cli: Cli) -> Result<()> {
                     ),
                     None => checks,
                 };
+                let repairs = r.report.clean.repairs();
+                let repairs = if repairs.is_empty() {
+                    String::new()
+                } else {
+                    format!("; repaired: {}", repairs.join(", "))
+                };
                 eprintln!(
-                    "{}: {} joints, {checks}",
+                    "{}: {} joints, {checks}{repairs}",
                     output.display(),
                     r.skeleton.joints.len()
                 );

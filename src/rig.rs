@@ -58,6 +58,8 @@ pub struct RigReport {
     /// The process's peak resident memory in bytes when the report was written (Linux:
     /// `VmHWM` of /proc/self/status; absent elsewhere).
     pub peak_memory_bytes: Option<u64>,
+    /// What cleaning found and repaired (welds, dropped faces, reversed windings, components).
+    pub clean: crate::mesh::clean::CleanReport,
 }
 
 /// Seconds per step of [`rig`] (and, filled in by the CLI, of loading and export).
@@ -149,6 +151,7 @@ pub fn rig_with_progress(
                     ..Default::default()
                 },
                 peak_memory_bytes: None,
+                clean: body.cleaned.report.clone(),
             },
             segment: vec![0; body.body.positions.len()],
             cleaned: body.cleaned,
@@ -195,6 +198,7 @@ pub fn rig_with_progress(
                     ..Default::default()
                 },
                 peak_memory_bytes: None,
+                clean: body.cleaned.report.clone(),
             },
             segment: vec![0; body.body.positions.len()],
             cleaned: body.cleaned,
@@ -253,7 +257,8 @@ pub fn rig_with_progress(
             path: path.display().to_string(),
             method: format!(
                 "gps (d = {d}, hierarchical seeded k-means on {})",
-                gpu.map_or("the CPU".to_string(), |g| g.info.name.clone())
+                gpu.filter(|g| g.healthy())
+                    .map_or("the CPU".to_string(), |g| g.info.name.clone())
             ),
             body_vertices: body.body.positions.len(),
             vertices: body.cleaned.positions.len(),
@@ -269,6 +274,7 @@ pub fn rig_with_progress(
                 ..Default::default()
             },
             peak_memory_bytes: None,
+            clean: body.cleaned.report.clone(),
         },
         segment: h.segment,
         cleaned: body.cleaned,

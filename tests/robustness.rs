@@ -436,3 +436,83 @@ fn outputs_never_overwrite_the_input_and_stale_temporaries_go() {
     assert!(!stale.exists(), "the dead process's temporary is removed");
     assert!(live.exists(), "a live process's temporary is kept");
 }
+
+/// Messy copies of the MakeHuman body — faces wound at random, the whole body inside out,
+/// every face's corners rotated, and duplicate / degenerate / unwelded faces with a stray
+/// speck — rig exactly as the clean body does, and the report says what was repaired.
+#[test]
+fn messy_copies_rig_like_the_clean_mesh_and_say_what_was_repaired() {
+    let mesh = autorig::Mesh::load(data("makehuman-base.obj")).unwrap();
+    let c = autorig::mesh::clean::clean(&mesh);
+    let (p, f) = (c.positions.clone(), c.triangles.clone());
+    let mut rng = autorig::testing::Rng(3);
+    let mixed: Vec<[u32; 3]> = f
+        .iter()
+        .map(|t| {
+            if rng.next_f32() < 0.3 {
+                [t[2], t[1], t[0]]
+            } else {
+                *t
+            }
+        })
+        .collect();
+    let inside_out: Vec<[u32; 3]> = f.iter().map(|t| [t[0], t[2], t[1]]).collect();
+    let rotated: Vec<[u32; 3]> = f.iter().map(|t| [t[1], t[2], t[0]]).collect();
+    let (mut mp, mut mf) = (p.clone(), f.clone());
+    for t in mf.iter_mut().take(2000) {
+        // Unwelded: these faces get their own copies of their corners.
+        *t = t.map(|i| {
+            mp.push(p[i as usize]);
+            mp.len() as u32 - 1
+        });
+    }
+    mf.extend(f.iter().step_by(10).copied()); // duplicates
+    mf.extend(f.iter().take(50).map(|t| [t[0], t[0], t[1]])); // degenerate
+    let s = mp.len() as u32;
+    mp.extend([[5.0, 5.0, 5.0], [5.01, 5.0, 5.0], [5.0, 5.01, 5.0]]); // a speck
+    mf.push([s, s + 1, s + 2]);
+    let dir = tempfile::tempdir().unwrap();
+    let rig = |name: &str, p: &[[f32; 3]], f: &[[u32; 3]]| {
+        let file = dir.path().join(format!("{name}.ply"));
+        std::fs::write(&file, autorig::output::ply_bytes(p, f)).unwrap();
+        let (out, rep) = (
+            dir.path().join(format!("{name}.glb")),
+            dir.path().join(format!("{name}.json")),
+        );
+        crate::support::rig_cpu(&file, &out, &["--report", rep.to_str().unwrap()]);
+        let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&rep).unwrap()).unwrap();
+        (out, r["clean"].clone())
+    };
+    let (plain, _) = rig("plain", &p, &f);
+    let mut line = Vec::new();
+    for (name, p, f, expect) in [
+        ("mixed", &p, &mixed, "reoriented_faces"),
+        ("inside-out", &p, &inside_out, "inverted_patches"),
+        ("rotated", &p, &rotated, ""),
+        ("messy", &mp, &mf, "duplicate_faces"),
+    ] {
+        let (out, clean) = rig(name, p, f);
+        if !expect.is_empty() {
+            assert!(clean[expect].as_u64().unwrap() > 0, "{name}: {clean}");
+        }
+        let s = crate::support::eval_json(&out, &plain);
+        let joints = s["named_max"].as_f64().unwrap();
+        let weights = s["skin"]["max_abs_diff"].as_f64().unwrap();
+        assert!(joints <= 1e-6, "{name}: joints {joints:.2e} apart");
+        assert!(weights <= 1e-3, "{name}: weights {weights:.2e} apart");
+        line.push(format!(
+            "{name}: joints {joints:.0e}, weights {weights:.0e} ({expect} {})",
+            clean[if expect.is_empty() {
+                "reoriented_faces"
+            } else {
+                expect
+            }]
+        ));
+    }
+    assert_eq!(
+        rig("messy-again", &mp, &mf).1["welded"].as_u64(),
+        Some(6000),
+        "the unwelded corners are welded"
+    );
+    report(&format!("messy MakeHuman copies: {}", line.join("; ")));
+}

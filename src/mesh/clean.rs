@@ -7,6 +7,12 @@
 //!   `|e1 × e2| ≤ 1e-12 · max|e|²` in f64, i.e. collinear corners up to rounding — is dropped.
 //!   Near-degenerate faces are kept; the Laplacian handles them (see `geometry::laplacian`).
 //! - **Duplicate faces**: faces over the same three vertices (either winding) are kept once.
+//! - **Winding**: faces are oriented consistently across every manifold edge (an edge of exactly
+//!   two faces, which must run it in opposite directions), patch by patch; a patch that encloses
+//!   a volume (closed, or open with holes: |signed volume| > 0.01·area^1.5 about its centroid)
+//!   is then turned outward, a flat open one keeps the winding most of its faces had in the file. Inconsistent winding and inside-out scans otherwise change the normals
+//!   (NCV), the inside tests and the visibility rays, and so the rig. Non-orientable patches
+//!   keep the first orientation reached and are counted.
 //! - **Components**: connected through shared vertices; numbered by decreasing vertex count.
 
 use super::{Mesh, VertexOrigin};
@@ -29,6 +35,12 @@ pub struct CleanReport {
     pub duplicate_faces: usize,
     /// Distinct vertices dropped because no kept face uses them.
     pub unreferenced_vertices: usize,
+    /// Faces whose winding was reversed to agree with their neighbours (or to face outward).
+    pub reoriented_faces: usize,
+    /// Patches enclosing a volume that were inside out as a whole (all their faces reversed).
+    pub inverted_patches: usize,
+    /// Manifold edges whose two faces could not be made to agree (non-orientable surface).
+    pub orientation_conflicts: usize,
     /// Vertices after cleaning.
     pub vertices: usize,
     /// Triangles after cleaning.
@@ -37,6 +49,29 @@ pub struct CleanReport {
     pub before: Topology,
     /// Topology after cleaning.
     pub after: Topology,
+}
+
+impl CleanReport {
+    /// What cleaning changed, as short phrases for a summary line (empty when nothing).
+    pub fn repairs(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let mut say = |n: usize, what: &str| {
+            if n > 0 {
+                out.push(format!("{n} {what}"));
+            }
+        };
+        say(self.welded, "duplicate vertices welded");
+        say(self.degenerate_faces, "degenerate faces dropped");
+        say(self.duplicate_faces, "duplicate faces dropped");
+        say(self.unreferenced_vertices, "unused vertices dropped");
+        say(self.reoriented_faces, "faces re-wound");
+        say(self.inverted_patches, "inside-out patches turned outward");
+        say(
+            self.orientation_conflicts,
+            "non-orientable edges left as they are",
+        );
+        out
+    }
 }
 
 /// Edge, vertex and component counts of a triangle list.
@@ -196,6 +231,10 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         *t = t.map(|i| new_index[i as usize]);
     }
     let raw_to_clean = weld_of.iter().map(|&w| new_index[w as usize]).collect();
+    let o = orient(&positions, &mut triangles);
+    report.reoriented_faces = o.reoriented;
+    report.inverted_patches = o.inverted_patches;
+    report.orientation_conflicts = o.conflicts;
 
     // Cleaning that changed nothing leaves the topology as it was.
     let unchanged = report.welded == 0
@@ -219,6 +258,170 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         component,
         report,
     }
+}
+
+/// What [`orient`] changed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Orientation {
+    /// Faces reversed.
+    pub reoriented: usize,
+    /// Patches enclosing a volume turned outward as a whole.
+    pub inverted_patches: usize,
+    /// Manifold edges left inconsistent (non-orientable patches).
+    pub conflicts: usize,
+}
+
+/// Orients `triangles` consistently (see the module docs): patches are the faces connected
+/// through manifold edges; within one, faces are flipped so that every shared edge is run in
+/// opposite directions; a patch enclosing a volume with negative signed volume is reversed, a
+/// flat open one keeps its majority winding.
+pub fn orient(positions: &[[f32; 3]], triangles: &mut [[u32; 3]]) -> Orientation {
+    let nf = triangles.len();
+    // Half-edges keyed by their undirected edge; `forward` when they run low → high index.
+    let mut half: Vec<(u64, u32, bool)> = triangles
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(f, t)| {
+            (0..3).map(move |k| {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                let key = (a.min(b) as u64) << 32 | a.max(b) as u64;
+                (key, f as u32, a < b)
+            })
+        })
+        .collect();
+    half.par_sort_unstable();
+    // Face adjacency across manifold edges: (neighbour, same direction ⇒ flip parity differs).
+    let mut degree = vec![0u32; nf + 1];
+    let mut open = vec![false; nf];
+    let mut pairs: Vec<(u32, u32, bool)> = Vec::with_capacity(half.len() / 2);
+    let mut i = 0;
+    while i < half.len() {
+        let mut j = i + 1;
+        while j < half.len() && half[j].0 == half[i].0 {
+            j += 1;
+        }
+        if j - i == 2 {
+            let ((_, f, df), (_, g, dg)) = (half[i], half[i + 1]);
+            if f != g {
+                pairs.push((f, g, df == dg));
+                degree[f as usize] += 1;
+                degree[g as usize] += 1;
+            }
+        } else {
+            for h in &half[i..j] {
+                open[h.1 as usize] = true;
+            }
+        }
+        i = j;
+    }
+    drop(half);
+    let mut start = vec![0u32; nf + 1];
+    for f in 0..nf {
+        start[f + 1] = start[f] + degree[f];
+    }
+    let mut fill = start.clone();
+    let mut adj = vec![(0u32, false); start[nf] as usize];
+    for &(f, g, same) in &pairs {
+        adj[fill[f as usize] as usize] = (g, same);
+        fill[f as usize] += 1;
+        adj[fill[g as usize] as usize] = (f, same);
+        fill[g as usize] += 1;
+    }
+    drop(pairs);
+    let mut out = Orientation::default();
+    let mut flip: Vec<Option<bool>> = vec![None; nf];
+    let mut queue = Vec::new();
+    let mut patch = Vec::new();
+    for root in 0..nf {
+        if flip[root].is_some() {
+            continue;
+        }
+        flip[root] = Some(false);
+        queue.clear();
+        patch.clear();
+        queue.push(root as u32);
+        let mut conflicts2 = 0usize; // each conflicting edge is seen from both faces
+        while let Some(f) = queue.pop() {
+            patch.push(f);
+            let ff = flip[f as usize].unwrap();
+            for &(g, same) in &adj[start[f as usize] as usize..start[f as usize + 1] as usize] {
+                let want = ff ^ same;
+                match flip[g as usize] {
+                    None => {
+                        flip[g as usize] = Some(want);
+                        queue.push(g);
+                    }
+                    Some(w) if w != want => conflicts2 += 1,
+                    Some(_) => {}
+                }
+            }
+        }
+        out.conflicts += conflicts2 / 2;
+        let flipped = patch
+            .iter()
+            .filter(|&&f| flip[f as usize] == Some(true))
+            .count();
+        let closed = patch.iter().all(|&f| !open[f as usize]);
+        // Signed volume and area of the patch as it would be oriented, about its centroid:
+        // outward gives a positive volume for closed patches, and for open ones that enclose
+        // something (a body with holes); a flat sheet has none, and keeps its majority winding.
+        let corner = |f: u32, i: usize| positions[triangles[f as usize][i] as usize].map(f64::from);
+        let mut centre = [0f64; 3];
+        for &f in &patch {
+            for i in 0..3 {
+                let q = corner(f, i);
+                for k in 0..3 {
+                    centre[k] += q[k];
+                }
+            }
+        }
+        centre = centre.map(|c| c / (3 * patch.len()) as f64);
+        let (mut vol, mut area) = (0f64, 0f64);
+        for &f in &patch {
+            let p = |i: usize| {
+                let q = corner(f, i);
+                [q[0] - centre[0], q[1] - centre[1], q[2] - centre[2]]
+            };
+            let (a, b, c) = (p(0), p(1), p(2));
+            let cross = |u: [f64; 3], v: [f64; 3]| {
+                [
+                    u[1] * v[2] - u[2] * v[1],
+                    u[2] * v[0] - u[0] * v[2],
+                    u[0] * v[1] - u[1] * v[0],
+                ]
+            };
+            let bc = cross(b, c);
+            let det = a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2];
+            vol += if flip[f as usize] == Some(true) {
+                -det
+            } else {
+                det
+            } / 6.0;
+            let e = cross(
+                [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+                [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+            );
+            area += (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() / 2.0;
+        }
+        let encloses = closed || vol.abs() > 0.01 * area.powf(1.5);
+        let reverse_all = if encloses {
+            vol < 0.0
+        } else {
+            2 * flipped > patch.len()
+        };
+        if reverse_all && encloses {
+            out.inverted_patches += 1;
+        }
+        for &f in &patch {
+            let r = flip[f as usize] == Some(true);
+            if r != reverse_all {
+                let t = &mut triangles[f as usize];
+                t.swap(1, 2);
+                out.reoriented += 1;
+            }
+        }
+    }
+    out
 }
 
 fn zero_area(p: &[[f32; 3]], t: [u32; 3]) -> bool {

@@ -246,6 +246,18 @@ impl Caster {
         let tris: Vec<obvhs::triangle::Triangle> = triangles
             .iter()
             .map(|t| {
+                // Start every triangle at its lowest index (a rotation: the winding is kept), so
+                // the intersection's rounding, and with it a ray grazing an edge, does not depend
+                // on which corner the file listed first (measured: rotating every face of the
+                // MakeHuman body changed 17 vertices' visibility and weights by up to 0.12).
+                let r = if t[1] < t[0] && t[1] < t[2] {
+                    1
+                } else if t[2] < t[0] && t[2] < t[1] {
+                    2
+                } else {
+                    0
+                };
+                let t = [t[r], t[(r + 1) % 3], t[(r + 2) % 3]];
                 let v = |i: u32| glam::Vec3A::from(positions[i as usize]);
                 obvhs::triangle::Triangle {
                     v0: v(t[0]),
