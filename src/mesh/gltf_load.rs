@@ -13,9 +13,95 @@ use glam::{Mat4, Vec3};
 use std::path::Path;
 
 pub(super) fn load(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
+    // The gltf crate (1.4) panics on some malformed files (found by fuzzing; each is refused by
+    // `precheck` first). Should another slip through, it is caught here and refused in one line.
+    match std::panic::catch_unwind(|| load_checked(bytes, format, path)) {
+        Ok(r) => r,
+        Err(_) => Err(Error::parse(
+            path,
+            "not a valid glTF file (the glTF parser failed on it)",
+        )),
+    }
+}
+
+/// Refuses what the gltf crate's own validation or readers would panic on: a primitive naming an
+/// accessor that does not exist (its POSITION min/max check indexes unchecked), indices that
+/// are not unsigned integers (its index reader has `unreachable!()`), and buffer URIs whose
+/// percent-encoding is not UTF-8 (its import `unwrap`s the decoding).
+fn precheck(root: &gltf::json::Root) -> std::result::Result<(), String> {
+    use gltf::json::accessor::{ComponentType, GenericComponentType};
+    use gltf::json::validation::Checked;
+    let accessor = |i: usize, what: &str| {
+        root.accessors
+            .get(i)
+            .ok_or_else(|| format!("{what} names accessor {i}, but the file has {}", root.accessors.len()))
+    };
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (k, prim) in mesh.primitives.iter().enumerate() {
+            let at = format!("mesh {m} / primitive {k}");
+            for index in prim.attributes.values() {
+                accessor(index.value(), &at)?;
+            }
+            if let Some(index) = &prim.indices {
+                let a = accessor(index.value(), &at)?;
+                match a.component_type {
+                    Checked::Valid(GenericComponentType(
+                        ComponentType::U8 | ComponentType::U16 | ComponentType::U32,
+                    )) => {}
+                    _ => {
+                        return Err(format!(
+                            "{at}: indices accessor {} is not of an unsigned integer type",
+                            index.value()
+                        ))
+                    }
+                }
+            }
+            for target in prim.targets.iter().flatten() {
+                for index in [&target.positions, &target.normals, &target.tangents]
+                    .into_iter()
+                    .flatten()
+                {
+                    accessor(index.value(), &format!("{at} morph target"))?;
+                }
+            }
+        }
+    }
+    for (b, buffer) in root.buffers.iter().enumerate() {
+        if let Some(uri) = &buffer.uri {
+            if !uri.contains(':') && !percent_decodes_to_utf8(uri) {
+                return Err(format!("buffer {b}: its URI is not valid percent-encoded UTF-8"));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn percent_decodes_to_utf8(s: &str) -> bool {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            let hex = |c: u8| (c as char).to_digit(16);
+            if let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2])) {
+                out.push((h * 16 + l) as u8);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    std::str::from_utf8(&out).is_ok()
+}
+
+fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
     let err = |m: String| Error::parse(path, m);
-    let gltf::Gltf { document, blob } =
-        gltf::Gltf::from_slice(bytes).map_err(|e| err(format!("not a valid glTF file: {e}")))?;
+    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice_without_validation(bytes)
+        .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
+    precheck(document.as_json()).map_err(|m| err(format!("not a valid glTF file: {m}")))?;
+    let document = gltf::Document::from_json(document.into_json())
+        .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
     let buffers = gltf::import_buffers(&document, path.parent(), blob)
         .map_err(|e| err(format!("cannot load glTF buffers: {e}")))?;
 
