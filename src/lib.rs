@@ -24,6 +24,7 @@ pub mod mesh;
 pub mod motion;
 pub mod output;
 pub mod pipeline;
+pub mod preview;
 pub mod rig;
 pub mod segment;
 pub mod skeleton;

@@ -115,6 +115,34 @@ enum Command {
         /// stops short of its tolerance is redone on the CPU, with a notice
         #[arg(long, value_name = "N")]
         skin_iterations: Option<usize>,
+        /// Also render a preview image (PNG): the mesh from the front and the side, coloured by
+        /// body part, with the skeleton and the joint names.
+        #[arg(long, value_name = "OUT.png")]
+        preview: Option<PathBuf>,
+        /// With --preview: colour by this joint's weights (a heat map) instead of by part.
+        #[arg(long, value_name = "JOINT", requires = "preview")]
+        weights: Option<String>,
+    },
+    /// Render a rig (a skinned .glb/.gltf, or a rig .json with its mesh) as a preview PNG: front
+    /// and side views coloured by body part, the skeleton with its joint names, a legend.
+    Preview {
+        /// The rig file.
+        rig: PathBuf,
+        /// Output .png.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Colour by this joint's weights (a heat map) instead of by body part.
+        #[arg(long, value_name = "JOINT")]
+        weights: Option<String>,
+        /// Image width in pixels.
+        #[arg(long, default_value_t = 1600)]
+        width: u32,
+        /// Image height in pixels.
+        #[arg(long, default_value_t = 900)]
+        height: u32,
+        /// Draw the mesh only, without the skeleton.
+        #[arg(long)]
+        no_skeleton: bool,
     },
     /// Score a skeleton against a reference rig: CD-J2J, CD-J2B, CD-B2B (RigNet, divided by the
     /// reference's bounding-box maximum dimension), per-named-joint error, joints inside.
@@ -194,6 +222,26 @@ fn notices(cli: &Cli, backend: &Backend, spinner: &Spinner) {
             }
         }
     }
+}
+
+/// Refuses a preview output that is not .png.
+fn check_png(path: &std::path::Path) -> Result<()> {
+    match path.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => Ok(()),
+        _ => Err(autorig::Error::argument(format!(
+            "{}: previews are PNG images; name the file .png",
+            path.display()
+        ))
+        .into()),
+    }
+}
+
+/// A file's name for captions.
+fn file_label(path: &std::path::Path) -> String {
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
 }
 
 /// Loads a mesh, refusing one with more vertices than `--max-vertices` before any stage
@@ -352,6 +400,8 @@ fn run(cli: Cli) -> Result<()> {
             names,
             skin_system,
             skin_iterations,
+            preview,
+            weights,
         } => {
             use autorig::output::write_atomic;
             let started = std::time::Instant::now();
@@ -382,6 +432,10 @@ fn run(cli: Cli) -> Result<()> {
             inputs.extend(skeleton.as_deref());
             let mut outputs = vec![output.as_path()];
             outputs.extend(report.as_deref());
+            outputs.extend(preview.as_deref());
+            if let Some(pv) = preview {
+                check_png(pv)?;
+            }
             guard_outputs(&inputs, &outputs, *force)?;
             let given = match skeleton {
                 Some(f) => {
@@ -420,6 +474,7 @@ fn run(cli: Cli) -> Result<()> {
             r.report.timings_s.load = load_s;
             notices(&cli, &backend, &spinner);
             let mut export_started = std::time::Instant::now();
+            let mut skin_weights: Option<autorig::skin::VertexWeights> = None;
             let bytes = if glb {
                 let mut sp = autorig::skin::SkinParams {
                     keep_system: skin_system.is_some(),
@@ -430,6 +485,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
                 spinner.stage("skinning (bone heat)");
                 let s = autorig::rig::skin(&mut r, &sp, backend.gpu.as_ref())?;
+                skin_weights = Some(s.weights.clone());
                 notices(&cli, &backend, &spinner);
                 if let (Some(dir), Some(sys)) = (skin_system, &s.system) {
                     write_skin_system(dir, sys)?;
@@ -460,6 +516,24 @@ fn run(cli: Cli) -> Result<()> {
             };
             write_atomic(output, &bytes)?;
             r.report.timings_s.export = export_started.elapsed().as_secs_f64();
+            if let Some(pv) = preview {
+                spinner.stage("rendering the preview");
+                let params = autorig::preview::PreviewParams {
+                    weights: weights.clone(),
+                    title: file_label(path),
+                    ..Default::default()
+                };
+                let img = autorig::preview::render(
+                    &r.cleaned.positions,
+                    &r.cleaned.triangles,
+                    &r.skeleton,
+                    skin_weights.as_deref(),
+                    &params,
+                    backend.gpu.as_ref(),
+                )?;
+                write_atomic(pv, &img.png()?)?;
+                notices(&cli, &backend, &spinner);
+            }
             r.report.timings_s.total = started.elapsed().as_secs_f64();
             r.report.peak_memory_bytes = autorig::rig::peak_memory_bytes();
             if let Some(rp) = report {
@@ -492,6 +566,55 @@ fn run(cli: Cli) -> Result<()> {
                     "{}: {} joints, {checks}{repairs}",
                     output.display(),
                     r.skeleton.joints.len()
+                );
+            }
+        }
+        Command::Preview {
+            rig,
+            output,
+            weights,
+            width,
+            height,
+            no_skeleton,
+        } => {
+            guard_outputs(&[rig], &[output], false)?;
+            check_png(output)?;
+            let loaded = autorig::skeleton::eval::load_rig(rig)?;
+            let Some((positions, triangles)) = &loaded.mesh else {
+                return Err(autorig::Error::InvalidMesh {
+                    path: rig.clone(),
+                    message: "the rig has no mesh to draw (a skeleton-only .json); preview the \
+                              .glb, or rig with -o OUT.glb"
+                        .into(),
+                }
+                .into());
+            };
+            let backend = backend(&cli)?;
+            let params = autorig::preview::PreviewParams {
+                width: *width,
+                height: *height,
+                weights: weights.clone(),
+                skeleton: !no_skeleton,
+                title: file_label(rig),
+            };
+            let img = autorig::preview::render(
+                positions,
+                triangles,
+                &loaded.skeleton,
+                loaded.weights.as_deref(),
+                &params,
+                backend.gpu.as_ref(),
+            )?;
+            notices(&cli, &backend, &Spinner::new(true));
+            autorig::output::write_atomic(output, &img.png()?)?;
+            if !cli.quiet {
+                eprintln!(
+                    "{}: {}×{} preview of {} joints (rendered on {})",
+                    output.display(),
+                    img.width,
+                    img.height,
+                    loaded.skeleton.joints.len(),
+                    img.backend
                 );
             }
         }

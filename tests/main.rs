@@ -7,6 +7,7 @@ mod loaders;
 mod malformed;
 mod operators;
 mod poses;
+mod preview;
 mod robustness;
 mod shaders;
 mod skeleton;

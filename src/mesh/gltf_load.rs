@@ -32,9 +32,12 @@ fn precheck(root: &gltf::json::Root) -> std::result::Result<(), String> {
     use gltf::json::accessor::{ComponentType, GenericComponentType};
     use gltf::json::validation::Checked;
     let accessor = |i: usize, what: &str| {
-        root.accessors
-            .get(i)
-            .ok_or_else(|| format!("{what} names accessor {i}, but the file has {}", root.accessors.len()))
+        root.accessors.get(i).ok_or_else(|| {
+            format!(
+                "{what} names accessor {i}, but the file has {}",
+                root.accessors.len()
+            )
+        })
     };
     for (m, mesh) in root.meshes.iter().enumerate() {
         for (k, prim) in mesh.primitives.iter().enumerate() {
@@ -69,7 +72,9 @@ fn precheck(root: &gltf::json::Root) -> std::result::Result<(), String> {
     for (b, buffer) in root.buffers.iter().enumerate() {
         if let Some(uri) = &buffer.uri {
             if !uri.contains(':') && !percent_decodes_to_utf8(uri) {
-                return Err(format!("buffer {b}: its URI is not valid percent-encoded UTF-8"));
+                return Err(format!(
+                    "buffer {b}: its URI is not valid percent-encoded UTF-8"
+                ));
             }
         }
     }
