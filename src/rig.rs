@@ -313,3 +313,73 @@ pub fn skin(
     r.report.skin = Some(s.report.clone());
     Ok(s)
 }
+
+/// A finished rig: the cleaned mesh, its skeleton and its skinning weights — what
+/// [`crate::rig()`] returns and [`Rig::glb`] writes.
+#[derive(Clone, Debug)]
+pub struct Rig {
+    /// #V × 3 positions of the cleaned mesh (the file's units and axes).
+    pub positions: Vec<[f32; 3]>,
+    /// #F × 3 vertex indices into `positions`, counter-clockwise seen from outside.
+    pub triangles: Vec<[u32; 3]>,
+    /// The joints, parents first, positions in the mesh's space.
+    pub skeleton: Skeleton,
+    /// Per vertex of `positions`: up to 4 (joint index into `skeleton.joints`, weight) pairs
+    /// summing to 1.
+    pub weights: crate::skin::VertexWeights,
+    /// Checks, confidence, counts and seconds per stage (what `rig --report` writes).
+    pub report: RigReport,
+}
+
+impl Rig {
+    /// The rig as a binary glTF 2.0 (`.glb`): the mesh skinned to a node tree of the joints,
+    /// named by `names` (VRM's by default in the CLI).
+    pub fn glb(&self, names: crate::export::Names) -> Vec<u8> {
+        crate::export::glb(
+            &self.positions,
+            &self.triangles,
+            &self.skeleton,
+            Some(&self.weights),
+            names,
+        )
+    }
+
+    /// A preview picture of the rig (see [`crate::preview`]), drawn on the CPU.
+    pub fn preview(&self, p: &crate::preview::PreviewParams) -> Result<crate::preview::Image> {
+        crate::preview::render(
+            &self.positions,
+            &self.triangles,
+            &self.skeleton,
+            Some(&self.weights),
+            p,
+            None,
+        )
+    }
+}
+
+/// Rigs a loaded mesh on the CPU: cleaning, operators, eigenpairs, GPS, the humanoid skeleton
+/// and bone-heat skinning (the stages of [`rig`] then [`skin`], which take a GPU context when
+/// one is wanted). Errors name `mesh.source.path`; a mesh that does not look like a standing
+/// humanoid is refused unless `p.force`.
+///
+/// ```no_run
+/// let mesh = autorig::Mesh::load("tests/data/CesiumMan.glb")?;
+/// let rig = autorig::rig(&mesh, &autorig::RigParams::default())?;
+/// for j in &rig.skeleton.joints {
+///     println!("{} at {:?}", j.name, j.position);
+/// }
+/// std::fs::write("rigged.glb", rig.glb(autorig::export::Names::Vrm))?;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn rig_mesh(mesh: &Mesh, p: &RigParams) -> Result<Rig> {
+    let path = mesh.source.path.clone();
+    let mut r = rig(&path, mesh, p, None)?;
+    let s = skin(&mut r, &crate::skin::SkinParams::default(), None)?;
+    Ok(Rig {
+        positions: r.cleaned.positions,
+        triangles: r.cleaned.triangles,
+        skeleton: r.skeleton,
+        weights: s.weights,
+        report: r.report,
+    })
+}

@@ -1,4 +1,4 @@
-//! `mdot`: M-weighted inner products ⟨X_c, y⟩_M = Σᵢ X[i,c]·y[i]·w[i] of a block (≤ 8 columns)
+//! `mdot`: M-weighted inner products `⟨X_c, y⟩_M = Σᵢ X[i,c]·y[i]·w[i]` of a block (≤ 8 columns)
 //! with one vector, reduced on the device in two stages: `shaders/linalg/mdot.wgsl`
 //! (per-workgroup partials) then `mdot_reduce.wgsl`. CPU twin [`cpu`] follows the same grouping
 //! and reduction order; [`run`] records both stages and reads back only the n_cols results.

@@ -11,7 +11,7 @@
 //! 2. f32 vectors limit the relative residual to about ε₃₂·λ_max/λ (measured λ_max/λ₁: 9e4 on
 //!    CesiumMan, 1.3e7 on the MakeHuman body), far above 1e-4. So the k + 2 Ritz vectors are
 //!    read back once and polished on the host in f64 by LOBPCG with a Jacobi (diag L)
-//!    preconditioner ([`refine`]): the device's error is rounding noise, largest on the vertices
+//!    preconditioner (`refine`): the device's error is rounding noise, largest on the vertices
 //!    with tiny mass, which the diagonal scaling removes locally in a few steps (16 on
 //!    CesiumMan, 0.3 s; the global smoothing x ← x − M⁻¹Lx/λ_max used before took 3 025 steps).
 
