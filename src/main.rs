@@ -567,6 +567,25 @@ fn run(cli: Cli) -> Result<()> {
                     output.display(),
                     r.skeleton.joints.len()
                 );
+                let t = &r.report.timings_s;
+                let stages = [
+                    ("load", t.load),
+                    ("clean", t.clean),
+                    ("operators", t.operators),
+                    ("eigen-solve", t.eigs),
+                    ("skeleton", t.skeleton),
+                    ("skinning", t.skin),
+                    ("export", t.export),
+                ];
+                let stages: Vec<String> = stages
+                    .iter()
+                    .filter(|(_, s)| *s > 0.0)
+                    .map(|(n, s)| format!("{n} {s:.2} s"))
+                    .collect();
+                eprintln!("  time: {}; total {:.2} s", stages.join(", "), t.total);
+                if let Some(pv) = preview {
+                    eprintln!("  preview: {}", pv.display());
+                }
             }
         }
         Command::Preview {
