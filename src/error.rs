@@ -62,7 +62,8 @@ impl Error {
         Error::Io { path, message }
     }
 
-    pub(crate) fn parse(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+    /// A parse error naming `path`.
+    pub fn parse(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
         Error::Parse {
             path: path.into(),
             message: message.into(),
@@ -90,7 +91,9 @@ impl Error {
     }
 
     /// The process exit code this error maps to: 1 internal failure (a numerical stage could
-    /// not finish), 2 bad input (the file or the command line), 3 GPU failure.
+    /// not finish on a mesh that passed the checks), 2 bad input (the file, the command line, or
+    /// a mesh the stages refuse: too small, not a humanoid, an eigen-solve that fails on it),
+    /// 3 GPU failure.
     pub fn exit_code(&self) -> i32 {
         match self {
             Error::Gpu(_) => 3,
@@ -98,6 +101,30 @@ impl Error {
             _ => 2,
         }
     }
+}
+
+thread_local! {
+    static QUIET: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f`, turning a panic into `Err` without the panic message the default hook would print
+/// (for the places that contain a third-party panic or a device failure raised as one, and
+/// report it as a one-line error instead). Panics elsewhere, and on other threads, print as
+/// usual.
+pub fn quiet_catch<T>(f: impl FnOnce() -> T) -> std::thread::Result<T> {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let default = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if !QUIET.with(|q| q.get()) {
+                default(info);
+            }
+        }));
+    });
+    let was = QUIET.with(|q| q.replace(true));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    QUIET.with(|q| q.set(was));
+    r
 }
 
 /// The library's result type.

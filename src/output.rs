@@ -6,9 +6,10 @@ use std::io::Write;
 use std::path::Path;
 
 /// Writes `bytes` to `path` atomically: to a temporary file in the same folder (named
-/// `.autorig-<pid>-<random>.tmp`), fsync, rename. A process killed before the rename leaves only
-/// its hidden temporary file, never a partial `path`; the next write into that folder removes
-/// temporary files whose process is gone ([`remove_stale_temporaries`]).
+/// `.autorig-<pid>-<random>.tmp`, locked while it is written), fsync, rename. A process killed
+/// before the rename leaves only its hidden temporary file, never a partial `path`; the next
+/// write into that folder removes temporaries no live writer holds
+/// ([`remove_stale_temporaries`]).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
@@ -36,6 +37,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
     let mut tmp = builder.tempfile_in(dir).map_err(fail)?;
+    // Held until this process ends: a temporary whose lock can be taken belongs to no live
+    // writer (see `remove_stale_temporaries`).
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsRawFd;
+        // SAFETY: flock on a file descriptor we own; failure only weakens the cleanup.
+        unsafe { libc::flock(tmp.as_file().as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+    }
     tmp.write_all(bytes).map_err(fail)?;
     tmp.as_file().sync_all().map_err(fail)?;
     tmp.persist(path).map_err(|e| fail(e.error))?;
@@ -44,33 +53,36 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 
 const TEMP_PREFIX: &str = ".autorig-";
 
-/// Removes `dir`'s `.autorig-<pid>-*.tmp` files whose process no longer runs (left by a run that
-/// was killed before it could rename them). Only this tool's own naming pattern is touched, and
-/// only where `/proc` can tell that the process is gone; errors are ignored (another run may be
-/// removing the same file).
+/// Removes `dir`'s `.autorig-<pid>-*.tmp` files that no live writer holds: each writer keeps an
+/// exclusive `flock` on its temporary until it exits, and the kernel drops it when the process
+/// dies (SIGKILL included), so a temporary whose lock can be taken is one a killed run left.
+/// This holds across PID namespaces and whatever `/proc` shows; only this tool's naming pattern
+/// is touched, and errors are ignored (another run may be removing the same file). Unix only.
 pub fn remove_stale_temporaries(dir: &Path) {
-    if !Path::new("/proc/self").exists() {
-        return;
-    }
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return;
-    };
-    for e in entries.flatten() {
-        let name = e.file_name();
-        let Some(name) = name.to_str() else { continue };
-        let Some(rest) = name
-            .strip_prefix(TEMP_PREFIX)
-            .and_then(|r| r.strip_suffix(".tmp"))
-        else {
-            continue;
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsRawFd;
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
         };
-        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
-            continue;
-        };
-        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
-            let _ = std::fs::remove_file(e.path());
+        for e in entries.flatten() {
+            let name = e.file_name();
+            let Some(name) = name.to_str() else { continue };
+            if !(name.starts_with(TEMP_PREFIX) && name.ends_with(".tmp")) {
+                continue;
+            }
+            let Ok(f) = std::fs::OpenOptions::new().read(true).open(e.path()) else {
+                continue;
+            };
+            // SAFETY: flock on a descriptor we own, closed when `f` drops.
+            let free = unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0;
+            if free {
+                let _ = std::fs::remove_file(e.path());
+            }
         }
     }
+    #[cfg(not(unix))]
+    let _ = dir;
 }
 
 /// Encodes a triangle mesh as binary little-endian PLY (float x y z; uchar/uint index lists).

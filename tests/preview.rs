@@ -176,3 +176,75 @@ fn rig_preview_and_preview_command_write_pngs_and_refuse_bad_requests() {
     ]);
     assert_eq!(code, 2, "{err}");
 }
+
+/// Small pictures with long names, joints far outside the mesh, and hostile rig files: the
+/// preview finishes quickly or refuses in one line; it never panics or hangs.
+#[test]
+fn preview_survives_small_sizes_long_names_far_joints_and_hostile_rigs() {
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("c.glb");
+    crate::support::rig_cpu(&data("CesiumMan.glb"), &glb, &[]);
+    let small = dir.path().join("small.png");
+    let (code, _, err) = autorig(&[
+        "--backend",
+        "cpu",
+        "preview",
+        glb.to_str().unwrap(),
+        "-o",
+        small.to_str().unwrap(),
+        "--width",
+        "320",
+        "--height",
+        "240",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    // A hand-made rig: a long joint name, a joint 10^5 units away, a mesh in metres.
+    let rig = serde_json::json!({
+        "joints": [
+            {"name": "root_with_a_very_long_namespaced_name:Hips_0000000000000000000000", "canonical": null, "parent": -1, "position": [0.0, 1.0, 0.0]},
+            {"name": "far", "canonical": null, "parent": 0, "position": [100000.0, 1.0, 0.0]}
+        ],
+        "vertices": [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]],
+        "triangles": [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
+    });
+    let rj = dir.path().join("far.json");
+    std::fs::write(&rj, serde_json::to_vec(&rig).unwrap()).unwrap();
+    let out = dir.path().join("far.png");
+    let t = std::time::Instant::now();
+    let (code, _, err) = autorig(&[
+        "--backend",
+        "cpu",
+        "preview",
+        rj.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("panicked"));
+    report(&format!(
+        "preview of a rig with a joint 1e5 away: {:.2} s",
+        t.elapsed().as_secs_f64()
+    ));
+    // Hostile glTF files (the fuzz regressions) are refused in one line by preview and eval.
+    let reg = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/regressions/gltf");
+    for e in std::fs::read_dir(reg).unwrap().flatten() {
+        let bytes = std::fs::read(e.path()).unwrap();
+        let ext = if bytes.starts_with(b"glTF") {
+            "glb"
+        } else {
+            "gltf"
+        };
+        let f = dir.path().join(format!("hostile.{ext}"));
+        std::fs::write(&f, &bytes).unwrap();
+        let (fs, os) = (f.to_str().unwrap(), out.to_str().unwrap());
+        for cmd in [vec!["preview", fs, "-o", os], vec!["eval", fs, fs]] {
+            let (code, _, err) = autorig(&cmd);
+            let lines = our_lines(&err);
+            assert_eq!(code, 2, "{cmd:?}: {err}");
+            assert!(
+                lines.len() == 1 && !err.contains("panicked"),
+                "{cmd:?}: {lines:?}"
+            );
+        }
+    }
+}

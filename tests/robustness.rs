@@ -419,13 +419,21 @@ fn outputs_never_overwrite_the_input_and_stale_temporaries_go() {
     assert_eq!(code, 2);
     let (code, _, _) = autorig(&["--backend", "cpu", "rig", p, "-o", "x.glb", "--report", p]);
     assert_eq!(code, 2, "--report onto the input");
-    // Stale temporaries: pid 2^22 + 1 is above Linux's pid_max default, so never alive.
+    // Stale temporaries: one no process holds (a killed run's), one held by a live writer (this
+    // test, with the writer's lock).
     let stale = dir.path().join(".autorig-4194305-abc.tmp");
     let live = dir
         .path()
         .join(format!(".autorig-{}-abc.tmp", std::process::id()));
     std::fs::write(&stale, b"partial").unwrap();
     std::fs::write(&live, b"in progress").unwrap();
+    let held = std::fs::File::open(&live).unwrap();
+    {
+        use std::os::fd::AsRawFd;
+        // SAFETY: flock on a descriptor this test owns.
+        let r = unsafe { libc::flock(held.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) };
+        assert_eq!(r, 0);
+    }
     let (code, _, err) = autorig(&["--backend", "cpu", "rig", p, "-o", p, "--force"]);
     assert_eq!(code, 0, "{err}");
     assert!(
@@ -434,7 +442,23 @@ fn outputs_never_overwrite_the_input_and_stale_temporaries_go() {
     );
     autorig::skeleton::eval::load_rig(&input).expect("a complete rig");
     assert!(!stale.exists(), "the dead process's temporary is removed");
-    assert!(live.exists(), "a live process's temporary is kept");
+    assert!(live.exists(), "a live writer's temporary is kept");
+    drop(held);
+    // Two outputs that are one file before either exists.
+    let o = dir.path().join("o.glb");
+    let o2 = format!("{}/./o.glb", dir.path().display());
+    let (code, _, err) = autorig(&[
+        "--backend",
+        "cpu",
+        "rig",
+        p,
+        "-o",
+        o.to_str().unwrap(),
+        "--report",
+        &o2,
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(!o.exists());
 }
 
 /// Messy copies of the MakeHuman body — faces wound at random, the whole body inside out,

@@ -8,9 +8,10 @@
 //!   Near-degenerate faces are kept; the Laplacian handles them (see `geometry::laplacian`).
 //! - **Duplicate faces**: faces over the same three vertices (either winding) are kept once.
 //! - **Winding**: faces are oriented consistently across every manifold edge (an edge of exactly
-//!   two faces, which must run it in opposite directions), patch by patch; a patch that encloses
-//!   a volume (closed, or open with holes: |signed volume| > 0.01·area^1.5 about its centroid)
-//!   is then turned outward, a flat open one keeps the winding most of its faces had in the file. Inconsistent winding and inside-out scans otherwise change the normals
+//!   two faces, which must run it in opposite directions), patch by patch; a closed patch that
+//!   encloses a volume (|signed volume| > 0.01·area^1.5 about its centroid) is then turned
+//!   outward; an open or flat one keeps the winding most of its faces had in the file (an open
+//!   patch's volume sign says nothing: a mouth cavity's correct normals face its concave side). Inconsistent winding and inside-out scans otherwise change the normals
 //!   (NCV), the inside tests and the visibility rays, and so the rig. Non-orientable patches
 //!   keep the first orientation reached and are counted.
 //! - **Components**: connected through shared vertices; numbered by decreasing vertex count.
@@ -273,8 +274,8 @@ pub struct Orientation {
 
 /// Orients `triangles` consistently (see the module docs): patches are the faces connected
 /// through manifold edges; within one, faces are flipped so that every shared edge is run in
-/// opposite directions; a patch enclosing a volume with negative signed volume is reversed, a
-/// flat open one keeps its majority winding.
+/// opposite directions; a closed patch enclosing a volume with negative signed volume is
+/// reversed, an open or flat one keeps its majority winding.
 pub fn orient(positions: &[[f32; 3]], triangles: &mut [[u32; 3]]) -> Orientation {
     let nf = triangles.len();
     // Half-edges keyed by their undirected edge; `forward` when they run low → high index.
@@ -363,8 +364,8 @@ pub fn orient(positions: &[[f32; 3]], triangles: &mut [[u32; 3]]) -> Orientation
             .count();
         let closed = patch.iter().all(|&f| !open[f as usize]);
         // Signed volume and area of the patch as it would be oriented, about its centroid:
-        // outward gives a positive volume for closed patches, and for open ones that enclose
-        // something (a body with holes); a flat sheet has none, and keeps its majority winding.
+        // outward gives a positive volume for a closed patch; a flat closed one (a two-sided
+        // sheet) has none to speak of, and keeps its majority winding like an open one.
         let corner = |f: u32, i: usize| positions[triangles[f as usize][i] as usize].map(f64::from);
         let mut centre = [0f64; 3];
         for &f in &patch {
@@ -403,7 +404,7 @@ pub fn orient(positions: &[[f32; 3]], triangles: &mut [[u32; 3]]) -> Orientation
             );
             area += (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() / 2.0;
         }
-        let encloses = closed || vol.abs() > 0.01 * area.powf(1.5);
+        let encloses = closed && vol.abs() > 0.01 * area.powf(1.5);
         let reverse_all = if encloses {
             vol < 0.0
         } else {

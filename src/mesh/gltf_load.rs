@@ -15,11 +15,34 @@ use std::path::Path;
 pub(super) fn load(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
     // The gltf crate (1.4) panics on some malformed files (found by fuzzing; each is refused by
     // `precheck` first). Should another slip through, it is caught here and refused in one line.
-    match std::panic::catch_unwind(|| load_checked(bytes, format, path)) {
+    match crate::error::quiet_catch(|| load_checked(bytes, format, path)) {
         Ok(r) => r,
         Err(_) => Err(Error::parse(
             path,
             "not a valid glTF file (the glTF parser failed on it)",
+        )),
+    }
+}
+
+/// Opens a glTF/GLB file the guarded way (the pre-check, validation, buffers; a parser panic
+/// refused in one line): for readers of rigs, which need the document itself.
+pub(crate) fn open(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::Data>)> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let err = |m: String| Error::parse(path, m);
+    let run = || -> Result<(gltf::Document, Vec<gltf::buffer::Data>)> {
+        let gltf::Gltf { document, blob } = gltf::Gltf::from_slice_without_validation(&bytes)
+            .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
+        precheck(document.as_json()).map_err(|m| err(format!("not a valid glTF file: {m}")))?;
+        let document = gltf::Document::from_json(document.into_json())
+            .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
+        let buffers = gltf::import_buffers(&document, path.parent(), blob)
+            .map_err(|e| err(format!("cannot load glTF buffers: {e}")))?;
+        Ok((document, buffers))
+    };
+    match crate::error::quiet_catch(run) {
+        Ok(r) => r,
+        Err(_) => Err(err(
+            "not a valid glTF file (the glTF parser failed on it)".into()
         )),
     }
 }

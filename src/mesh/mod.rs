@@ -12,7 +12,7 @@
 //! whose `raw_to_clean` maps every loaded vertex to its cleaned vertex.
 
 pub mod clean;
-mod gltf_load;
+pub(crate) mod gltf_load;
 mod obj;
 mod ply;
 mod stl;

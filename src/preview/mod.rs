@@ -254,9 +254,34 @@ pub fn scene(
     p: &PreviewParams,
 ) -> Result<Scene> {
     if positions.is_empty() || triangles.is_empty() {
-        return Err(Error::numerical(
-            "nothing to draw: the mesh has no triangles",
+        return Err(Error::argument(
+            "nothing to draw: the rig's mesh has no triangles",
         ));
+    }
+    if let Some(t) = triangles
+        .iter()
+        .find(|t| t.iter().any(|&i| i as usize >= positions.len()))
+    {
+        return Err(Error::argument(format!(
+            "the rig's mesh has a triangle {t:?} past its {} vertices",
+            positions.len()
+        )));
+    }
+    if let Some(w) = weights.filter(|w| w.len() != positions.len()) {
+        return Err(Error::argument(format!(
+            "the rig has weights for {} vertices, its mesh {}",
+            w.len(),
+            positions.len()
+        )));
+    }
+    if !positions.iter().flatten().all(|c| c.is_finite())
+        || !skeleton
+            .joints
+            .iter()
+            .flat_map(|j| j.position)
+            .all(|c| c.is_finite())
+    {
+        return Err(Error::argument("the rig has a non-finite position"));
     }
     if p.width < 320 || p.height < 240 || p.width > 8192 || p.height > 8192 {
         return Err(Error::argument(format!(
@@ -367,7 +392,21 @@ pub fn scene(
             up,
             toward,
             centre: [view_w * (k as f64 + 0.5), top + view_h / 2.0],
-            mid,
+            // Centred on the view's own projected extents (the body's axes need not be the
+            // bounding box's).
+            mid: {
+                let (mut x, mut y) = (
+                    (f64::INFINITY, f64::NEG_INFINITY),
+                    (f64::INFINITY, f64::NEG_INFINITY),
+                );
+                for q in &pos {
+                    let d = *q - mid;
+                    let (a, b) = (d.dot(right), d.dot(up));
+                    x = (x.0.min(a), x.1.max(a));
+                    y = (y.0.min(b), y.1.max(b));
+                }
+                mid + right * (x.0 + x.1) / 2.0 + up * (y.0 + y.1) / 2.0
+            },
             scale,
         })
         .collect();
@@ -392,7 +431,11 @@ pub fn scene(
             let corners = c.map(|q| {
                 let s = view.project(q);
                 // Depth 0 nearest the camera (which looks along −toward).
-                [s[0] as f32, s[1] as f32, ((depth.1 - s[2]) / span) as f32]
+                [
+                    s[0] as f32,
+                    s[1] as f32,
+                    (0.001 + 0.998 * (depth.1 - s[2]) / span) as f32,
+                ]
             });
             tris.push(ScreenTriangle { corners, colour });
         }
@@ -445,7 +488,7 @@ pub fn scene(
 pub fn raster_cpu(tris: &[ScreenTriangle], width: u32, height: u32) -> Vec<u8> {
     let (w, h) = (width as usize, height as usize);
     let mut rgba = BACKGROUND.repeat(w * h);
-    let mut zbuf = vec![f32::INFINITY; w * h];
+    let mut zbuf = vec![1.0f32; w * h]; // the GPU's depth clear value
     for t in tris {
         let [a, b, c] = t.corners;
         let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
@@ -572,13 +615,20 @@ fn overlay(img: &mut Image, s: &Scene, skeleton: &Skeleton, p: &PreviewParams) {
                     let left = q[0] < mid - 4.0;
                     let mut x = if left { q[0] - 12.0 - w } else { q[0] + 12.0 };
                     let mut y = q[1] - 8.0;
-                    x = x.clamp(4.0, p.width as f64 / 2.0 - w - 4.0);
-                    // Move down past labels already placed where this one would overlap.
-                    while let Some(r) = placed
-                        .iter()
-                        .find(|r| x < r[2] && x + w > r[0] && y < r[3] && y + 16.0 > r[1])
-                    {
-                        y = r[3] + 1.0;
+                    if !(q[0].abs() < 1e6 && q[1].abs() < 1e6) {
+                        continue; // far off the image: no label
+                    }
+                    x = x.clamp(4.0, (p.width as f64 / 2.0 - w - 4.0).max(4.0));
+                    // Move down past labels already placed where this one would overlap (each
+                    // step passes one of them, so at most that many steps).
+                    for _ in 0..=placed.len() {
+                        match placed
+                            .iter()
+                            .find(|r| x < r[2] && x + w > r[0] && y < r[3] && y + 16.0 > r[1])
+                        {
+                            Some(r) => y = r[3] + 1.0,
+                            None => break,
+                        }
                     }
                     c.label(x, y, &j.name, 2, white);
                     placed.push([x, y, x + w, y + 16.0]);

@@ -35,6 +35,15 @@ impl<'a> Canvas<'a> {
 
     /// A filled axis-aligned rectangle.
     pub fn rect(&mut self, x: f64, y: f64, w: f64, h: f64, c: [u8; 4]) {
+        let (x0, y0) = (x.max(0.0), y.max(0.0));
+        let (x1, y1) = (
+            (x + w).min(self.img.width as f64),
+            (y + h).min(self.img.height as f64),
+        );
+        if !(x0 < x1 && y0 < y1) {
+            return;
+        }
+        let (x, y, w, h) = (x0, y0, x1 - x0, y1 - y0);
         for py in y.round() as i64..(y + h).round() as i64 {
             for px in x.round() as i64..(x + w).round() as i64 {
                 self.put(px, py, c);
@@ -44,6 +53,9 @@ impl<'a> Canvas<'a> {
 
     /// A filled disc of radius `r` around (x, y).
     pub fn disc(&mut self, x: f64, y: f64, r: f64, c: [u8; 4]) {
+        if !(x.abs() < 1e6 && y.abs() < 1e6) {
+            return;
+        }
         for py in (y - r).floor() as i64..=(y + r).ceil() as i64 {
             for px in (x - r).floor() as i64..=(x + r).ceil() as i64 {
                 let (dx, dy) = (px as f64 + 0.5 - x, py as f64 + 0.5 - y);
@@ -59,8 +71,16 @@ impl<'a> Canvas<'a> {
         let r = width / 2.0;
         let (dx, dy) = (x1 - x0, y1 - y0);
         let len2 = dx * dx + dy * dy;
-        let (lx, hx) = (x0.min(x1) - r, x0.max(x1) + r);
-        let (ly, hy) = (y0.min(y1) - r, y0.max(y1) + r);
+        if !(x0.is_finite() && y0.is_finite() && x1.is_finite() && y1.is_finite()) {
+            return;
+        }
+        // Only the part inside the image is visited (a joint far outside costs nothing).
+        let (w, h) = (self.img.width as f64, self.img.height as f64);
+        let (lx, hx) = ((x0.min(x1) - r).max(0.0), (x0.max(x1) + r).min(w));
+        let (ly, hy) = ((y0.min(y1) - r).max(0.0), (y0.max(y1) + r).min(h));
+        if lx > hx || ly > hy {
+            return;
+        }
         for py in ly.floor() as i64..=hy.ceil() as i64 {
             for px in lx.floor() as i64..=hx.ceil() as i64 {
                 let (qx, qy) = (px as f64 + 0.5, py as f64 + 0.5);
@@ -79,6 +99,10 @@ impl<'a> Canvas<'a> {
 
     /// Text with its top-left corner at (x, y); characters the font lacks are drawn as '?'.
     pub fn text(&mut self, x: f64, y: f64, s: &str, scale: u32, c: [u8; 4]) {
+        let far = 1e6; // anything beyond is off the image: draw nothing, overflow nothing
+        if !(x.abs() < far && y.abs() < far) {
+            return;
+        }
         let (x, y) = (x.round() as i64, y.round() as i64);
         let sc = scale as i64;
         for (k, ch) in s.chars().enumerate() {

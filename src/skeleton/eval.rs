@@ -126,8 +126,7 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
         path: path.to_path_buf(),
         message: m,
     };
-    let (doc, buffers, _) =
-        gltf::import(path).map_err(|e| parse(format!("cannot read glTF: {e}")))?;
+    let (doc, buffers) = crate::mesh::gltf_load::open(path)?;
     let skin = doc
         .skins()
         .next()

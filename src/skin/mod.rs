@@ -497,7 +497,13 @@ pub fn bone_heat(
                     gpu_note = Some(format!("GPU solve failed ({e}); solved on the CPU"));
                     g.fall_back("the bone-heat solve", e)?;
                 }
-                Err(e) => return Err(e),
+                // Not a device fault (the coarse level's factorisation, say): the CPU solve is
+                // the reference, so it answers instead, with a notice.
+                Err(e) => {
+                    let note = format!("the GPU solve could not run ({e}); solved on the CPU");
+                    g.notice(note.clone());
+                    gpu_note = Some(note);
+                }
             }
         }
         let t = Instant::now();

@@ -383,7 +383,7 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
             tol: 1e-5,
             ..Default::default()
         };
-        let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let run = crate::error::quiet_catch(|| {
             let (_, vecs, info) = lanczos::lanczos(&mut backend, &params);
             let host: Result<Vec<Vec<f64>>> = vecs
                 .iter()
@@ -394,7 +394,7 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
                 })
                 .collect();
             (host, info)
-        }));
+        });
         let (host, linfo) = match run {
             Ok((h, i)) => (h?, i),
             Err(e) => {
