@@ -123,6 +123,27 @@ enum Command {
         #[arg(long, value_name = "JOINT", requires = "preview")]
         weights: Option<String>,
     },
+    /// Retarget a BVH motion-capture clip onto a rigged .glb (CMU and Mixamo joint names, or a
+    /// --map file) and write it with the clip as a glTF animation.
+    Animate {
+        /// The rig (.glb written by `autorig rig`).
+        rig: PathBuf,
+        /// The clip.
+        #[arg(long)]
+        bvh: PathBuf,
+        /// Output .glb.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Frames per second of the animation (default: the clip's own rate).
+        #[arg(long)]
+        fps: Option<f64>,
+        /// Clip frames to use, A..B (0-based, B excluded; default: all).
+        #[arg(long, value_parser = parse_range)]
+        frames: Option<(usize, usize)>,
+        /// A JSON object mapping rig joint names to clip joint names, over the built-in tables.
+        #[arg(long, value_name = "FILE")]
+        map: Option<PathBuf>,
+    },
     /// Render a rig (a skinned .glb/.gltf, or a rig .json with its mesh) as a preview PNG: front
     /// and side views coloured by body part, the skeleton with its joint names, a legend.
     Preview {
@@ -188,6 +209,19 @@ enum Command {
     },
 }
 
+/// Parses `A..B`.
+fn parse_range(s: &str) -> std::result::Result<(usize, usize), String> {
+    let (a, b) = s
+        .split_once("..")
+        .ok_or_else(|| format!("'{s}' is not a range like 100..400"))?;
+    let a: usize = a.trim().parse().map_err(|_| format!("'{s}': bad start"))?;
+    let b: usize = b.trim().parse().map_err(|_| format!("'{s}': bad end"))?;
+    if b <= a {
+        return Err(format!("'{s}': the end must be after the start"));
+    }
+    Ok((a, b))
+}
+
 /// Parses `1000`, `100k`, `1m`, `2.5m`.
 fn parse_count(s: &str) -> std::result::Result<usize, String> {
     let t = s.trim().to_ascii_lowercase();
@@ -222,6 +256,57 @@ fn notices(cli: &Cli, backend: &Backend, spinner: &Spinner) {
             }
         }
     }
+}
+
+/// Retargets `bvh` onto the rig in `rig` (see `autorig::motion::retarget`).
+fn animate(
+    rig: &std::path::Path,
+    bvh: &std::path::Path,
+    fps: Option<f64>,
+    frames: Option<(usize, usize)>,
+    map: Option<&std::path::Path>,
+) -> Result<autorig::motion::retarget::Motion> {
+    use autorig::motion::{bvh::Bvh, retarget};
+    let loaded = autorig::skeleton::eval::load_rig(rig)?;
+    let clip = Bvh::load(bvh)?;
+    if clip.frames.is_empty() {
+        return Err(autorig::Error::parse(bvh, "the clip has no frames").into());
+    }
+    let overrides: Vec<(String, String)> = match map {
+        None => Vec::new(),
+        Some(m) => {
+            let text = std::fs::read_to_string(m).map_err(|e| autorig::Error::Io {
+                path: m.to_path_buf(),
+                message: format!("cannot read: {e}"),
+            })?;
+            let v: std::collections::BTreeMap<String, String> = serde_json::from_str(&text)
+                .map_err(|e| {
+                    autorig::Error::parse(m, format!("not a JSON object of joint names: {e}"))
+                })?;
+            v.into_iter().collect()
+        }
+    };
+    let (a, b) = frames.unwrap_or((0, clip.frames.len()));
+    if b > clip.frames.len() {
+        return Err(autorig::Error::argument(format!(
+            "--frames {a}..{b}: {} has {} frames",
+            bvh.display(),
+            clip.frames.len()
+        ))
+        .into());
+    }
+    let step = match fps {
+        Some(f) if f > 0.0 && f.is_finite() => {
+            ((1.0 / clip.frame_time) / f).round().max(1.0) as usize
+        }
+        Some(f) => {
+            return Err(autorig::Error::argument(format!("--fps {f}: must be positive")).into())
+        }
+        None => 1,
+    };
+    let list: Vec<usize> = (a..b).step_by(step).collect();
+    let jm = retarget::map_joints(&loaded.skeleton, &clip, &overrides)?;
+    Ok(retarget::retarget(&loaded.skeleton, &clip, &jm, &list)?)
 }
 
 /// Refuses a preview output that is not .png.
@@ -270,11 +355,19 @@ fn guard_outputs(
     outputs: &[&std::path::Path],
     force: bool,
 ) -> Result<()> {
-    let same = |a: &std::path::Path, b: &std::path::Path| match (
-        std::fs::canonicalize(a),
-        std::fs::canonicalize(b),
-    ) {
-        (Ok(x), Ok(y)) => x == y,
+    // The file itself when it exists, else its folder's canonical path joined with its name, so
+    // `out.glb` and `./out.glb` are one file before either exists.
+    let canon = |p: &std::path::Path| {
+        std::fs::canonicalize(p).ok().or_else(|| {
+            let dir = match p.parent() {
+                Some(d) if !d.as_os_str().is_empty() => d,
+                _ => std::path::Path::new("."),
+            };
+            Some(std::fs::canonicalize(dir).ok()?.join(p.file_name()?))
+        })
+    };
+    let same = |a: &std::path::Path, b: &std::path::Path| match (canon(a), canon(b)) {
+        (Some(x), Some(y)) => x == y,
         _ => a == b,
     };
     for (k, o) in outputs.iter().enumerate() {
@@ -436,6 +529,30 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(pv) = preview {
                 check_png(pv)?;
             }
+            if let Some(wj) = weights {
+                if !glb {
+                    return Err(autorig::Error::argument(
+                        "--weights colours by skinning weights: it needs a .glb output",
+                    )
+                    .into());
+                }
+                let known = |n: &str| {
+                    autorig::skeleton::CANONICAL.iter().any(|c| {
+                        *c == n
+                            || [autorig::export::Names::Vrm, autorig::export::Names::Mixamo]
+                                .iter()
+                                .any(|&nm| autorig::export::joint_name(Some(c), c, nm) == n)
+                    })
+                };
+                let given = skeleton.is_some();
+                if !given && !known(wj) {
+                    return Err(autorig::Error::argument(format!(
+                        "--weights {wj}: not a joint of an extracted rig (use a canonical name \
+                         such as left_upper_arm)"
+                    ))
+                    .into());
+                }
+            }
             guard_outputs(&inputs, &outputs, *force)?;
             let given = match skeleton {
                 Some(f) => {
@@ -516,6 +633,12 @@ fn run(cli: Cli) -> Result<()> {
             };
             write_atomic(output, &bytes)?;
             r.report.timings_s.export = export_started.elapsed().as_secs_f64();
+            r.report.timings_s.total = started.elapsed().as_secs_f64();
+            r.report.peak_memory_bytes = autorig::rig::peak_memory_bytes();
+            if let Some(rp) = report {
+                write_atomic(rp, serde_json::to_string_pretty(&r.report)?.as_bytes())?;
+            }
+            // After the rig and its report: a failed picture costs neither.
             if let Some(pv) = preview {
                 spinner.stage("rendering the preview");
                 let params = autorig::preview::PreviewParams {
@@ -533,11 +656,6 @@ fn run(cli: Cli) -> Result<()> {
                 )?;
                 write_atomic(pv, &img.png()?)?;
                 notices(&cli, &backend, &spinner);
-            }
-            r.report.timings_s.total = started.elapsed().as_secs_f64();
-            r.report.peak_memory_bytes = autorig::rig::peak_memory_bytes();
-            if let Some(rp) = report {
-                write_atomic(rp, serde_json::to_string_pretty(&r.report)?.as_bytes())?;
             }
             spinner.0.finish_and_clear();
             if !cli.quiet {
@@ -586,6 +704,36 @@ fn run(cli: Cli) -> Result<()> {
                 if let Some(pv) = preview {
                     eprintln!("  preview: {}", pv.display());
                 }
+            }
+        }
+        Command::Animate {
+            rig,
+            bvh,
+            output,
+            fps,
+            frames,
+            map,
+        } => {
+            guard_outputs(&[rig, bvh], &[output], false)?;
+            let motion = animate(rig, bvh, *fps, *frames, map.as_deref())?;
+            let glb = std::fs::read(rig).map_err(|e| autorig::Error::Io {
+                path: rig.clone(),
+                message: format!("cannot read: {e}"),
+            })?;
+            let name = file_label(bvh);
+            let out = autorig::motion::gltf_anim::add_animation(&glb, rig, &motion, &name)?;
+            autorig::output::write_atomic(output, &out)?;
+            if !cli.quiet {
+                eprintln!(
+                    "{}: {} frames ({:.2} s) of {} on {} of {} joints, root motion scaled by {:.4}",
+                    output.display(),
+                    motion.times.len(),
+                    motion.times.last().copied().unwrap_or(0.0),
+                    name,
+                    motion.mapped,
+                    motion.local.first().map_or(0, Vec::len),
+                    motion.scale
+                );
             }
         }
         Command::Preview {

@@ -5,6 +5,7 @@ mod cli;
 mod gpu_parity;
 mod loaders;
 mod malformed;
+mod motion;
 mod operators;
 mod poses;
 mod preview;

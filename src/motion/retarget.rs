@@ -1,0 +1,263 @@
+//! Retargeting a BVH clip onto a rig by rotations, rest poses aligned.
+//!
+//! 1. **Names.** Each rig joint takes the BVH joint of the same name if there is one (a rig with
+//!    CMU names, like MakeHuman's), else the BVH joint whose canonical name (from the CMU and
+//!    Mixamo tables, [`canonical_of`]) equals the rig joint's, else an entry of an override map.
+//! 2. **Facing.** The clip's body frame (up: hips → head; left: right → left upper leg, at rest)
+//!    is rotated onto the rig's, so a clip recorded facing +Z drives a rig facing anywhere.
+//! 3. **Rest poses.** For every mapped joint with children, the rotation taking the rig's rest
+//!    bone direction (mean direction to its children) onto the clip's rest direction (its
+//!    children's offsets; CMU's rest is a T-pose, rigs are often A-posed).
+//! 4. **Frames.** A mapped joint's world orientation is the clip joint's posed world orientation
+//!    times that correction; an unmapped joint follows its parent. Local rotations (what a glTF
+//!    node animates) are parent⁻¹ · own. The root's translation is the clip root's displacement
+//!    from the first frame, scaled by the ratio of the rig's leg length to the clip's.
+//!
+//! The same recipe posed the MakeHuman body for the pose study (issue 4), where it reproduces the
+//! ground-truth file's stored CMU frames to 3% of the bounding box.
+
+use super::bvh::Bvh;
+use crate::error::{Error, Result};
+use crate::skeleton::Skeleton;
+use glam::{DMat3, DQuat, DVec3};
+
+/// The canonical joint a CMU or Mixamo BVH joint name stands for (`mixamorig:` prefixes and
+/// case are ignored).
+pub fn canonical_of(bvh_name: &str) -> Option<&'static str> {
+    let n = bvh_name
+        .rsplit(':')
+        .next()
+        .unwrap_or(bvh_name)
+        .to_ascii_lowercase();
+    Some(match n.as_str() {
+        "hips" => "hips",
+        // CMU: LowerBack → Spine → Spine1; Mixamo: Spine → Spine1 → Spine2.
+        "lowerback" => "spine",
+        "spine" => "chest",
+        "neck" => "neck",
+        "head" => "head",
+        "leftshoulder" => "left_shoulder",
+        "leftarm" => "left_upper_arm",
+        "leftforearm" => "left_lower_arm",
+        "lefthand" => "left_hand",
+        "rightshoulder" => "right_shoulder",
+        "rightarm" => "right_upper_arm",
+        "rightforearm" => "right_lower_arm",
+        "righthand" => "right_hand",
+        "leftupleg" => "left_upper_leg",
+        "leftleg" => "left_lower_leg",
+        "leftfoot" => "left_foot",
+        "lefttoebase" => "left_toes",
+        "rightupleg" => "right_upper_leg",
+        "rightleg" => "right_lower_leg",
+        "rightfoot" => "right_foot",
+        "righttoebase" => "right_toes",
+        _ => return None,
+    })
+}
+
+/// For every rig joint, its BVH joint (or `None`).
+pub fn map_joints(
+    skeleton: &Skeleton,
+    bvh: &Bvh,
+    overrides: &[(String, String)],
+) -> Result<Vec<Option<usize>>> {
+    let mut map: Vec<Option<usize>> = skeleton
+        .joints
+        .iter()
+        .map(|j| {
+            bvh.joint(&j.name).or_else(|| {
+                let c = j.canonical.as_deref()?;
+                bvh.joints
+                    .iter()
+                    .position(|b| canonical_of(&b.name) == Some(c))
+            })
+        })
+        .collect();
+    for (ours, theirs) in overrides {
+        let j = skeleton
+            .joints
+            .iter()
+            .position(|j| &j.name == ours || j.canonical.as_deref() == Some(ours))
+            .ok_or_else(|| Error::argument(format!("joint map: the rig has no joint '{ours}'")))?;
+        let b = bvh.joint(theirs).ok_or_else(|| {
+            Error::argument(format!("joint map: the clip has no joint '{theirs}'"))
+        })?;
+        map[j] = Some(b);
+    }
+    if map.first().copied().flatten().is_none() {
+        return Err(Error::argument(format!(
+            "the clip has no joint for the rig's root '{}' (give a joint map)",
+            skeleton.joints.first().map_or("", |j| j.name.as_str())
+        )));
+    }
+    Ok(map)
+}
+
+/// A retargeted clip: per frame, every rig joint's local rotation and the root's translation.
+#[derive(Clone, Debug)]
+pub struct Motion {
+    /// Seconds of each frame from the start.
+    pub times: Vec<f64>,
+    /// `[frame][joint]` local rotations (relative to the parent's frame; the rest is identity).
+    pub local: Vec<Vec<DQuat>>,
+    /// `[frame][joint]` world positions of the joints (for previews and checks).
+    pub positions: Vec<Vec<DVec3>>,
+    /// `[frame]` root position (the rest position plus the scaled clip displacement).
+    pub root: Vec<DVec3>,
+    /// Rig joints driven by a clip joint.
+    pub mapped: usize,
+    /// The clip-to-rig length scale of the root translation.
+    pub scale: f64,
+}
+
+/// Rest positions of the BVH joints (all rotations identity).
+fn bvh_rest(bvh: &Bvh) -> Vec<DVec3> {
+    let mut p = vec![DVec3::ZERO; bvh.joints.len()];
+    for (i, j) in bvh.joints.iter().enumerate() {
+        p[i] = match j.parent {
+            Some(q) => p[q] + j.offset,
+            None => j.offset,
+        };
+    }
+    p
+}
+
+/// An orthonormal body frame (left, up, forward) from an up and a left direction.
+fn frame(up: DVec3, left: DVec3) -> Option<DMat3> {
+    let up = up.try_normalize()?;
+    let left = (left - up * left.dot(up)).try_normalize()?;
+    Some(DMat3::from_cols(left, up, left.cross(up)))
+}
+
+/// Retargets `bvh`'s frames `frames` (indices into the clip, every `step`-th) onto `skeleton`.
+pub fn retarget(
+    skeleton: &Skeleton,
+    bvh: &Bvh,
+    map: &[Option<usize>],
+    frames: &[usize],
+) -> Result<Motion> {
+    let n = skeleton.joints.len();
+    let bind: Vec<DVec3> = skeleton
+        .joints
+        .iter()
+        .map(|j| DVec3::from(j.position.map(f64::from)))
+        .collect();
+    let rest = bvh_rest(bvh);
+    let canon = |c: &str| {
+        skeleton
+            .canonical(c)
+            .map(|j| DVec3::from(j.position.map(f64::from)))
+    };
+    let bvh_at = |c: &str| {
+        bvh.joints
+            .iter()
+            .position(|b| canonical_of(&b.name) == Some(c))
+            .map(|i| rest[i])
+    };
+    // Facing: the clip's body frame onto the rig's.
+    let rig_frame = match (
+        canon("hips"),
+        canon("head"),
+        canon("left_upper_leg"),
+        canon("right_upper_leg"),
+    ) {
+        (Some(h), Some(t), Some(l), Some(r)) => frame(t - h, l - r),
+        _ => None,
+    };
+    let clip_frame = match (
+        bvh_at("hips"),
+        bvh_at("head"),
+        bvh_at("left_upper_leg"),
+        bvh_at("right_upper_leg"),
+    ) {
+        (Some(h), Some(t), Some(l), Some(r)) => frame(t - h, l - r),
+        _ => None,
+    };
+    let align = match (rig_frame, clip_frame) {
+        (Some(a), Some(b)) => a * b.transpose(),
+        _ => DMat3::IDENTITY,
+    };
+    // Rest corrections, in the rig's axes.
+    let kids: Vec<Vec<usize>> = (0..n)
+        .map(|j| {
+            (0..n)
+                .filter(|&k| skeleton.joints[k].parent == Some(j))
+                .collect()
+        })
+        .collect();
+    let corr: Vec<DMat3> = (0..n)
+        .map(|j| {
+            let Some(b) = map[j] else {
+                return DMat3::IDENTITY;
+            };
+            let dm: DVec3 = kids[j]
+                .iter()
+                .map(|&k| (bind[k] - bind[j]).normalize_or_zero())
+                .sum();
+            let db: DVec3 = bvh
+                .joints
+                .iter()
+                .filter(|c| c.parent == Some(b) && c.offset.length() > 1e-9)
+                .map(|c| align * c.offset.normalize())
+                .sum();
+            match (dm.try_normalize(), db.try_normalize()) {
+                (Some(a), Some(c)) => DMat3::from_quat(DQuat::from_rotation_arc(a, c)),
+                _ => DMat3::IDENTITY,
+            }
+        })
+        .collect();
+    // Leg length: hip → knee → ankle, on both.
+    let leg = |p: &dyn Fn(&str) -> Option<DVec3>| -> Option<f64> {
+        Some(
+            (p("left_lower_leg")? - p("left_upper_leg")?).length()
+                + (p("left_foot")? - p("left_lower_leg")?).length(),
+        )
+    };
+    let scale = match (leg(&canon), leg(&bvh_at)) {
+        (Some(a), Some(b)) if b > 0.0 => a / b,
+        _ => 1.0,
+    };
+    let root_b = map[0].expect("map_joints checked the root");
+    let (_, p0) = bvh.pose(*frames.first().unwrap_or(&0));
+    let start = p0[root_b];
+    let mut out = Motion {
+        times: Vec::with_capacity(frames.len()),
+        local: Vec::with_capacity(frames.len()),
+        positions: Vec::with_capacity(frames.len()),
+        root: Vec::with_capacity(frames.len()),
+        mapped: map.iter().filter(|m| m.is_some()).count(),
+        scale,
+    };
+    let first = *frames.first().unwrap_or(&0);
+    for &f in frames {
+        if f >= bvh.frames.len() {
+            return Err(Error::argument(format!(
+                "frame {f}: the clip has {} frames",
+                bvh.frames.len()
+            )));
+        }
+        let (rot, pos) = bvh.pose(f);
+        let mut world = vec![DMat3::IDENTITY; n];
+        let mut local = vec![DQuat::IDENTITY; n];
+        let mut at = vec![DVec3::ZERO; n];
+        for j in 0..n {
+            let parent = skeleton.joints[j].parent;
+            let pw = parent.map_or(DMat3::IDENTITY, |p| world[p]);
+            world[j] = match map[j] {
+                Some(b) => align * rot[b] * align.transpose() * corr[j],
+                None => pw,
+            };
+            local[j] = DQuat::from_mat3(&(pw.transpose() * world[j])).normalize();
+            at[j] = match parent {
+                None => bind[j] + align * (pos[root_b] - start) * scale,
+                Some(p) => at[p] + pw * (bind[j] - bind[p]),
+            };
+        }
+        out.times.push((f - first) as f64 * bvh.frame_time);
+        out.root.push(at[0]);
+        out.local.push(local);
+        out.positions.push(at);
+    }
+    Ok(out)
+}
