@@ -122,6 +122,10 @@ enum Command {
         /// With --preview: colour by this joint's weights (a heat map) instead of by part.
         #[arg(long, value_name = "JOINT", requires = "preview")]
         weights: Option<String>,
+        /// Also retarget this BVH clip onto the rig and write it into the .glb as an animation
+        /// (as `autorig animate` does, at the clip's own frame rate).
+        #[arg(long, value_name = "CLIP.bvh")]
+        bvh: Option<PathBuf>,
     },
     /// Retarget a BVH motion-capture clip onto a rigged .glb (CMU and Mixamo joint names, or a
     /// --map file) and write it with the clip as a glTF animation.
@@ -143,6 +147,9 @@ enum Command {
         /// A JSON object mapping rig joint names to clip joint names, over the built-in tables.
         #[arg(long, value_name = "FILE")]
         map: Option<PathBuf>,
+        /// Pose on the spot: drop the root's translation and heading.
+        #[arg(long)]
+        in_place: bool,
     },
     /// Render a rig (a skinned .glb/.gltf, or a rig .json with its mesh) as a preview PNG: front
     /// and side views coloured by body part, the skeleton with its joint names, a legend.
@@ -164,6 +171,9 @@ enum Command {
         /// Draw the mesh only, without the skeleton.
         #[arg(long)]
         no_skeleton: bool,
+        /// Draw the rig posed at this keyframe of its animation (see `autorig animate`).
+        #[arg(long, value_name = "N")]
+        frame: Option<usize>,
     },
     /// Score a skeleton against a reference rig: CD-J2J, CD-J2B, CD-B2B (RigNet, divided by the
     /// reference's bounding-box maximum dimension), per-named-joint error, joints inside.
@@ -265,6 +275,7 @@ fn animate(
     fps: Option<f64>,
     frames: Option<(usize, usize)>,
     map: Option<&std::path::Path>,
+    in_place: bool,
 ) -> Result<autorig::motion::retarget::Motion> {
     use autorig::motion::{bvh::Bvh, retarget};
     let loaded = autorig::skeleton::eval::load_rig(rig)?;
@@ -306,7 +317,13 @@ fn animate(
     };
     let list: Vec<usize> = (a..b).step_by(step).collect();
     let jm = retarget::map_joints(&loaded.skeleton, &clip, &overrides)?;
-    Ok(retarget::retarget(&loaded.skeleton, &clip, &jm, &list)?)
+    Ok(retarget::retarget(
+        &loaded.skeleton,
+        &clip,
+        &jm,
+        &list,
+        in_place,
+    )?)
 }
 
 /// Refuses a preview output that is not .png.
@@ -495,6 +512,7 @@ fn run(cli: Cli) -> Result<()> {
             skin_iterations,
             preview,
             weights,
+            bvh,
         } => {
             use autorig::output::write_atomic;
             let started = std::time::Instant::now();
@@ -521,8 +539,20 @@ fn run(cli: Cli) -> Result<()> {
                 )
                 .into());
             }
+            if bvh.is_some() && !glb {
+                return Err(autorig::Error::argument(
+                    "--bvh writes an animation into the rig: it needs a .glb output",
+                )
+                .into());
+            }
+            // Read the clip first: a bad clip is refused before minutes of rigging.
+            let clip = match bvh {
+                Some(b) => Some(autorig::motion::bvh::Bvh::load(b)?),
+                None => None,
+            };
             let mut inputs = vec![path.as_path()];
             inputs.extend(skeleton.as_deref());
+            inputs.extend(bvh.as_deref());
             let mut outputs = vec![output.as_path()];
             outputs.extend(report.as_deref());
             outputs.extend(preview.as_deref());
@@ -631,6 +661,17 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 serde_json::to_string_pretty(&r.skeleton)?.into_bytes()
             };
+            let bytes = match (&clip, bvh) {
+                (Some(c), Some(b)) => {
+                    use autorig::motion::retarget;
+                    spinner.stage("retargeting the clip");
+                    let map = retarget::map_joints(&r.skeleton, c, &[])?;
+                    let frames: Vec<usize> = (0..c.frames.len()).collect();
+                    let m = retarget::retarget(&r.skeleton, c, &map, &frames, false)?;
+                    autorig::motion::gltf_anim::add_animation(&bytes, output, &m, &file_label(b))?
+                }
+                _ => bytes,
+            };
             write_atomic(output, &bytes)?;
             r.report.timings_s.export = export_started.elapsed().as_secs_f64();
             r.report.timings_s.total = started.elapsed().as_secs_f64();
@@ -713,9 +754,10 @@ fn run(cli: Cli) -> Result<()> {
             fps,
             frames,
             map,
+            in_place,
         } => {
             guard_outputs(&[rig, bvh], &[output], false)?;
-            let motion = animate(rig, bvh, *fps, *frames, map.as_deref())?;
+            let motion = animate(rig, bvh, *fps, *frames, map.as_deref(), *in_place)?;
             let glb = std::fs::read(rig).map_err(|e| autorig::Error::Io {
                 path: rig.clone(),
                 message: format!("cannot read: {e}"),
@@ -743,6 +785,7 @@ fn run(cli: Cli) -> Result<()> {
             width,
             height,
             no_skeleton,
+            frame,
         } => {
             guard_outputs(&[rig], &[output], false)?;
             check_png(output)?;
@@ -757,17 +800,39 @@ fn run(cli: Cli) -> Result<()> {
                 .into());
             };
             let backend = backend(&cli)?;
+            let mut title = file_label(rig);
+            let posed = match frame {
+                None => None,
+                Some(f) => {
+                    let (local, root, count) = autorig::motion::gltf_anim::read_pose(rig, *f)?;
+                    let w = loaded.weights.as_deref().ok_or_else(|| {
+                        autorig::Error::argument("--frame needs a rig with skinning weights")
+                    })?;
+                    title = format!("{title}, keyframe {f} of {count}");
+                    Some(autorig::motion::gltf_anim::pose(
+                        positions,
+                        &loaded.skeleton,
+                        w,
+                        &local,
+                        root,
+                    ))
+                }
+            };
+            let (positions, skeleton) = match &posed {
+                Some((v, s)) => (v, s),
+                None => (positions, &loaded.skeleton),
+            };
             let params = autorig::preview::PreviewParams {
                 width: *width,
                 height: *height,
                 weights: weights.clone(),
                 skeleton: !no_skeleton,
-                title: file_label(rig),
+                title,
             };
             let img = autorig::preview::render(
                 positions,
                 triangles,
-                &loaded.skeleton,
+                skeleton,
                 loaded.weights.as_deref(),
                 &params,
                 backend.gpu.as_ref(),

@@ -13,17 +13,17 @@ use autorig::skeleton::eval::{evaluate, Rig};
 use autorig::skeleton::{Joint, Skeleton};
 use glam::{DMat3, DQuat, DVec3};
 
-struct Character {
+pub(crate) struct Character {
     bind: Vec<DVec3>,
     tris: Vec<[u32; 3]>,
-    joints: Vec<Joint>,
+    pub(crate) joints: Vec<Joint>,
     /// Per vertex: (joint, weight).
     weights: Vec<Vec<(usize, f64)>>,
-    bbox: f64,
+    pub(crate) bbox: f64,
     gt_frames: Vec<(usize, Vec<[f32; 3]>)>,
 }
 
-fn load() -> Option<(Character, Bvh)> {
+pub(crate) fn load() -> Option<(Character, Bvh)> {
     let gt_path = shared("gt/makehuman_cmu.json")?;
     let bvh = Bvh::load(&shared("cmu-mocap/01_01.bvh")?).unwrap();
     let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(gt_path).unwrap()).unwrap();
@@ -67,7 +67,7 @@ fn load() -> Option<(Character, Bvh)> {
 
 /// The rest-direction corrections: for each artist joint, the rotation taking its bind bone
 /// direction (mean direction to its children) onto the BVH joint's rest direction.
-fn corrections(c: &Character, bvh: &Bvh, map: &[Option<usize>]) -> Vec<DMat3> {
+pub(crate) fn corrections(c: &Character, bvh: &Bvh, map: &[Option<usize>]) -> Vec<DMat3> {
     let n = c.joints.len();
     (0..n)
         .map(|j| {
@@ -96,7 +96,7 @@ fn corrections(c: &Character, bvh: &Bvh, map: &[Option<usize>]) -> Vec<DMat3> {
 }
 
 /// Bakes BVH frame `f`: posed vertices and posed joint positions.
-fn bake(
+pub(crate) fn bake(
     c: &Character,
     bvh: &Bvh,
     map: &[Option<usize>],

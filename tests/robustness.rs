@@ -524,13 +524,14 @@ fn messy_copies_rig_like_the_clean_mesh_and_say_what_was_repaired() {
         let weights = s["skin"]["max_abs_diff"].as_f64().unwrap();
         assert!(joints <= 1e-6, "{name}: joints {joints:.2e} apart");
         assert!(weights <= 1e-3, "{name}: weights {weights:.2e} apart");
+        let key = if expect.is_empty() {
+            "reoriented_faces"
+        } else {
+            expect
+        };
         line.push(format!(
-            "{name}: joints {joints:.0e}, weights {weights:.0e} ({expect} {})",
-            clean[if expect.is_empty() {
-                "reoriented_faces"
-            } else {
-                expect
-            }]
+            "{name}: joints {joints:.0e}, weights {weights:.0e} ({key} {})",
+            clean[key]
         ));
     }
     assert_eq!(

@@ -163,12 +163,30 @@ fn every_shader_file_is_a_listed_kernel() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let mut files = Vec::new();
     walk(&root.join("shaders"), &mut files);
+    let render = autorig::preview::gpu::RENDER_SHADERS;
     for f in &files {
         let rel = f.strip_prefix(&format!("{}/", root.display())).unwrap();
         assert!(
-            KERNELS.iter().any(|k| k.path == rel),
-            "{rel} is not listed in gpu::KERNELS"
+            KERNELS.iter().any(|k| k.path == rel) || render.iter().any(|r| r.0 == rel),
+            "{rel} is not listed in gpu::KERNELS or preview::gpu::RENDER_SHADERS"
         );
     }
-    assert_eq!(files.len(), KERNELS.len());
+    assert_eq!(files.len(), KERNELS.len() + render.len());
+    // The render shaders parse, validate and have their entry points.
+    for (path, source, entries) in render {
+        let module = naga::front::wgsl::parse_str(source)
+            .unwrap_or_else(|e| panic!("{path}: {}", e.emit_to_string(source)));
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::empty(),
+        )
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{path}: {e:?}"));
+        for e in *entries {
+            assert!(
+                module.entry_points.iter().any(|p| p.name == *e),
+                "{path}: no entry point {e}"
+            );
+        }
+    }
 }

@@ -171,3 +171,111 @@ pub fn add_animation(glb: &[u8], path: &Path, motion: &Motion, name: &str) -> Re
         .push(json!({"name": name, "samplers": samplers, "channels": channels}));
     Ok(join(json, bin))
 }
+
+/// The pose stored at keyframe `frame` of the file's last animation: every skin joint's local
+/// rotation (identity where the animation has none) and the root joint's translation (`None`
+/// when not animated); also the number of keyframes.
+pub fn read_pose(
+    path: &Path,
+    frame: usize,
+) -> Result<(Vec<glam::DQuat>, Option<glam::DVec3>, usize)> {
+    let (doc, buffers) = crate::mesh::gltf_load::open(path)?;
+    let bad = |m: String| Error::parse(path, m);
+    let skin = doc
+        .skins()
+        .next()
+        .ok_or_else(|| bad("the file has no skin".into()))?;
+    let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+    let anim = doc
+        .animations()
+        .last()
+        .ok_or_else(|| bad("the file has no animation (see `autorig animate`)".into()))?;
+    let mut local = vec![glam::DQuat::IDENTITY; joints.len()];
+    let mut root = None;
+    let mut frames = 0usize;
+    for ch in anim.channels() {
+        let node = ch.target().node().index();
+        let reader = ch.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+        let count = reader.read_inputs().map_or(0, |i| i.count());
+        frames = frames.max(count);
+        let Some(slot) = joints.iter().position(|&j| j == node) else {
+            continue;
+        };
+        if frame >= count {
+            return Err(Error::argument(format!(
+                "--frame {frame}: the animation has {count} keyframes"
+            )));
+        }
+        match reader.read_outputs() {
+            Some(gltf::animation::util::ReadOutputs::Rotations(r)) => {
+                if let Some(q) = r.into_f32().nth(frame) {
+                    local[slot] =
+                        glam::DQuat::from_xyzw(q[0] as f64, q[1] as f64, q[2] as f64, q[3] as f64)
+                            .normalize();
+                }
+            }
+            Some(gltf::animation::util::ReadOutputs::Translations(mut t)) if slot == 0 => {
+                root = t.nth(frame).map(|p| glam::DVec3::from(p.map(f64::from)));
+            }
+            _ => {}
+        }
+    }
+    Ok((local, root, frames))
+}
+
+/// Poses a rig: joint world rotations from `local` down the tree, the root at `root` (or its
+/// bind position), and the mesh by linear blend skinning. Returns the posed vertices and the
+/// skeleton with posed joint positions.
+pub fn pose(
+    positions: &[[f32; 3]],
+    skeleton: &crate::skeleton::Skeleton,
+    weights: &[Vec<(u32, f32)>],
+    local: &[glam::DQuat],
+    root: Option<glam::DVec3>,
+) -> (Vec<[f32; 3]>, crate::skeleton::Skeleton) {
+    use glam::{DMat3, DVec3};
+    let n = skeleton.joints.len();
+    let bind: Vec<DVec3> = skeleton
+        .joints
+        .iter()
+        .map(|j| DVec3::from(j.position.map(f64::from)))
+        .collect();
+    let mut world = vec![DMat3::IDENTITY; n];
+    let mut at = vec![DVec3::ZERO; n];
+    for j in 0..n {
+        let l = DMat3::from_quat(local.get(j).copied().unwrap_or_default());
+        match skeleton.joints[j].parent {
+            Some(p) if p < j => {
+                world[j] = world[p] * l;
+                at[j] = at[p] + world[p] * (bind[j] - bind[p]);
+            }
+            _ => {
+                world[j] = l;
+                at[j] = root.unwrap_or(bind[j]);
+            }
+        }
+    }
+    let verts = positions
+        .iter()
+        .enumerate()
+        .map(|(v, p)| {
+            let p = DVec3::from(p.map(f64::from));
+            let ws = weights.get(v).map_or(&[][..], |w| &w[..]);
+            let total: f64 = ws.iter().map(|&(_, w)| w as f64).sum();
+            if total <= 0.0 {
+                return p.as_vec3().to_array();
+            }
+            let mut o = DVec3::ZERO;
+            for &(j, w) in ws {
+                let j = (j as usize).min(n - 1);
+                o += w as f64 * (at[j] + world[j] * (p - bind[j]));
+            }
+            (o / total).as_vec3().to_array()
+        })
+        .collect();
+    let mut posed = skeleton.clone();
+    for (j, p) in posed.joints.iter_mut().zip(&at) {
+        j.position = p.as_vec3().to_array();
+    }
+    (verts, posed)
+}

@@ -130,12 +130,15 @@ fn frame(up: DVec3, left: DVec3) -> Option<DMat3> {
     Some(DMat3::from_cols(left, up, left.cross(up)))
 }
 
-/// Retargets `bvh`'s frames `frames` (indices into the clip, every `step`-th) onto `skeleton`.
+/// Retargets `bvh`'s frames `frames` (indices into the clip) onto `skeleton`. `in_place` drops
+/// the root's translation and its turning about the up axis (heading), so the character poses
+/// on the spot facing its rest direction — the ground truth's convention for MakeHuman's poses.
 pub fn retarget(
     skeleton: &Skeleton,
     bvh: &Bvh,
     map: &[Option<usize>],
     frames: &[usize],
+    in_place: bool,
 ) -> Result<Motion> {
     let n = skeleton.joints.len();
     let bind: Vec<DVec3> = skeleton
@@ -178,6 +181,7 @@ pub fn retarget(
         (Some(a), Some(b)) => a * b.transpose(),
         _ => DMat3::IDENTITY,
     };
+    let (clip_up, clip_fwd) = clip_frame.map_or((DVec3::Y, DVec3::Z), |b| (b.y_axis, b.z_axis));
     // Rest corrections, in the rig's axes.
     let kids: Vec<Vec<usize>> = (0..n)
         .map(|j| {
@@ -238,6 +242,20 @@ pub fn retarget(
             )));
         }
         let (rot, pos) = bvh.pose(f);
+        // In place: undo the root's heading (its turn about the clip's up axis).
+        let heading = if in_place {
+            let fwd = rot[root_b] * clip_fwd;
+            let flat = fwd - clip_up * fwd.dot(clip_up);
+            match flat.try_normalize() {
+                Some(d) => {
+                    let yaw = clip_fwd.cross(d).dot(clip_up).atan2(clip_fwd.dot(d));
+                    DMat3::from_axis_angle(clip_up, -yaw)
+                }
+                None => DMat3::IDENTITY,
+            }
+        } else {
+            DMat3::IDENTITY
+        };
         let mut world = vec![DMat3::IDENTITY; n];
         let mut local = vec![DQuat::IDENTITY; n];
         let mut at = vec![DVec3::ZERO; n];
@@ -245,11 +263,12 @@ pub fn retarget(
             let parent = skeleton.joints[j].parent;
             let pw = parent.map_or(DMat3::IDENTITY, |p| world[p]);
             world[j] = match map[j] {
-                Some(b) => align * rot[b] * align.transpose() * corr[j],
+                Some(b) => align * heading * rot[b] * align.transpose() * corr[j],
                 None => pw,
             };
             local[j] = DQuat::from_mat3(&(pw.transpose() * world[j])).normalize();
             at[j] = match parent {
+                None if in_place => bind[j],
                 None => bind[j] + align * (pos[root_b] - start) * scale,
                 Some(p) => at[p] + pw * (bind[j] - bind[p]),
             };

@@ -9,6 +9,11 @@ use crate::gpu::GpuContext;
 /// WGSL source of the flat-colour rasterizer.
 pub const SHADER: &str = include_str!("../../shaders/preview/flat.wgsl");
 
+/// The render (not compute) shaders: `(path, source, entry points)`, checked by
+/// `tests/shaders.rs` beside [`crate::gpu::KERNELS`].
+pub const RENDER_SHADERS: &[(&str, &str, &[&str])] =
+    &[("shaders/preview/flat.wgsl", SHADER, &["vs_main", "fs_main"])];
+
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
 struct Params {

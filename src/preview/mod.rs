@@ -571,18 +571,16 @@ pub fn render(
 fn overlay(img: &mut Image, s: &Scene, skeleton: &Skeleton, p: &PreviewParams) {
     let mut c = text::Canvas::new(img);
     let white = [236, 239, 244, 255];
+    let mut taken = 0.0; // right end of what the top line already holds
     if !p.title.is_empty() {
         c.text(12.0, 12.0, &p.title, 2, white);
+        taken = 12.0 + text::width(&p.title, 2) + 24.0;
     }
     for (cap, x) in &s.captions {
         let w = text::width(cap, 2);
-        c.text(
-            x + (p.width as f64 / 2.0 - w) / 2.0,
-            12.0,
-            cap,
-            2,
-            [180, 190, 205, 255],
-        );
+        let at = (x + (p.width as f64 / 2.0 - w) / 2.0).max(taken);
+        c.text(at, 12.0, cap, 2, [180, 190, 205, 255]);
+        taken = at + w + 24.0;
     }
     c.line(
         p.width as f64 / 2.0,
