@@ -203,6 +203,7 @@ fn preview_frames_show_the_stored_animation() {
     let (mesh, _) = loaded.mesh.clone().unwrap();
     let weights = loaded.weights.clone().unwrap();
     let mut pictures = Vec::new();
+    let mut worst_angle = 0f64;
     for k in [0, frames.len() / 3, 2 * frames.len() / 3, frames.len() - 1] {
         let (local, root, count) = autorig::motion::gltf_anim::read_pose(&anim, k).unwrap();
         assert_eq!(count, frames.len());
@@ -218,6 +219,36 @@ fn preview_frames_show_the_stored_animation() {
             worst < 1e-4,
             "keyframe {k}: stored pose {worst:.2e} from the retarget"
         );
+        // Arms and legs point where the clip's do at that moment (in the rig's axes).
+        let (_, clip_pos) = bvh.pose(frames[k]);
+        for (a, b) in [
+            ("left_upper_arm", "left_lower_arm"),
+            ("left_lower_arm", "left_hand"),
+            ("right_upper_arm", "right_lower_arm"),
+            ("right_lower_arm", "right_hand"),
+            ("left_upper_leg", "left_lower_leg"),
+            ("left_lower_leg", "left_foot"),
+            ("right_upper_leg", "right_lower_leg"),
+            ("right_lower_leg", "right_foot"),
+        ] {
+            let at = |s: &autorig::skeleton::Skeleton, c: &str| {
+                glam::DVec3::from(s.canonical(c).unwrap().position.map(f64::from))
+            };
+            let ours = (at(&posed, b) - at(&posed, a)).normalize();
+            let cj = |c: &str| {
+                bvh.joints
+                    .iter()
+                    .position(|j| autorig::motion::retarget::canonical_of(&j.name) == Some(c))
+                    .unwrap()
+            };
+            let theirs = (motion.align * (clip_pos[cj(b)] - clip_pos[cj(a)])).normalize();
+            let angle = ours.dot(theirs).clamp(-1.0, 1.0).acos().to_degrees();
+            worst_angle = worst_angle.max(angle);
+            assert!(
+                angle < 15.0,
+                "keyframe {k}: {a} → {b} is {angle:.1}° off the clip's"
+            );
+        }
         let png = dir.path().join(format!("frame-{k}.png"));
         let (code, _, err) = autorig(&[
             "--backend",
@@ -235,6 +266,9 @@ fn preview_frames_show_the_stored_animation() {
     for i in 1..pictures.len() {
         assert!(pictures[i] != pictures[0], "moment {i} looks like moment 0");
     }
+    report(&format!(
+        "preview frames: 4 moments, limb directions at most {worst_angle:.2}° from the clip's"
+    ));
 }
 
 /// `rig --bvh` rigs and animates in one go: the same animation as `rig` then `animate`.

@@ -29,17 +29,7 @@ pub(super) fn load(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
 pub(crate) fn open(path: &Path) -> Result<(gltf::Document, Vec<gltf::buffer::Data>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
     let err = |m: String| Error::parse(path, m);
-    let run = || -> Result<(gltf::Document, Vec<gltf::buffer::Data>)> {
-        let gltf::Gltf { document, blob } = gltf::Gltf::from_slice_without_validation(&bytes)
-            .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
-        precheck(document.as_json()).map_err(|m| err(format!("not a valid glTF file: {m}")))?;
-        let document = gltf::Document::from_json(document.into_json())
-            .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
-        let buffers = gltf::import_buffers(&document, path.parent(), blob)
-            .map_err(|e| err(format!("cannot load glTF buffers: {e}")))?;
-        Ok((document, buffers))
-    };
-    match crate::error::quiet_catch(run) {
+    match crate::error::quiet_catch(|| document_and_buffers(&bytes, path)) {
         Ok(r) => r,
         Err(_) => Err(err(
             "not a valid glTF file (the glTF parser failed on it)".into()
@@ -123,7 +113,12 @@ fn percent_decodes_to_utf8(s: &str) -> bool {
     std::str::from_utf8(&out).is_ok()
 }
 
-fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
+/// Parses, pre-checks ([`precheck`]) and validates the document, then loads its buffers
+/// (relative to `path`'s folder). Not guarded against parser panics: callers wrap it.
+fn document_and_buffers(
+    bytes: &[u8],
+    path: &Path,
+) -> Result<(gltf::Document, Vec<gltf::buffer::Data>)> {
     let err = |m: String| Error::parse(path, m);
     let gltf::Gltf { document, blob } = gltf::Gltf::from_slice_without_validation(bytes)
         .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
@@ -132,6 +127,12 @@ fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
         .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
     let buffers = gltf::import_buffers(&document, path.parent(), blob)
         .map_err(|e| err(format!("cannot load glTF buffers: {e}")))?;
+    Ok((document, buffers))
+}
+
+fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
+    let err = |m: String| Error::parse(path, m);
+    let (document, buffers) = document_and_buffers(bytes, path)?;
 
     let mut out = Builder::default();
     let scene = document

@@ -235,11 +235,7 @@ pub fn pose(
 ) -> (Vec<[f32; 3]>, crate::skeleton::Skeleton) {
     use glam::{DMat3, DVec3};
     let n = skeleton.joints.len();
-    let bind: Vec<DVec3> = skeleton
-        .joints
-        .iter()
-        .map(|j| DVec3::from(j.position.map(f64::from)))
-        .collect();
+    let bind = skeleton.positions_f64();
     let mut world = vec![DMat3::IDENTITY; n];
     let mut at = vec![DVec3::ZERO; n];
     for j in 0..n {

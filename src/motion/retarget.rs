@@ -109,6 +109,8 @@ pub struct Motion {
     pub mapped: usize,
     /// The clip-to-rig length scale of the root translation.
     pub scale: f64,
+    /// The rotation taking the clip's axes onto the rig's (its facing alignment).
+    pub align: DMat3,
 }
 
 /// Rest positions of the BVH joints (all rotations identity).
@@ -141,11 +143,7 @@ pub fn retarget(
     in_place: bool,
 ) -> Result<Motion> {
     let n = skeleton.joints.len();
-    let bind: Vec<DVec3> = skeleton
-        .joints
-        .iter()
-        .map(|j| DVec3::from(j.position.map(f64::from)))
-        .collect();
+    let bind = skeleton.positions_f64();
     let rest = bvh_rest(bvh);
     let canon = |c: &str| {
         skeleton
@@ -232,6 +230,7 @@ pub fn retarget(
         root: Vec::with_capacity(frames.len()),
         mapped: map.iter().filter(|m| m.is_some()).count(),
         scale,
+        align,
     };
     let first = *frames.first().unwrap_or(&0);
     for &f in frames {

@@ -325,11 +325,7 @@ pub fn scene(
         }
         None => {
             let parts = joint_parts(skeleton);
-            let jp: Vec<DVec3> = skeleton
-                .joints
-                .iter()
-                .map(|j| DVec3::from(j.position.map(f64::from)))
-                .collect();
+            let jp = skeleton.positions_f64();
             (0..pos.len())
                 .map(|v| {
                     let strongest = weights.and_then(|w| {

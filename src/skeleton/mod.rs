@@ -67,6 +67,14 @@ mod parent_index {
 }
 
 impl Skeleton {
+    /// Joint positions in f64, in joint order (the mesh's space).
+    pub fn positions_f64(&self) -> Vec<glam::DVec3> {
+        self.joints
+            .iter()
+            .map(|j| glam::DVec3::from(j.position.map(f64::from)))
+            .collect()
+    }
+
     /// Bones as (parent position, child position) segments.
     pub fn bones(&self) -> Vec<([f32; 3], [f32; 3])> {
         self.joints
