@@ -8,7 +8,7 @@
 //! let rig = autorig::rig(&mesh, &autorig::RigParams::default())?;
 //! println!("{} joints", rig.skeleton.joints.len());
 //! std::fs::write("rigged.glb", rig.glb(autorig::export::Names::Vrm))?;
-//! # Ok::<(), autorig::Error>(())
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
 //! The pipeline is a chain of stages, each producing a plain value that the next consumes, and
@@ -33,7 +33,7 @@
 //! checked against, and it runs everywhere: with no GPU adapter, [`pipeline::select_backend`]
 //! falls back to it with a notice.
 
-#![warn(missing_docs)]
+#![deny(missing_docs)]
 
 pub mod bench;
 pub mod dims;
