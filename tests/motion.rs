@@ -40,25 +40,14 @@ fn cmu_clip_on_generated_rigs_validates_and_plays_in_blender() {
             22,
             "{name}: 21 rotations + root translation"
         );
-        if let Ok(blender) = std::env::var("AUTORIG_BLENDER") {
-            let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join("tests/tools/blender_anim_check.py");
-            let o = std::process::Command::new(blender)
-                .args(["-b", "--factory-startup", "--python"])
-                .arg(&script)
-                .arg("--")
-                .arg(&out)
-                .output()
-                .unwrap();
-            let text = String::from_utf8_lossy(&o.stdout);
-            let line = text
-                .lines()
-                .find(|l| l.starts_with("BLENDER_ANIM "))
-                .unwrap_or("no BLENDER_ANIM line");
-            report(&format!("blender animation, {name}: {line}"));
-            assert!(o.status.success(), "{line}");
-        } else {
-            report("SKIPPED blender animation check: set AUTORIG_BLENDER to a Blender binary");
+        match crate::support::blender("blender_anim_check.py", &out, "BLENDER_ANIM ") {
+            Some((ok, line)) => {
+                report(&format!("blender animation, {name}: {line}"));
+                assert!(ok, "{line}");
+            }
+            None => {
+                report("SKIPPED blender animation check: set AUTORIG_BLENDER to a Blender binary")
+            }
         }
     }
 }

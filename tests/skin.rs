@@ -214,32 +214,15 @@ fn every_vertex_of_a_many_component_scan_gets_weights() {
 /// AUTORIG_BLENDER names the Blender binary (CI sets it); otherwise reports itself skipped.
 #[test]
 fn blender_imports_the_rigged_glb() {
-    let Ok(blender) = std::env::var("AUTORIG_BLENDER") else {
-        report("SKIPPED blender_imports_the_rigged_glb: set AUTORIG_BLENDER to a Blender binary");
-        return;
-    };
     let dir = tempfile::tempdir().unwrap();
     let glb = dir.path().join("cesium.glb");
     let m = data("CesiumMan.glb");
     rig_cpu(&m, &glb, &[]);
-    let script =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/tools/blender_check.py");
-    let out = std::process::Command::new(blender)
-        .args(["-b", "--factory-startup", "--python"])
-        .arg(&script)
-        .arg("--")
-        .arg(&glb)
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
-    let line = text
-        .lines()
-        .find(|l| l.starts_with("BLENDER_CHECK "))
-        .unwrap_or("no BLENDER_CHECK line");
+    let Some((ok, line)) = crate::support::blender("blender_check.py", &glb, "BLENDER_CHECK ")
+    else {
+        report("SKIPPED blender_imports_the_rigged_glb: set AUTORIG_BLENDER to a Blender binary");
+        return;
+    };
     report(&format!("blender import: {line}"));
-    assert!(
-        out.status.success(),
-        "{line}\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(ok, "{line}");
 }

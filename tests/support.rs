@@ -119,3 +119,26 @@ pub fn eval_json(pred: &Path, reference: &Path) -> serde_json::Value {
     assert_eq!(code, 0, "{err}");
     serde_json::from_str(&json).unwrap()
 }
+
+/// Runs `tests/tools/SCRIPT` in headless Blender on `file` when `AUTORIG_BLENDER` names the
+/// binary (CI sets it): returns (success, the script's `TAG {...}` line), or `None` when Blender
+/// is not configured (the caller reports the skip).
+pub fn blender(script: &str, file: &Path, tag: &str) -> Option<(bool, String)> {
+    let blender = std::env::var("AUTORIG_BLENDER").ok()?;
+    let script = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/tools")
+        .join(script);
+    let out = std::process::Command::new(blender)
+        .args(["-b", "--factory-startup", "--python"])
+        .arg(&script)
+        .arg("--")
+        .arg(file)
+        .output()
+        .expect("blender runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text.lines().find(|l| l.starts_with(tag)).map_or_else(
+        || format!("no {tag} line: {}", String::from_utf8_lossy(&out.stderr)),
+        str::to_string,
+    );
+    Some((out.status.success(), line))
+}

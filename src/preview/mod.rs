@@ -364,6 +364,9 @@ pub fn scene(
     let view_h = h - top - bottom;
     let mut scale = f64::INFINITY;
     let mut depth = (f64::INFINITY, f64::NEG_INFINITY);
+    // Each view's projected extents, once: they set the common scale and centre the view (the
+    // body's axes need not be the bounding box's).
+    let mut extents = Vec::with_capacity(bases.len());
     for &(r, u, t) in &bases {
         let (mut x, mut y) = (
             (f64::INFINITY, f64::NEG_INFINITY),
@@ -379,30 +382,18 @@ pub fn scene(
         let ex = (x.1 - x.0).max(1e-30);
         let ey = (y.1 - y.0).max(1e-30);
         scale = scale.min(0.86 * view_w / ex).min(0.92 * view_h / ey);
+        extents.push((x, y));
     }
     let views: Vec<View> = bases
         .iter()
+        .zip(&extents)
         .enumerate()
-        .map(|(k, &(right, up, toward))| View {
+        .map(|(k, (&(right, up, toward), &(x, y)))| View {
             right,
             up,
             toward,
             centre: [view_w * (k as f64 + 0.5), top + view_h / 2.0],
-            // Centred on the view's own projected extents (the body's axes need not be the
-            // bounding box's).
-            mid: {
-                let (mut x, mut y) = (
-                    (f64::INFINITY, f64::NEG_INFINITY),
-                    (f64::INFINITY, f64::NEG_INFINITY),
-                );
-                for q in &pos {
-                    let d = *q - mid;
-                    let (a, b) = (d.dot(right), d.dot(up));
-                    x = (x.0.min(a), x.1.max(a));
-                    y = (y.0.min(b), y.1.max(b));
-                }
-                mid + right * (x.0 + x.1) / 2.0 + up * (y.0 + y.1) / 2.0
-            },
+            mid: mid + right * (x.0 + x.1) / 2.0 + up * (y.0 + y.1) / 2.0,
             scale,
         })
         .collect();
