@@ -213,6 +213,11 @@ impl fmt::Display for SpectrumReport {
             f,
             "  time        load {:.3} s, clean {:.3} s, L+M {:.3} s, factor {:.3} s, Lanczos {:.3} s, refine {:.3} s",
             t.load, t.clean, t.operators, t.factor, t.iterate, t.refine
+        )?;
+        writeln!(
+            f,
+            "  Lanczos     operator {:.3} s, orthogonalisation {:.3} s, restarts {:.3} s",
+            l.apply_s, l.orthogonalize_s, l.restart_s
         )
     }
 }

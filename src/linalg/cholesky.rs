@@ -5,6 +5,9 @@ use super::Csr;
 use crate::error::{Error, Result};
 use std::sync::Arc;
 
+/// Rows per parallel block of the copies into and out of the planned solve.
+const ROWS: usize = 4096;
+
 /// A sparse Cholesky factor (faer, AMD ordering) of a symmetric positive definite matrix.
 ///
 /// AMD was measured against a geometric nested dissection (median-plane separators from the
@@ -22,6 +25,8 @@ pub struct Cholesky {
 #[derive(Clone)]
 pub struct Symbolic {
     inner: Arc<faer::sparse::linalg::cholesky::SymbolicCholesky<u32>>,
+    /// The threaded supernodal solve's plan (`None` for a simplicial factor).
+    plan: Option<Arc<super::supernodal::Plan>>,
     /// The pattern it was computed for (row offsets, columns), to refuse another.
     pattern: Arc<(Vec<u32>, Vec<u32>)>,
 }
@@ -49,7 +54,9 @@ impl Cholesky {
         what: &str,
     ) -> Result<Cholesky> {
         use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
+        use faer::sparse::linalg::cholesky::{
+            factorize_symbolic_cholesky, SymbolicCholeskyRaw, SymmetricOrdering,
+        };
         let fail = |step: &str, e: &dyn std::fmt::Debug| {
             Error::numerical(format!(
                 "Cholesky factorisation of {what} failed ({step}): {e:?}"
@@ -57,18 +64,26 @@ impl Cholesky {
         };
         let symbolic = match prior {
             Some(s) if s.pattern.0 == pattern.0 && s.pattern.1 == pattern.1 => s.clone(),
-            _ => Symbolic {
-                inner: Arc::new(
-                    factorize_symbolic_cholesky(
-                        a.symbolic(),
-                        faer::Side::Lower,
-                        SymmetricOrdering::Amd,
-                        Default::default(),
-                    )
-                    .map_err(|e| fail("symbolic", &e))?,
-                ),
-                pattern: Arc::new((pattern.0.to_vec(), pattern.1.to_vec())),
-            },
+            _ => {
+                let inner = factorize_symbolic_cholesky(
+                    a.symbolic(),
+                    faer::Side::Lower,
+                    SymmetricOrdering::Amd,
+                    Default::default(),
+                )
+                .map_err(|e| fail("symbolic", &e))?;
+                let plan = match inner.raw() {
+                    SymbolicCholeskyRaw::Supernodal(sn) => {
+                        super::supernodal::Plan::new(sn, rayon::current_num_threads()).map(Arc::new)
+                    }
+                    SymbolicCholeskyRaw::Simplicial(_) => None,
+                };
+                Symbolic {
+                    inner: Arc::new(inner),
+                    plan,
+                    pattern: Arc::new((pattern.0.to_vec(), pattern.1.to_vec())),
+                }
+            }
         };
         let mut values = Vec::new();
         let sym = &*symbolic.inner;
@@ -101,8 +116,166 @@ impl Cholesky {
     /// column each 0.212 s; faer's own parallel solve took 3.6 s for 2 columns. A multi-column
     /// sequential solve amortises the pass over the factor (0.29 s for 2, 0.38 s for 4).
     pub fn solve(&self, rhs: faer::MatMut<'_, f64>) {
+        if let Some(plan) = &self.symbolic.plan {
+            self.solve_planned(plan, rhs);
+            return;
+        }
         let threads = rayon::current_num_threads().max(1);
         self.solve_split(rhs, threads);
+    }
+
+    /// The factor's fill-reducing ordering as (forward, inverse): row i of the factor is row
+    /// `forward[i]` of the matrix, and `inverse[forward[i]] = i`. `None`: the identity.
+    pub fn permutation(&self) -> Option<(&[u32], &[u32])> {
+        self.symbolic.inner.perm().map(|p| p.arrays())
+    }
+
+    /// `A⁻¹ diag(scale) xⱼ` for each vector, with the vectors, `scale` and the results all in the
+    /// factor's order ([`Cholesky::permutation`]): the shift-invert operator of a solver that
+    /// keeps its vectors in that order, so no pass gathers through the permutation. The vectors
+    /// are scaled into the planned solve's interleaved buffer and copied back out, in parallel.
+    pub fn solve_in_factor_order(&self, xs: &[&[f64]], scale: &[f64]) -> Vec<Vec<f64>> {
+        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+        use rayon::prelude::*;
+        let n = scale.len();
+        let (Some(plan), SymbolicCholeskyRaw::Supernodal(sn)) =
+            (&self.symbolic.plan, self.symbolic.inner.raw())
+        else {
+            // faer's solve, in the matrix's order.
+            let fwd = self.permutation().map(|p| p.0);
+            let at = |i: usize| fwd.map_or(i, |f| f[i] as usize);
+            let mut rhs = faer::Mat::<f64>::zeros(n, xs.len());
+            for (j, x) in xs.iter().enumerate() {
+                for i in 0..n {
+                    rhs[(at(i), j)] = scale[i] * x[i];
+                }
+            }
+            self.solve(rhs.as_mut());
+            return (0..xs.len())
+                .map(|j| (0..n).map(|i| rhs[(at(i), j)]).collect())
+                .collect();
+        };
+        let mut out: Vec<Vec<f64>> = Vec::with_capacity(xs.len());
+        let mut x = Vec::new();
+        for group in xs.chunks(4) {
+            let r = group.len();
+            x.clear();
+            x.resize(n * r, 0.0);
+            x.par_chunks_mut(r * ROWS)
+                .enumerate()
+                .for_each(|(blk, ch)| {
+                    let o = blk * ROWS;
+                    for (q, row) in ch.chunks_exact_mut(r).enumerate() {
+                        for (v, src) in row.iter_mut().zip(group) {
+                            *v = scale[o + q] * src[o + q];
+                        }
+                    }
+                });
+            match r {
+                1 => plan.solve::<1>(sn, &self.values, &mut x),
+                2 => plan.solve::<2>(sn, &self.values, &mut x),
+                3 => plan.solve::<3>(sn, &self.values, &mut x),
+                _ => plan.solve::<4>(sn, &self.values, &mut x),
+            }
+            let mut cols: Vec<Vec<f64>> = (0..r).map(|_| vec![0f64; n]).collect();
+            let mut blocks: Vec<Vec<&mut [f64]>> =
+                (0..n.div_ceil(ROWS)).map(|_| Vec::new()).collect();
+            for c in cols.iter_mut() {
+                for (blk, ch) in c.chunks_mut(ROWS).enumerate() {
+                    blocks[blk].push(ch);
+                }
+            }
+            blocks
+                .into_par_iter()
+                .enumerate()
+                .for_each(|(blk, mut chs)| {
+                    let o = blk * ROWS;
+                    for (j, ch) in chs.iter_mut().enumerate() {
+                        for (q, v) in ch.iter_mut().enumerate() {
+                            *v = x[(o + q) * r + j];
+                        }
+                    }
+                });
+            out.extend(cols);
+        }
+        out
+    }
+
+    /// faer's solve (columns split across threads), for tests against [`Cholesky::solve`].
+    pub fn solve_faer(&self, rhs: faer::MatMut<'_, f64>) {
+        let threads = rayon::current_num_threads().max(1);
+        self.solve_split(rhs, threads);
+    }
+
+    /// [`Cholesky::solve`] with the supernodes split for `threads` threads (however many rayon
+    /// has), for tests of the split; `false` for a simplicial factor (nothing solved).
+    pub fn solve_split_for(&self, threads: usize, rhs: faer::MatMut<'_, f64>) -> bool {
+        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+        let SymbolicCholeskyRaw::Supernodal(sn) = self.symbolic.inner.raw() else {
+            return false;
+        };
+        match super::supernodal::Plan::new(sn, threads) {
+            Some(plan) => {
+                self.solve_planned(&plan, rhs);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// The supernodal solve of [`super::supernodal`], up to 4 columns at a time.
+    fn solve_planned(&self, plan: &super::supernodal::Plan, mut rhs: faer::MatMut<'_, f64>) {
+        use faer::reborrow::{Reborrow, ReborrowMut};
+        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
+        use rayon::prelude::*;
+        let SymbolicCholeskyRaw::Supernodal(sn) = self.symbolic.inner.raw() else {
+            unreachable!("a plan is made for supernodal factors only")
+        };
+        let n = rhs.nrows();
+        let perm = self.symbolic.inner.perm();
+        let (fwd, inv) = match &perm {
+            Some(p) => {
+                let (f, i) = p.arrays();
+                (Some(f), Some(i))
+            }
+            None => (None, None),
+        };
+        let mut col = 0;
+        let mut x = Vec::new();
+        while col < rhs.ncols() {
+            let r = (rhs.ncols() - col).min(4);
+            x.clear();
+            x.resize(n * r, 0.0);
+            {
+                let src = rhs.rb();
+                x.par_chunks_mut(r * 4096)
+                    .enumerate()
+                    .for_each(|(blk, ch)| {
+                        for (q, row) in ch.chunks_exact_mut(r).enumerate() {
+                            let i = blk * 4096 + q;
+                            let from = fwd.map_or(i, |f| f[i] as usize);
+                            for (j, v) in row.iter_mut().enumerate() {
+                                *v = src[(from, col + j)];
+                            }
+                        }
+                    });
+            }
+            match r {
+                1 => plan.solve::<1>(sn, &self.values, &mut x),
+                2 => plan.solve::<2>(sn, &self.values, &mut x),
+                3 => plan.solve::<3>(sn, &self.values, &mut x),
+                _ => plan.solve::<4>(sn, &self.values, &mut x),
+            }
+
+            for j in 0..r {
+                let mut dst = rhs.rb_mut().col_mut(col + j);
+                for i in 0..n {
+                    let from = inv.map_or(i, |v| v[i] as usize);
+                    dst[i] = x[from * r + j];
+                }
+            }
+            col += r;
+        }
     }
 
     /// Entries of the factor.
@@ -167,5 +340,82 @@ impl Cholesky {
         );
         faer::sparse::linalg::cholesky::LltRef::new(&self.symbolic.inner, &self.values)
             .solve_in_place_with_conj(faer::Conj::No, rhs, par, MemStack::new(&mut mem));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cholesky;
+    use crate::linalg::Csr;
+    use faer::Mat;
+
+    /// The 5-point Laplacian of a side × side grid (Dirichlet-free, so singular without a shift).
+    fn grid(side: usize) -> Csr {
+        let n = side * side;
+        let (mut row_ptr, mut col, mut val) = (vec![0u32], Vec::new(), Vec::new());
+        for i in 0..n {
+            let (x, y) = (i % side, i / side);
+            let mut nb = Vec::new();
+            if y > 0 {
+                nb.push(i - side);
+            }
+            if x > 0 {
+                nb.push(i - 1);
+            }
+            nb.push(i);
+            if x + 1 < side {
+                nb.push(i + 1);
+            }
+            if y + 1 < side {
+                nb.push(i + side);
+            }
+            let deg = nb.len() as f64 - 1.0;
+            for j in nb {
+                col.push(j as u32);
+                val.push(if j == i { deg } else { -1.0 });
+            }
+            row_ptr.push(col.len() as u32);
+        }
+        Csr {
+            n,
+            row_ptr,
+            col,
+            val,
+        }
+    }
+
+    #[test]
+    fn planned_solve_matches_faer_for_every_split_and_column_count() {
+        let a = grid(160);
+        let n = a.n;
+        let llt = Cholesky::with_diagonal(&a, &vec![1e-3; n], "grid").unwrap();
+        assert!(
+            llt.symbolic.plan.is_some(),
+            "a 25 600-unknown grid should get a supernodal factor and a plan"
+        );
+        let mut rng = crate::testing::Rng(7);
+        for cols in [1usize, 2, 3, 4, 5, 9] {
+            let b = Mat::<f64>::from_fn(n, cols, |_, _| rng.next_f32() as f64 - 0.5);
+            let mut want = b.clone();
+            llt.solve_faer(want.as_mut());
+            for threads in [1usize, 2, 3, 8] {
+                let mut got = b.clone();
+                assert!(llt.solve_split_for(threads, got.as_mut()));
+                let err = (&got - &want).norm_max() / want.norm_max();
+                assert!(err < 1e-12, "{cols} columns, {threads} threads: {err:e}");
+            }
+            let mut got = b.clone();
+            llt.solve(got.as_mut());
+            // The solve itself: A x = b.
+            for j in 0..cols {
+                let x: Vec<f64> = got.col(j).iter().copied().collect();
+                let mut ax = vec![0.0; n];
+                a.mul_vec(&x, &mut ax);
+                let r = (0..n)
+                    .map(|i| (ax[i] + 1e-3 * x[i] - b[(i, j)]).abs())
+                    .fold(0.0, f64::max);
+                assert!(r < 1e-10, "residual {r:e}");
+            }
+        }
     }
 }

@@ -8,5 +8,6 @@ pub mod mdot;
 pub mod mdot_reduce;
 pub mod spmm;
 pub mod spmv;
+pub mod supernodal;
 
 pub use csr::Csr;

@@ -8,6 +8,7 @@
 //! is measured and reported as max |VᵀMV − I|.
 
 use faer::Mat;
+use std::time::Instant;
 
 /// The operations the driver needs; vectors stay wherever the backend keeps them.
 pub trait KrylovBackend {
@@ -29,6 +30,11 @@ pub trait KrylovBackend {
     fn scale(&mut self, a: f64, x: &mut Self::Vector);
     /// The vectors `V·Y[:, j]` for each column j of `y` (`y` is #basis × p).
     fn combine(&mut self, basis: &[Self::Vector], y: &Mat<f64>) -> Vec<Self::Vector>;
+    /// The Gram matrix ⟨vᵢ, vⱼ⟩ of a few vectors (to measure their loss of orthogonality).
+    fn gram(&mut self, vs: &[Self::Vector]) -> Mat<f64> {
+        let rows: Vec<Vec<f64>> = vs.iter().map(|w| self.dots(vs, w)).collect();
+        Mat::from_fn(vs.len(), vs.len(), |i, j| rows[j][i])
+    }
     /// Classical Gram–Schmidt twice: `w ← (I − VVᵀM)² w`; returns the summed coefficients of
     /// both passes and ‖w‖ afterwards. A backend may fuse the passes (the CPU one reads the basis
     /// three times instead of four, in cache-sized row blocks).
@@ -114,6 +120,12 @@ pub struct LanczosInfo {
     pub converged: bool,
     /// Largest |⟨vᵢ, vⱼ⟩ − δᵢⱼ| over the returned vectors (loss of orthogonality).
     pub orthogonality_loss: f64,
+    /// Seconds applying the operator (for shift-invert: the Cholesky solves).
+    pub apply_s: f64,
+    /// Seconds in deflation and Gram–Schmidt.
+    pub orthogonalize_s: f64,
+    /// Seconds in restarts and in forming the returned vectors (`combine`, Rayleigh–Ritz).
+    pub restart_s: f64,
 }
 
 /// The k largest eigenpairs of the backend's operator: θ descending, and their vectors.
@@ -156,10 +168,13 @@ pub fn lanczos<B: KrylovBackend>(
         let mut j = basis.len() - bs;
         while j < m {
             let hi = (j + bs).min(m);
+            let t = Instant::now();
             let mut ws = {
                 let refs: Vec<&B::Vector> = basis[j..hi].iter().collect();
                 b.apply(&refs)
             };
+            info.apply_s += t.elapsed().as_secs_f64();
+            let t = Instant::now();
             info.applications += hi - j;
             info.passes += 1;
             for w in ws.iter_mut() {
@@ -198,6 +213,7 @@ pub fn lanczos<B: KrylovBackend>(
                 }
             }
             j = hi;
+            info.orthogonalize_s += t.elapsed().as_secs_f64();
             // Converged before the basis is full (a good start vector, or an easy spectrum):
             // stop here rather than expanding to m and restarting.
             if j < m && j >= k + bs {
@@ -208,6 +224,7 @@ pub fn lanczos<B: KrylovBackend>(
                 }
             }
         }
+        let t = Instant::now();
         let (theta, u, resid) = ritz(&h, m, bs);
         let done = (0..k).all(|i| resid[i] <= p.tol * theta[i].abs());
         if done || info.restarts >= p.max_restarts {
@@ -227,6 +244,7 @@ pub fn lanczos<B: KrylovBackend>(
             h[(c, c)] = theta[c];
         }
         kept = keep;
+        info.restart_s += t.elapsed().as_secs_f64();
     }
 }
 
@@ -260,18 +278,15 @@ fn finish<B: KrylovBackend>(
     k: usize,
     mut info: LanczosInfo,
 ) -> (Vec<f64>, Vec<B::Vector>, LanczosInfo) {
+    let t = Instant::now();
     let y = Mat::from_fn(basis.len(), k, |r, c| u[(r, c)]);
     let vecs = b.combine(basis, &y);
-    let g: Vec<Vec<f64>> = vecs.iter().map(|w| b.dots(&vecs, w)).collect();
-    info.orthogonality_loss = g
-        .iter()
-        .enumerate()
-        .flat_map(|(i, row)| {
-            row.iter()
-                .enumerate()
-                .map(move |(j, &x)| (x - if i == j { 1.0 } else { 0.0 }).abs())
-        })
+    let g = b.gram(&vecs);
+    info.orthogonality_loss = (0..k)
+        .flat_map(|i| (0..k).map(move |j| (i, j)))
+        .map(|(i, j)| (g[(i, j)] - if i == j { 1.0 } else { 0.0 }).abs())
         .fold(0.0, f64::max);
+    info.restart_s += t.elapsed().as_secs_f64();
     (theta[..k].to_vec(), vecs, info)
 }
 

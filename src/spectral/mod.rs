@@ -118,6 +118,21 @@ impl NullSpace {
 
     /// x ← x − Σ_c (⟨1_c, x⟩_M / ⟨1_c, 1_c⟩_M) 1_c.
     fn project(&self, mass: &[f64], x: &mut [f64]) {
+        if self.count == 1 {
+            // One component (the usual body): two parallel passes.
+            let (num, den) = x
+                .par_chunks(ROWS)
+                .zip(mass.par_chunks(ROWS))
+                .map(|(xc, mc)| {
+                    xc.iter()
+                        .zip(mc)
+                        .fold((0f64, 0f64), |(a, b), (&xi, &m)| (a + m * xi, b + m))
+                })
+                .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+            let c = num / den;
+            x.par_iter_mut().for_each(|xi| *xi -= c);
+            return;
+        }
         let mut num = vec![0f64; self.count];
         let mut den = vec![0f64; self.count];
         for ((&c, &m), &xi) in self.component.iter().zip(mass).zip(x.iter()) {
@@ -130,7 +145,9 @@ impl NullSpace {
     }
 }
 
-/// CPU backend: T = (L + εM)⁻¹ M, M-inner product, vectors on the host in f64.
+/// CPU backend: T = (L + εM)⁻¹ M, M-inner product, vectors on the host in f64 — all in the
+/// Cholesky factor's order (masses and components permuted once, the eigenvectors permuted back
+/// at the end), so the solves read and write their vectors sequentially.
 struct ShiftInvertCpu<'a> {
     llt: Cholesky,
     mass: &'a [f64],
@@ -147,12 +164,8 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
         (0..self.n()).map(|_| r.next_f32() as f64 - 0.5).collect()
     }
     fn apply(&mut self, x: &[&Vec<f64>]) -> Vec<Vec<f64>> {
-        let n = self.n();
-        let mut rhs = Mat::<f64>::from_fn(n, x.len(), |i, j| self.mass[i] * x[j][i]);
-        self.llt.solve(rhs.as_mut());
-        (0..x.len())
-            .map(|j| rhs.col(j).iter().copied().collect())
-            .collect()
+        let xs: Vec<&[f64]> = x.iter().map(|v| v.as_slice()).collect();
+        self.llt.solve_in_factor_order(&xs, self.mass)
     }
     fn deflate(&mut self, x: &mut Vec<f64>) {
         self.null.project(self.mass, x);
@@ -174,9 +187,12 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
         x.par_iter_mut().for_each(|v| *v *= a);
     }
     fn combine(&mut self, basis: &[Vec<f64>], y: &Mat<f64>) -> Vec<Vec<f64>> {
-        // Row blocks outermost, so each basis vector is read from memory once for all outputs.
+        // Row blocks outermost, so each basis vector is read from memory once for all outputs;
+        // each block is a small dense product (ROWS × #basis)·Y done by faer's matmul (a restart
+        // at k = 30 is 61 × 45 columns: an axpy per pair was compute-bound, 0.9 s at 1M).
         let n = self.n();
-        let mut out: Vec<Vec<f64>> = (0..y.ncols()).map(|_| vec![0f64; n]).collect();
+        let (m, p) = (y.nrows(), y.ncols());
+        let mut out: Vec<Vec<f64>> = (0..p).map(|_| vec![0f64; n]).collect();
         let mut blocks: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(ROWS)).map(|_| Vec::new()).collect();
         for o in out.iter_mut() {
             for (blk, ch) in o.chunks_mut(ROWS).enumerate() {
@@ -187,18 +203,47 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
             .into_par_iter()
             .enumerate()
             .for_each(|(blk, mut chs)| {
-                let o = blk * ROWS;
-                for (i, v) in basis.iter().enumerate() {
-                    let vb = &v[o..o + chs[0].len()];
-                    for (j, ch) in chs.iter_mut().enumerate() {
-                        let c = y[(i, j)];
-                        for (x, &vi) in ch.iter_mut().zip(vb) {
-                            *x += c * vi;
-                        }
-                    }
+                let (o, len) = (blk * ROWS, chs[0].len());
+                let a = Mat::<f64>::from_fn(len, m, |r, i| basis[i][o + r]);
+                let mut c = Mat::<f64>::zeros(len, p);
+                faer::linalg::matmul::matmul(
+                    c.as_mut(),
+                    faer::Accum::Replace,
+                    a.as_ref(),
+                    y.as_ref(),
+                    1.0,
+                    faer::Par::Seq,
+                );
+                for (j, ch) in chs.iter_mut().enumerate() {
+                    ch.copy_from_slice(c.col(j).try_as_col_major().expect("contiguous").as_slice());
                 }
             });
         out
+    }
+    fn gram(&mut self, vs: &[Vec<f64>]) -> Mat<f64> {
+        // VᵀMV in one pass over the vectors, a dense product per row block.
+        let n = self.n();
+        let k = vs.len();
+        let mass = self.mass;
+        (0..n.div_ceil(ROWS))
+            .into_par_iter()
+            .map(|blk| {
+                let o = blk * ROWS;
+                let len = ROWS.min(n - o);
+                let a = Mat::<f64>::from_fn(len, k, |r, i| vs[i][o + r]);
+                let ma = Mat::<f64>::from_fn(len, k, |r, i| mass[o + r] * vs[i][o + r]);
+                let mut g = Mat::<f64>::zeros(k, k);
+                faer::linalg::matmul::matmul(
+                    g.as_mut(),
+                    faer::Accum::Replace,
+                    a.transpose(),
+                    ma.as_ref(),
+                    1.0,
+                    faer::Par::Seq,
+                );
+                g
+            })
+            .reduce(|| Mat::<f64>::zeros(k, k), |a, b| a + b)
     }
     fn orthogonalize_block(&mut self, basis: &[Vec<f64>], ws: &mut [Vec<f64>]) -> Vec<Vec<f64>> {
         // The same three passes as `reorthogonalize`, each reading the basis once for the whole
@@ -207,12 +252,33 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
             return vec![Vec::new(); ws.len()];
         }
         let mass = self.mass;
+        let nb = basis.len();
         let mut c = multi_pass(basis, mass, ws, None, true);
-        let c2 = multi_pass(basis, mass, ws, Some(&c), true);
-        multi_pass(basis, mass, ws, Some(&c2), false);
-        for (a, d) in c.iter_mut().zip(&c2) {
-            for (x, y) in a.iter_mut().zip(d) {
-                *x += y;
+        for ci in c.iter_mut() {
+            ci.truncate(nb);
+        }
+        let mut c2 = multi_pass(basis, mass, ws, Some(&c), true);
+        // What the first pass left, relative to each vector's norm after it: the second pass
+        // only runs where that is above SECOND_PASS_LEVEL.
+        let level = c2
+            .iter()
+            .map(|d| {
+                let nrm = d[nb].max(0.0).sqrt().max(1e-300);
+                d[..nb].iter().fold(0f64, |a, x| a.max(x.abs())) / nrm
+            })
+            .fold(0f64, f64::max);
+        if std::env::var_os("AUTORIG_TRACE_GS").is_some() {
+            eprintln!("gs level {level:.3e} nb {nb}");
+        }
+        if level > SECOND_PASS_LEVEL {
+            for d in c2.iter_mut() {
+                d.truncate(nb);
+            }
+            multi_pass(basis, mass, ws, Some(&c2), false);
+            for (a, d) in c.iter_mut().zip(&c2) {
+                for (x, y) in a.iter_mut().zip(d) {
+                    *x += y;
+                }
             }
         }
         c
@@ -235,6 +301,11 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
 /// Rows per block of the CPU backend's vector kernels (a block of ~30 basis vectors stays in
 /// L2 cache).
 const ROWS: usize = 4096;
+
+/// Classical Gram–Schmidt's second pass runs only when the first left a component above this
+/// fraction of the vector's norm along some basis vector (measured, in the pass that subtracts
+/// the first pass's coefficients, so skipping costs nothing).
+const SECOND_PASS_LEVEL: f64 = 1e-12;
 
 /// ⟨vᵢ, w⟩_M for every basis vector, one pass over the basis in row blocks.
 fn blocked_dots(basis: &[Vec<f64>], mass: &[f64], w: &[f64]) -> Vec<f64> {
@@ -278,7 +349,9 @@ fn multi_pass(
             blocks[blk].push(ch);
         }
     }
-    let nout = if dots { nw * nb } else { 0 };
+    // Per w: its nb dots with the basis, then ⟨w, w⟩_M.
+    let stride = nb + 1;
+    let nout = if dots { nw * stride } else { 0 };
     let flat = blocks
         .into_par_iter()
         .enumerate()
@@ -304,8 +377,11 @@ fn multi_pass(
                 for (i, v) in basis.iter().enumerate() {
                     let vb = &v[o..o + len];
                     for (wi, mw) in mws.iter().enumerate() {
-                        out[wi * nb + i] = dot(vb, mw);
+                        out[wi * stride + i] = dot(vb, mw);
                     }
+                }
+                for (wi, (mw, ch)) in mws.iter().zip(&chs).enumerate() {
+                    out[wi * stride + nb] = dot(ch, mw);
                 }
             }
             out
@@ -320,7 +396,7 @@ fn multi_pass(
             },
         );
     if dots {
-        flat.chunks(nb.max(1)).map(<[f64]>::to_vec).collect()
+        flat.chunks(stride).map(<[f64]>::to_vec).collect()
     } else {
         vec![Vec::new(); nw]
     }
@@ -425,7 +501,27 @@ pub fn eigs(l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
     let factor_nnz = llt.nnz();
     let factor_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
-    let mut backend = ShiftInvertCpu { llt, mass, null };
+    // The solver works in the factor's order.
+    let (fwd, inv): (Option<Vec<u32>>, Option<Vec<u32>>) = match llt.permutation() {
+        Some((f, i)) => (Some(f.to_vec()), Some(i.to_vec())),
+        None => (None, None),
+    };
+    let mass_p: Vec<f64> = match &fwd {
+        Some(f) => f.iter().map(|&j| mass[j as usize]).collect(),
+        None => mass.to_vec(),
+    };
+    let null = NullSpace {
+        component: match &fwd {
+            Some(f) => f.iter().map(|&j| null.component[j as usize]).collect(),
+            None => null.component,
+        },
+        count: null.count,
+    };
+    let mut backend = ShiftInvertCpu {
+        llt,
+        mass: &mass_p,
+        null,
+    };
     let (theta, vectors, linfo) = lanczos::lanczos(
         &mut backend,
         &LanczosParams {
@@ -436,6 +532,13 @@ pub fn eigs(l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
             ..Default::default()
         },
     );
+    let vectors: Vec<Vec<f64>> = match &inv {
+        Some(inv) => vectors
+            .into_par_iter()
+            .map(|v| inv.iter().map(|&i| v[i as usize]).collect())
+            .collect(),
+        None => vectors,
+    };
     let iterate_s = t.elapsed().as_secs_f64();
     // θ descending ⇒ λ ascending.
     let values: Vec<f64> = theta.iter().map(|&t| 1.0 / t - shift).collect();
