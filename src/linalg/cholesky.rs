@@ -109,14 +109,17 @@ impl Cholesky {
         Ok(Cholesky { symbolic, values })
     }
 
-    /// Solves in place for every column of `rhs`, the columns split across the rayon threads.
-    ///
-    /// Each thread runs faer's *sequential* supernodal solve on its own columns. Measured on 2
-    /// cores at 1M vertices (52.6M-entry factor): one column 0.185 s; two threads with one
-    /// column each 0.212 s; faer's own parallel solve took 3.6 s for 2 columns. A multi-column
-    /// sequential solve amortises the pass over the factor (0.29 s for 2, 0.38 s for 4).
+    /// Solves in place for every column of `rhs`: up to 4 columns through the threaded
+    /// supernodal solve ([`super::supernodal`]); more split across the rayon threads, each
+    /// running faer's sequential solve on its columns. Measured on 2 cores at 1M vertices
+    /// (52.6M-entry factor): faer, one column 0.185 s, two threads with one column each
+    /// 0.212 s, 2 and 4 columns in one sequential solve 0.29 s and 0.38 s (its own parallel
+    /// solve: 3.6 s for 2); the planned solve, 1, 2 and 4 columns 0.078, 0.096 and 0.14 s.
     pub fn solve(&self, rhs: faer::MatMut<'_, f64>) {
-        if let Some(plan) = &self.symbolic.plan {
+        // Up to 4 columns: the planned solve. More (the bone heat's one per joint): faer's
+        // multi-column solve, the columns split between threads, was faster at 1M vertices
+        // for 21 columns (1.20–1.26 s against 1.38–1.49 s for groups of 4 through the plan).
+        if let Some(plan) = self.symbolic.plan.as_ref().filter(|_| rhs.ncols() <= 4) {
             self.solve_planned(plan, rhs);
             return;
         }
@@ -269,9 +272,23 @@ impl Cholesky {
 
             for j in 0..r {
                 let mut dst = rhs.rb_mut().col_mut(col + j);
-                for i in 0..n {
-                    let from = inv.map_or(i, |v| v[i] as usize);
-                    dst[i] = x[from * r + j];
+                match dst.rb_mut().try_as_col_major_mut() {
+                    Some(d) => {
+                        d.as_slice_mut()
+                            .par_chunks_mut(ROWS)
+                            .enumerate()
+                            .for_each(|(blk, ch)| {
+                                for (q, v) in ch.iter_mut().enumerate() {
+                                    let i = blk * ROWS + q;
+                                    *v = x[inv.map_or(i, |p| p[i] as usize) * r + j];
+                                }
+                            })
+                    }
+                    None => {
+                        for i in 0..n {
+                            dst[i] = x[inv.map_or(i, |p| p[i] as usize) * r + j];
+                        }
+                    }
                 }
             }
             col += r;
