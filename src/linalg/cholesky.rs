@@ -54,9 +54,7 @@ impl Cholesky {
         what: &str,
     ) -> Result<Cholesky> {
         use faer::dyn_stack::{MemBuffer, MemStack};
-        use faer::sparse::linalg::cholesky::{
-            factorize_symbolic_cholesky, SymbolicCholeskyRaw, SymmetricOrdering,
-        };
+        use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
         let fail = |step: &str, e: &dyn std::fmt::Debug| {
             Error::numerical(format!(
                 "Cholesky factorisation of {what} failed ({step}): {e:?}"
@@ -72,14 +70,12 @@ impl Cholesky {
                     Default::default(),
                 )
                 .map_err(|e| fail("symbolic", &e))?;
-                let plan = match inner.raw() {
-                    SymbolicCholeskyRaw::Supernodal(sn) => {
-                        super::supernodal::Plan::new(sn, rayon::current_num_threads()).map(Arc::new)
-                    }
-                    SymbolicCholeskyRaw::Simplicial(_) => None,
-                };
+                let inner = Arc::new(inner);
+                let plan =
+                    super::supernodal::Plan::new(inner.clone(), rayon::current_num_threads())
+                        .map(Arc::new);
                 Symbolic {
-                    inner: Arc::new(inner),
+                    inner,
                     plan,
                     pattern: Arc::new((pattern.0.to_vec(), pattern.1.to_vec())),
                 }
@@ -138,12 +134,9 @@ impl Cholesky {
     /// keeps its vectors in that order, so no pass gathers through the permutation. The vectors
     /// are scaled into the planned solve's interleaved buffer and copied back out, in parallel.
     pub fn solve_in_factor_order(&self, xs: &[&[f64]], scale: &[f64]) -> Vec<Vec<f64>> {
-        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
         use rayon::prelude::*;
         let n = scale.len();
-        let (Some(plan), SymbolicCholeskyRaw::Supernodal(sn)) =
-            (&self.symbolic.plan, self.symbolic.inner.raw())
-        else {
+        let Some(plan) = &self.symbolic.plan else {
             // faer's solve, in the matrix's order.
             let fwd = self.permutation().map(|p| p.0);
             let at = |i: usize| fwd.map_or(i, |f| f[i] as usize);
@@ -175,10 +168,10 @@ impl Cholesky {
                     }
                 });
             match r {
-                1 => plan.solve::<1>(sn, &self.values, &mut x),
-                2 => plan.solve::<2>(sn, &self.values, &mut x),
-                3 => plan.solve::<3>(sn, &self.values, &mut x),
-                _ => plan.solve::<4>(sn, &self.values, &mut x),
+                1 => plan.solve::<1>(&self.values, &mut x),
+                2 => plan.solve::<2>(&self.values, &mut x),
+                3 => plan.solve::<3>(&self.values, &mut x),
+                _ => plan.solve::<4>(&self.values, &mut x),
             }
             let mut cols: Vec<Vec<f64>> = (0..r).map(|_| vec![0f64; n]).collect();
             let mut blocks: Vec<Vec<&mut [f64]>> =
@@ -213,11 +206,7 @@ impl Cholesky {
     /// [`Cholesky::solve`] with the supernodes split for `threads` threads (however many rayon
     /// has), for tests of the split; `false` for a simplicial factor (nothing solved).
     pub fn solve_split_for(&self, threads: usize, rhs: faer::MatMut<'_, f64>) -> bool {
-        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
-        let SymbolicCholeskyRaw::Supernodal(sn) = self.symbolic.inner.raw() else {
-            return false;
-        };
-        match super::supernodal::Plan::new(sn, threads) {
+        match super::supernodal::Plan::new(self.symbolic.inner.clone(), threads) {
             Some(plan) => {
                 self.solve_planned(&plan, rhs);
                 true
@@ -229,11 +218,7 @@ impl Cholesky {
     /// The supernodal solve of [`super::supernodal`], up to 4 columns at a time.
     fn solve_planned(&self, plan: &super::supernodal::Plan, mut rhs: faer::MatMut<'_, f64>) {
         use faer::reborrow::{Reborrow, ReborrowMut};
-        use faer::sparse::linalg::cholesky::SymbolicCholeskyRaw;
         use rayon::prelude::*;
-        let SymbolicCholeskyRaw::Supernodal(sn) = self.symbolic.inner.raw() else {
-            unreachable!("a plan is made for supernodal factors only")
-        };
         let n = rhs.nrows();
         let perm = self.symbolic.inner.perm();
         let (fwd, inv) = match &perm {
@@ -251,11 +236,11 @@ impl Cholesky {
             x.resize(n * r, 0.0);
             {
                 let src = rhs.rb();
-                x.par_chunks_mut(r * 4096)
+                x.par_chunks_mut(r * ROWS)
                     .enumerate()
                     .for_each(|(blk, ch)| {
                         for (q, row) in ch.chunks_exact_mut(r).enumerate() {
-                            let i = blk * 4096 + q;
+                            let i = blk * ROWS + q;
                             let from = fwd.map_or(i, |f| f[i] as usize);
                             for (j, v) in row.iter_mut().enumerate() {
                                 *v = src[(from, col + j)];
@@ -264,10 +249,10 @@ impl Cholesky {
                     });
             }
             match r {
-                1 => plan.solve::<1>(sn, &self.values, &mut x),
-                2 => plan.solve::<2>(sn, &self.values, &mut x),
-                3 => plan.solve::<3>(sn, &self.values, &mut x),
-                _ => plan.solve::<4>(sn, &self.values, &mut x),
+                1 => plan.solve::<1>(&self.values, &mut x),
+                2 => plan.solve::<2>(&self.values, &mut x),
+                3 => plan.solve::<3>(&self.values, &mut x),
+                _ => plan.solve::<4>(&self.values, &mut x),
             }
 
             for j in 0..r {
@@ -399,6 +384,46 @@ mod tests {
             col,
             val,
         }
+    }
+
+    #[test]
+    fn solve_in_factor_order_solves_the_permuted_system_planned_or_not() {
+        let mut planned = 0;
+        for side in [6usize, 160] {
+            let a = grid(side);
+            let n = a.n;
+            let llt = Cholesky::with_diagonal(&a, &vec![1e-3; n], "grid").unwrap();
+            planned += llt.symbolic.plan.is_some() as usize;
+            let mut rng = crate::testing::Rng(11);
+            let xs: Vec<Vec<f64>> = (0..3)
+                .map(|_| (0..n).map(|_| rng.next_f32() as f64 - 0.5).collect())
+                .collect();
+            let scale: Vec<f64> = (0..n).map(|_| 0.5 + rng.next_f32() as f64).collect();
+            let refs: Vec<&[f64]> = xs.iter().map(Vec::as_slice).collect();
+            let ys = llt.solve_in_factor_order(&refs, &scale);
+            let fwd: Vec<usize> = match llt.permutation() {
+                Some((f, _)) => f.iter().map(|&i| i as usize).collect(),
+                None => (0..n).collect(),
+            };
+            for (x, y) in xs.iter().zip(&ys) {
+                // Back to the matrix's order: factor row i is matrix row fwd[i].
+                let (mut ym, mut bm) = (vec![0.0; n], vec![0.0; n]);
+                for i in 0..n {
+                    ym[fwd[i]] = y[i];
+                    bm[fwd[i]] = scale[i] * x[i];
+                }
+                let mut ay = vec![0.0; n];
+                a.mul_vec(&ym, &mut ay);
+                let r = (0..n)
+                    .map(|i| (ay[i] + 1e-3 * ym[i] - bm[i]).abs())
+                    .fold(0.0, f64::max);
+                assert!(r < 1e-10, "side {side}: residual {r:e}");
+            }
+        }
+        assert_eq!(
+            planned, 1,
+            "the small grid should be simplicial, the large one planned"
+        );
     }
 
     #[test]

@@ -20,12 +20,13 @@
 //! Shapes follow faer's supernodal layout: supernode s owns columns `start..start + w`; its values
 //! are a column-major (w + p) × w block, the lower triangle of the diagonal block on top and the
 //! p rows of its pattern (sorted, all ≥ start + w) below. The result equals faer's solve to
-//! rounding (tested in `tests` below and by every eigen-solve test).
+//! rounding (tested in `linalg::cholesky`'s tests and by every eigen-solve test).
 
 // The kernels' loops over the R interleaved right-hand sides index several arrays in step.
 #![allow(clippy::needless_range_loop)]
 
-use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
+use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
+use std::sync::Arc;
 
 /// One supernode: first column, width, pattern offset and length, value offset.
 #[derive(Clone, Copy, Debug)]
@@ -41,8 +42,10 @@ struct Node {
 }
 
 /// The solve plan of one factor: the supernodes in faer's order and their split into threads.
+/// It holds the symbolic factor it was made for, so its row indices cannot be another's.
 #[derive(Debug)]
 pub struct Plan {
+    symbolic: Arc<SymbolicCholesky<u32>>,
     n: usize,
     nodes: Vec<Node>,
     /// Per thread: ranges of supernode indices (whole subtrees, ascending).
@@ -55,9 +58,13 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// The plan for `sym`'s supernodes split into `threads` parts; `None` when the structure is
-    /// not the postordered, sorted one this solve relies on (faer's solve is used then).
-    pub fn new(sym: &SymbolicSupernodalCholesky<u32>, threads: usize) -> Option<Plan> {
+    /// The plan for `symbolic`'s supernodes split into `threads` parts; `None` for a simplicial
+    /// factor or when the structure is not the postordered, sorted one this solve relies on
+    /// (faer's solve is used then).
+    pub fn new(symbolic: Arc<SymbolicCholesky<u32>>, threads: usize) -> Option<Plan> {
+        let SymbolicCholeskyRaw::Supernodal(sym) = symbolic.raw() else {
+            return None;
+        };
         let ns = sym.n_supernodes();
         let n = sym.nrows();
         let begin = sym.supernode_begin();
@@ -191,7 +198,30 @@ impl Plan {
                 top_rows += 1;
             }
         }
+        // What rules out races, checked rather than assumed: a subtree's pattern rows past its
+        // own are top rows, and a top supernode's pattern rows are all top rows.
+        let pattern = |nd: &Node| &row_idx[nd.pat as usize..(nd.pat + nd.pat_len) as usize];
+        for part in &parts {
+            for range in part {
+                for nd in &nodes[range.clone()] {
+                    if pattern(nd)[nd.own as usize..]
+                        .iter()
+                        .any(|&r| top_index[r as usize] == u32::MAX)
+                    {
+                        return None;
+                    }
+                }
+            }
+        }
+        if top.iter().any(|&s| {
+            pattern(&nodes[s])
+                .iter()
+                .any(|&r| top_index[r as usize] == u32::MAX)
+        }) {
+            return None;
+        }
         Some(Plan {
+            symbolic: symbolic.clone(),
             n,
             nodes,
             parts,
@@ -212,14 +242,13 @@ impl Plan {
     }
 
     /// Solves L Lᵀ x = b in place for the interleaved right-hand sides `x` (row-major n × R)
-    /// already in the factor's (permuted) order; `values` are the factor's.
-    pub fn solve<const R: usize>(
-        &self,
-        sym: &SymbolicSupernodalCholesky<u32>,
-        values: &[f64],
-        x: &mut [f64],
-    ) {
-        assert_eq!(x.len(), self.n * R);
+    /// already in the factor's (permuted) order; `values` are the factor's numeric values.
+    pub fn solve<const R: usize>(&self, values: &[f64], x: &mut [f64]) {
+        let SymbolicCholeskyRaw::Supernodal(sym) = self.symbolic.raw() else {
+            unreachable!("plans are made for supernodal factors only")
+        };
+        assert_eq!(x.len(), self.n * R, "right-hand sides of the wrong size");
+        assert_eq!(values.len(), sym.len_val(), "values of another factor");
         let row_idx = sym.row_idx();
         let ptr = SendPtr(x.as_mut_ptr());
         // Forward, subtrees in parallel; updates to top rows go to per-thread buffers.
@@ -250,12 +279,16 @@ impl Plan {
                 })
                 .collect()
         };
+        // Top rows are numbered along the sorted top supernodes' columns.
         for buf in &bufs {
-            for (r, &t) in self.top_index.iter().enumerate() {
-                if t != u32::MAX {
+            let mut t = 0usize;
+            for &s in &self.top {
+                let nd = &self.nodes[s];
+                for r in nd.start as usize..(nd.start + nd.width) as usize {
                     for j in 0..R {
-                        x[r * R + j] -= buf[t as usize * R + j];
+                        x[r * R + j] -= buf[t * R + j];
                     }
+                    t += 1;
                 }
             }
         }

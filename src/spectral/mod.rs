@@ -128,7 +128,9 @@ impl NullSpace {
                         .zip(mc)
                         .fold((0f64, 0f64), |(a, b), (&xi, &m)| (a + m * xi, b + m))
                 })
-                .reduce(|| (0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+                .collect::<Vec<_>>()
+                .into_iter()
+                .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
             let c = num / den;
             x.par_iter_mut().for_each(|xi| *xi -= c);
             return;
@@ -243,7 +245,9 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
                 );
                 g
             })
-            .reduce(|| Mat::<f64>::zeros(k, k), |a, b| a + b)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .fold(Mat::<f64>::zeros(k, k), |a, b| a + b)
     }
     fn orthogonalize_block(&mut self, basis: &[Vec<f64>], ws: &mut [Vec<f64>]) -> Vec<Vec<f64>> {
         // The same three passes as `reorthogonalize`, each reading the basis once for the whole
@@ -299,7 +303,9 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
 }
 
 /// Rows per block of the CPU backend's vector kernels (a block of ~30 basis vectors stays in
-/// L2 cache).
+/// L2 cache). Reductions collect the blocks' partial sums in block order and add them up
+/// sequentially, so a result does not depend on how rayon split the work: two runs give the
+/// same bits (rayon's `reduce` combines in an order that depends on work stealing).
 const ROWS: usize = 4096;
 
 /// Classical Gram–Schmidt's second pass runs only when the first left a component above this
@@ -320,15 +326,14 @@ fn blocked_dots(basis: &[Vec<f64>], mass: &[f64], w: &[f64]) -> Vec<f64> {
                 .map(|v| dot(&v[o..o + ch.len()], &mw))
                 .collect::<Vec<f64>>()
         })
-        .reduce(
-            || vec![0f64; nb],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(b) {
-                    *x += y;
-                }
-                a
-            },
-        )
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(vec![0f64; nb], |mut a, b| {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+            a
+        })
 }
 
 /// One pass over the basis in row blocks for a block of vectors `ws`: first (with `c`)
@@ -386,15 +391,14 @@ fn multi_pass(
             }
             out
         })
-        .reduce(
-            || vec![0f64; nout],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(b) {
-                    *x += y;
-                }
-                a
-            },
-        );
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(vec![0f64; nout], |mut a, b| {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+            a
+        });
     if dots {
         flat.chunks(stride).map(<[f64]>::to_vec).collect()
     } else {
@@ -431,15 +435,14 @@ fn subtract_then_dots(
                     .collect()
             }
         })
-        .reduce(
-            || vec![0f64; nout],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(b) {
-                    *x += y;
-                }
-                a
-            },
-        )
+        .collect::<Vec<_>>()
+        .into_iter()
+        .fold(vec![0f64; nout], |mut a, b| {
+            for (x, y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+            a
+        })
 }
 
 /// Dot product in 8 independent lanes, so the compiler can vectorise it.
@@ -547,7 +550,7 @@ pub fn eigs(l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
         zero_modes: backend.null.count,
         symbolic: Some(backend.llt.symbolic()),
         info: EigenInfo {
-            method: "cpu: shift-invert thick-restart Lanczos on a faer sparse Cholesky factor"
+            method: "cpu: shift-invert thick-restart Lanczos on a faer sparse Cholesky factor, threaded supernodal solves"
                 .into(),
             shift,
             factor_nnz,
