@@ -288,3 +288,40 @@ pub fn exercise_loader(bytes: &[u8], format: crate::mesh::Format) -> Result<usiz
     let cleaned = crate::mesh::clean::clean(&mesh);
     Ok(cleaned.positions.len())
 }
+
+/// The graph Laplacian of a w × h grid (4-neighbour, so w × 1 is a path): degree on the
+/// diagonal, −1 per edge, singular (constants in the kernel). A sparse SPD test matrix once a
+/// shift is added, for the linear-algebra tests.
+pub fn grid_laplacian(w: usize, h: usize) -> crate::linalg::Csr {
+    let n = w * h;
+    let (mut row_ptr, mut col, mut val) = (vec![0u32], Vec::new(), Vec::new());
+    for i in 0..n {
+        let (x, y) = (i % w, i / w);
+        let mut nb = Vec::with_capacity(5);
+        if y > 0 {
+            nb.push(i - w);
+        }
+        if x > 0 {
+            nb.push(i - 1);
+        }
+        nb.push(i);
+        if x + 1 < w {
+            nb.push(i + 1);
+        }
+        if y + 1 < h {
+            nb.push(i + w);
+        }
+        let deg = nb.len() as f64 - 1.0;
+        for j in nb {
+            col.push(j as u32);
+            val.push(if j == i { deg } else { -1.0 });
+        }
+        row_ptr.push(col.len() as u32);
+    }
+    crate::linalg::Csr {
+        n,
+        row_ptr,
+        col,
+        val,
+    }
+}

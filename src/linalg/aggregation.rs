@@ -300,28 +300,7 @@ mod tests {
 
     /// 1-D path graph Laplacian on n vertices.
     fn path(n: usize) -> Csr {
-        let mut row_ptr = vec![0u32];
-        let (mut col, mut val) = (Vec::new(), Vec::new());
-        for i in 0..n {
-            let deg = (i > 0) as usize + (i + 1 < n) as usize;
-            if i > 0 {
-                col.push(i as u32 - 1);
-                val.push(-1.0);
-            }
-            col.push(i as u32);
-            val.push(deg as f64);
-            if i + 1 < n {
-                col.push(i as u32 + 1);
-                val.push(-1.0);
-            }
-            row_ptr.push(col.len() as u32);
-        }
-        Csr {
-            n,
-            row_ptr,
-            col,
-            val,
-        }
+        crate::testing::grid_laplacian(n, 1)
     }
 
     #[test]

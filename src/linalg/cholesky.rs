@@ -174,14 +174,7 @@ impl Cholesky {
                 _ => plan.solve::<4>(&self.values, &mut x),
             }
             let mut cols: Vec<Vec<f64>> = (0..r).map(|_| vec![0f64; n]).collect();
-            let mut blocks: Vec<Vec<&mut [f64]>> =
-                (0..n.div_ceil(ROWS)).map(|_| Vec::new()).collect();
-            for c in cols.iter_mut() {
-                for (blk, ch) in c.chunks_mut(ROWS).enumerate() {
-                    blocks[blk].push(ch);
-                }
-            }
-            blocks
+            super::row_blocks_mut(&mut cols, ROWS)
                 .into_par_iter()
                 .enumerate()
                 .for_each(|(blk, mut chs)| {
@@ -351,39 +344,8 @@ mod tests {
     use crate::linalg::Csr;
     use faer::Mat;
 
-    /// The 5-point Laplacian of a side × side grid (Dirichlet-free, so singular without a shift).
     fn grid(side: usize) -> Csr {
-        let n = side * side;
-        let (mut row_ptr, mut col, mut val) = (vec![0u32], Vec::new(), Vec::new());
-        for i in 0..n {
-            let (x, y) = (i % side, i / side);
-            let mut nb = Vec::new();
-            if y > 0 {
-                nb.push(i - side);
-            }
-            if x > 0 {
-                nb.push(i - 1);
-            }
-            nb.push(i);
-            if x + 1 < side {
-                nb.push(i + 1);
-            }
-            if y + 1 < side {
-                nb.push(i + side);
-            }
-            let deg = nb.len() as f64 - 1.0;
-            for j in nb {
-                col.push(j as u32);
-                val.push(if j == i { deg } else { -1.0 });
-            }
-            row_ptr.push(col.len() as u32);
-        }
-        Csr {
-            n,
-            row_ptr,
-            col,
-            val,
-        }
+        crate::testing::grid_laplacian(side, side)
     }
 
     #[test]

@@ -195,13 +195,7 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
         let n = self.n();
         let (m, p) = (y.nrows(), y.ncols());
         let mut out: Vec<Vec<f64>> = (0..p).map(|_| vec![0f64; n]).collect();
-        let mut blocks: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(ROWS)).map(|_| Vec::new()).collect();
-        for o in out.iter_mut() {
-            for (blk, ch) in o.chunks_mut(ROWS).enumerate() {
-                blocks[blk].push(ch);
-            }
-        }
-        blocks
+        crate::linalg::row_blocks_mut(&mut out, ROWS)
             .into_par_iter()
             .enumerate()
             .for_each(|(blk, mut chs)| {
@@ -347,13 +341,7 @@ fn multi_pass(
     dots: bool,
 ) -> Vec<Vec<f64>> {
     let (nb, nw) = (basis.len(), ws.len());
-    let n = ws.first().map_or(0, Vec::len);
-    let mut blocks: Vec<Vec<&mut [f64]>> = (0..n.div_ceil(ROWS)).map(|_| Vec::new()).collect();
-    for w in ws.iter_mut() {
-        for (blk, ch) in w.chunks_mut(ROWS).enumerate() {
-            blocks[blk].push(ch);
-        }
-    }
+    let blocks = crate::linalg::row_blocks_mut(ws, ROWS);
     // Per w: its nb dots with the basis, then ⟨w, w⟩_M.
     let stride = nb + 1;
     let nout = if dots { nw * stride } else { 0 };
