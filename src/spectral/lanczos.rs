@@ -4,8 +4,8 @@
 //! The driver finds the `k` largest eigenvalues θ of an operator T that is self-adjoint in an
 //! inner product ⟨·,·⟩ supplied by the backend (for the shift-invert eigenproblem,
 //! T = (L + εM)⁻¹M with the M-inner product, so the largest θ are the smallest λ = 1/θ − ε).
-//! Orthogonality is kept by full reorthogonalisation (classical Gram–Schmidt, twice), and its loss
-//! is measured and reported as max |VᵀMV − I|.
+//! Orthogonality is kept by full reorthogonalisation (classical Gram–Schmidt, twice where
+//! needed), and its loss is measured and reported as max |VᵀMV − I|.
 
 use faer::Mat;
 use std::time::Instant;
@@ -51,8 +51,10 @@ pub trait KrylovBackend {
     }
     /// Classical Gram–Schmidt twice for a whole block: `wᵢ ← (I − VVᵀM)² wᵢ` for every `wᵢ`
     /// (against `basis` only, not against each other); returns each `wᵢ`'s summed
-    /// coefficients. A backend may read the basis once per pass for the whole block (the CPU one
-    /// does: three reads of the basis per block instead of three per vector).
+    /// coefficients (of the passes it ran). A backend may read the basis once per pass for the
+    /// whole block, and skip the second pass where it measures that the first left nothing that
+    /// matters (the CPU one does both: two or three reads of the basis per block instead of three
+    /// per vector; the second pass runs where a component above 1e-12 of a vector is left).
     fn orthogonalize_block(
         &mut self,
         basis: &[Self::Vector],

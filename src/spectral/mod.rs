@@ -265,9 +265,6 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
                 d[..nb].iter().fold(0f64, |a, x| a.max(x.abs())) / nrm
             })
             .fold(0f64, f64::max);
-        if std::env::var_os("AUTORIG_TRACE_GS").is_some() {
-            eprintln!("gs level {level:.3e} nb {nb}");
-        }
         if level > SECOND_PASS_LEVEL {
             for d in c2.iter_mut() {
                 d.truncate(nb);
