@@ -214,10 +214,14 @@ impl fmt::Display for SpectrumReport {
             "  time        load {:.3} s, clean {:.3} s, L+M {:.3} s, factor {:.3} s, Lanczos {:.3} s, refine {:.3} s",
             t.load, t.clean, t.operators, t.factor, t.iterate, t.refine
         )?;
-        writeln!(
-            f,
-            "  Lanczos     operator {:.3} s, orthogonalisation {:.3} s, restarts {:.3} s",
-            l.apply_s, l.orthogonalize_s, l.restart_s
-        )
+        if self.solver.factor_nnz > 0 {
+            // CPU path only: a device backend's queued work is timed where it is read back.
+            writeln!(
+                f,
+                "  Lanczos     operator {:.3} s, orthogonalisation {:.3} s, restarts {:.3} s",
+                l.apply_s, l.orthogonalize_s, l.restart_s
+            )?;
+        }
+        Ok(())
     }
 }

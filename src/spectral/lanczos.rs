@@ -122,7 +122,9 @@ pub struct LanczosInfo {
     pub converged: bool,
     /// Largest |⟨vᵢ, vⱼ⟩ − δᵢⱼ| over the returned vectors (loss of orthogonality).
     pub orthogonality_loss: f64,
-    /// Seconds applying the operator (for shift-invert: the Cholesky solves).
+    /// Seconds applying the operator (for shift-invert: the Cholesky solves). A device backend
+    /// only queues its work here; its time shows up where results are read back (the dots), so
+    /// the split between these three is meaningful for the CPU backend only.
     pub apply_s: f64,
     /// Seconds in deflation and Gram–Schmidt.
     pub orthogonalize_s: f64,
