@@ -167,12 +167,7 @@ impl Cholesky {
                         }
                     }
                 });
-            match r {
-                1 => plan.solve::<1>(&self.values, &mut x),
-                2 => plan.solve::<2>(&self.values, &mut x),
-                3 => plan.solve::<3>(&self.values, &mut x),
-                _ => plan.solve::<4>(&self.values, &mut x),
-            }
+            plan.solve_columns(r, &self.values, &mut x);
             let mut cols: Vec<Vec<f64>> = (0..r).map(|_| vec![0f64; n]).collect();
             super::row_blocks_mut(&mut cols, ROWS)
                 .into_par_iter()
@@ -213,12 +208,8 @@ impl Cholesky {
         use faer::reborrow::{Reborrow, ReborrowMut};
         use rayon::prelude::*;
         let n = rhs.nrows();
-        let perm = self.symbolic.inner.perm();
-        let (fwd, inv) = match &perm {
-            Some(p) => {
-                let (f, i) = p.arrays();
-                (Some(f), Some(i))
-            }
+        let (fwd, inv) = match self.permutation() {
+            Some((f, i)) => (Some(f), Some(i)),
             None => (None, None),
         };
         let mut col = 0;
@@ -241,12 +232,7 @@ impl Cholesky {
                         }
                     });
             }
-            match r {
-                1 => plan.solve::<1>(&self.values, &mut x),
-                2 => plan.solve::<2>(&self.values, &mut x),
-                3 => plan.solve::<3>(&self.values, &mut x),
-                _ => plan.solve::<4>(&self.values, &mut x),
-            }
+            plan.solve_columns(r, &self.values, &mut x);
 
             for j in 0..r {
                 let mut dst = rhs.rb_mut().col_mut(col + j);

@@ -241,6 +241,17 @@ impl Plan {
         self.top.iter().map(|&s| size(s)).sum::<f64>() / all.max(1.0)
     }
 
+    /// [`Plan::solve`] for `r` interleaved columns, 1 ≤ r ≤ 4 (the kernels are specialised per r).
+    pub fn solve_columns(&self, r: usize, values: &[f64], x: &mut [f64]) {
+        match r {
+            1 => self.solve::<1>(values, x),
+            2 => self.solve::<2>(values, x),
+            3 => self.solve::<3>(values, x),
+            4 => self.solve::<4>(values, x),
+            _ => panic!("the planned solve takes 1 to 4 columns at a time, not {r}"),
+        }
+    }
+
     /// Solves L Lᵀ x = b in place for the interleaved right-hand sides `x` (row-major n × R)
     /// already in the factor's (permuted) order; `values` are the factor's numeric values.
     pub fn solve<const R: usize>(&self, values: &[f64], x: &mut [f64]) {
