@@ -24,6 +24,8 @@ pub struct BenchParams {
     pub mesh: Option<PathBuf>,
     /// Where refined meshes, outputs and reports go.
     pub work: PathBuf,
+    /// The children's `--proxy N` (0: every vertex rigged as it is).
+    pub proxy: usize,
 }
 
 /// One row: a size on a backend.
@@ -42,6 +44,10 @@ pub struct BenchRow {
     pub load_s: f64,
     /// See `load_s`.
     pub clean_s: f64,
+    /// Simplifying to the proxy (0 without one).
+    pub proxy_s: f64,
+    /// Vertices of the proxy the rig was made on (`None`: every vertex).
+    pub proxy_vertices: Option<usize>,
     /// See `load_s`.
     pub operators_s: f64,
     /// See `load_s`.
@@ -227,6 +233,8 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
                 .arg("--report")
                 .arg(&rep)
                 .arg("--force")
+                .arg("--proxy")
+                .arg(p.proxy.to_string())
                 .status()
                 .map_err(|e| Error::io(exe, &e))?;
             let wall_s = t.elapsed().as_secs_f64();
@@ -296,6 +304,8 @@ fn row_from_report(file: &Path, backend: &str, wall_s: f64, v: &serde_json::Valu
         backend: backend.into(),
         load_s: f(&["timings_s", "load"]),
         clean_s: f(&["timings_s", "clean"]),
+        proxy_s: f(&["timings_s", "proxy"]),
+        proxy_vertices: v["proxy"]["vertices"].as_u64().map(|n| n as usize),
         operators_s: f(&["timings_s", "operators"]),
         eigs_s: f(&["timings_s", "eigs"]),
         skeleton_s: f(&["timings_s", "skeleton"]),
@@ -320,11 +330,11 @@ impl std::fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
-            "| mesh | vertices | backend | load | clean | operators | eigs | skeleton | skin | export | total | peak memory | eigen residual | Lanczos applications | skin solve |"
+            "| mesh | vertices | backend | load | clean | proxy | operators | eigs | skeleton | skin | export | total | peak memory | eigen residual | Lanczos applications | skin solve |"
         )?;
         writeln!(
             f,
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
         )?;
         for r in &self.rows {
             let mem = r
@@ -332,12 +342,16 @@ impl std::fmt::Display for BenchReport {
                 .map_or("—".into(), |b| format!("{:.0} MiB", b as f64 / 1048576.0));
             writeln!(
                 f,
-                "| {} | {} | {} | {:.2} s | {:.2} s | {:.2} s | {:.2} s | {:.2} s | {:.2} s | {:.2} s | **{:.2} s** | {} | {:.1e} | {} | {} (residual {:.1e}) |",
+                "| {} | {} | {} | {:.2} s | {:.2} s | {} | {:.2} s | {:.2} s | {:.2} s | {:.2} s | {:.2} s | **{:.2} s** | {} | {:.1e} | {} | {} (residual {:.1e}) |",
                 r.mesh,
                 r.vertices,
                 r.backend,
                 r.load_s,
                 r.clean_s,
+                match r.proxy_vertices {
+                    Some(n) => format!("{:.2} s ({n} vertices)", r.proxy_s),
+                    None => "—".into(),
+                },
                 r.operators_s,
                 r.eigs_s,
                 r.skeleton_s,

@@ -107,8 +107,14 @@ enum Command {
         /// (the skeleton's own; default with --skeleton).
         #[arg(long, value_enum)]
         names: Option<autorig::export::Names>,
+        /// Meshes of more than twice N cleaned vertices are rigged on a simplified copy of
+        /// about N (eigen-solve, skeleton, bone heat); the weights are interpolated back onto
+        /// every vertex. 0 rigs every vertex as it is.
+        #[arg(long, value_name = "N", default_value_t = autorig::mesh::proxy::DEFAULT_VERTICES)]
+        proxy: usize,
         /// Also write the skinning's linear system (L + D) W = B to this folder as .npy files
-        /// (A_indptr, A_indices, A_data: CSR; B: joints × vertices), for benches/peers.
+        /// (A_indptr, A_indices, A_data: CSR; B: joints × vertices), for benches/peers (the
+        /// proxy's system when there is one: see --proxy).
         #[arg(long, value_name = "DIR")]
         skin_system: Option<PathBuf>,
         /// GPU skinning: conjugate-gradient iterations at most (default 20000); a solve that
@@ -216,6 +222,10 @@ enum Command {
         /// Print the report as JSON
         #[arg(long)]
         json: bool,
+        /// The rigs' --proxy N: meshes of more than 2N vertices are rigged on a simplified copy
+        /// of about N (0: every vertex)
+        #[arg(long, value_name = "N", default_value_t = autorig::mesh::proxy::DEFAULT_VERTICES)]
+        proxy: usize,
     },
 }
 
@@ -509,6 +519,7 @@ fn run(cli: Cli) -> Result<()> {
             skeleton,
             names,
             skin_system,
+            proxy,
             skin_iterations,
             preview,
             weights,
@@ -609,6 +620,8 @@ fn run(cli: Cli) -> Result<()> {
                 },
                 force: *force,
                 skeleton: given,
+                proxy: (*proxy > 0)
+                    .then(|| autorig::mesh::proxy::ProxyParams::with_vertices(*proxy)),
             };
             let backend = backend(&cli)?;
             let mut r = autorig::rig::rig_with_progress(
@@ -709,11 +722,20 @@ fn run(cli: Cli) -> Result<()> {
                     None => "given skeleton".into(),
                 };
                 let checks = match &r.report.skin {
-                    Some(k) => format!(
-                        "{checks}; weights on {} vertices ({} see no bone: nearest-bone heat), solve residual {:.1e}",
-                        k.vertices, k.unseen_vertices + k.zero_vertices, k.relative_residual_max
-                    ),
-                    None => checks,
+                    Some(k) => match k.proxy_vertices {
+                        None => format!(
+                            "{checks}; weights on {} vertices ({} see no bone: nearest-bone heat), solve residual {:.1e}",
+                            k.vertices, k.unseen_vertices + k.zero_vertices, k.relative_residual_max
+                        ),
+                        Some(pv) => format!(
+                            "{checks}; weights on {} vertices, interpolated from a {pv}-vertex proxy ({} of its vertices see no bone: nearest-bone heat), solve residual {:.1e}",
+                            k.vertices, k.unseen_vertices + k.zero_vertices, k.relative_residual_max
+                        ),
+                    },
+                    None => match &r.report.proxy {
+                        Some(x) => format!("{checks}; skeleton from a {}-vertex proxy", x.vertices),
+                        None => checks,
+                    },
                 };
                 let repairs = r.report.clean.repairs();
                 let repairs = if repairs.is_empty() {
@@ -730,6 +752,7 @@ fn run(cli: Cli) -> Result<()> {
                 let stages = [
                     ("load", t.load),
                     ("clean", t.clean),
+                    ("proxy", t.proxy),
                     ("operators", t.operators),
                     ("eigen-solve", t.eigs),
                     ("skeleton", t.skeleton),
@@ -915,6 +938,7 @@ fn run(cli: Cli) -> Result<()> {
             mesh,
             work,
             json,
+            proxy,
         } => {
             let exe = std::env::current_exe()?;
             let report = autorig::bench::run(
@@ -924,6 +948,7 @@ fn run(cli: Cli) -> Result<()> {
                     backend: cli.backend,
                     mesh: mesh.clone(),
                     work: work.clone(),
+                    proxy: *proxy,
                 },
                 !cli.quiet,
             )?;

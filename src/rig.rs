@@ -1,6 +1,7 @@
 //! `autorig rig`: mesh → main body → eigenpairs → GPS → humanoid skeleton.
 
 use crate::error::{Error, Result};
+use crate::mesh::proxy::{self, Proxy, ProxyParams};
 use crate::mesh::Mesh;
 use crate::skeleton::humanoid::{self, HumanoidParams, HumanoidReport};
 use crate::skeleton::Skeleton;
@@ -21,7 +22,7 @@ pub enum Method {
 }
 
 /// Parameters of [`rig`].
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct RigParams {
     /// Joint placement method.
     pub method: Method,
@@ -32,6 +33,21 @@ pub struct RigParams {
     /// A given skeleton (`--skeleton FILE`: joints in the mesh's space) used instead of
     /// extracting one; the string names its source for the report.
     pub skeleton: Option<(Skeleton, String)>,
+    /// Rig a simplified copy of a large mesh and carry the results back
+    /// ([`crate::mesh::proxy`]); `None` rigs every vertex as it is.
+    pub proxy: Option<ProxyParams>,
+}
+
+impl Default for RigParams {
+    fn default() -> Self {
+        RigParams {
+            method: Method::default(),
+            humanoid: HumanoidParams::default(),
+            force: false,
+            skeleton: None,
+            proxy: Some(ProxyParams::default()),
+        }
+    }
 }
 
 /// What `autorig rig --report` writes.
@@ -41,7 +57,8 @@ pub struct RigReport {
     pub path: String,
     /// Skeleton method.
     pub method: String,
-    /// Vertices of the main body rigged, and of the whole cleaned mesh.
+    /// Vertices of the main body rigged (the proxy's when there is one), and of the whole
+    /// cleaned mesh.
     pub body_vertices: usize,
     /// All cleaned vertices.
     pub vertices: usize,
@@ -60,6 +77,8 @@ pub struct RigReport {
     pub peak_memory_bytes: Option<u64>,
     /// What cleaning found and repaired (welds, dropped faces, reversed windings, components).
     pub clean: crate::mesh::clean::CleanReport,
+    /// The simplified copy the rig was made on, when the mesh was large enough for one.
+    pub proxy: Option<crate::mesh::proxy::ProxyReport>,
 }
 
 /// Seconds per step of [`rig`] (and, filled in by the CLI, of loading and export).
@@ -69,6 +88,8 @@ pub struct RigTimings {
     pub load: f64,
     /// Cleaning and main-body extraction.
     pub clean: f64,
+    /// Simplifying a large mesh to its proxy (0 when there is none).
+    pub proxy: f64,
     /// L and M.
     pub operators: f64,
     /// Eigen-solve.
@@ -89,12 +110,15 @@ pub struct Rigged {
     pub skeleton: Skeleton,
     /// Figures and checks.
     pub report: RigReport,
-    /// The main body's stage-1 segment per vertex (for previews and tests).
+    /// The main body's stage-1 segment per vertex (for previews and tests; with a proxy, each
+    /// vertex takes its seed's segment, [`Proxy::labels`]; `u32::MAX` where it has none).
     pub segment: Vec<u32>,
     /// The whole cleaned mesh (what the export writes; the main body is its component 0).
     pub cleaned: crate::mesh::clean::Cleaned,
+    /// The simplified copy the skeleton was made on and [`skin`] weights, if any.
+    pub proxy: Option<Proxy>,
     /// The eigensolver's Cholesky analysis of the main body's L, which [`skin`] reuses when
-    /// the body is the whole mesh (the same pattern).
+    /// the body is the whole mesh it weights (the same pattern).
     pub symbolic: Option<crate::linalg::cholesky::Symbolic>,
 }
 
@@ -131,40 +155,87 @@ pub fn rig_with_progress(
     gpu: Option<&crate::gpu::GpuContext>,
     progress: &dyn Progress,
 ) -> Result<Rigged> {
-    progress.stage("cleaning, main body, L and M");
-    let body = crate::spectrum::main_body(path, mesh)?;
+    progress.stage("cleaning");
+    let t = Instant::now();
+    let cleaned = crate::spectrum::clean_checked(path, mesh)?;
+    let clean_s = t.elapsed().as_secs_f64();
+    let proxy = p.proxy.as_ref().and_then(|pp| {
+        progress.stage(&format!(
+            "simplifying {} vertices to about {}",
+            cleaned.positions.len(),
+            pp.vertices
+        ));
+        proxy::build(&cleaned, pp)
+    });
+    let proxy_s = proxy.as_ref().map_or(0.0, |x| x.report.seconds);
+    progress.stage("main body, L and M");
+    let t = Instant::now();
+    let work = proxy.as_ref().map_or(&cleaned, |x| &x.cleaned);
+    let body = crate::spectrum::component(work, 0);
+    let (laplacian, mass, _) =
+        crate::geometry::laplacian::laplacian_and_mass(&body.positions, &body.triangles);
+    let operators_s = t.elapsed().as_secs_f64();
+    let report = |method: String, humanoid, ncv, eigen, timings_s: RigTimings| RigReport {
+        path: path.display().to_string(),
+        method,
+        body_vertices: body.positions.len(),
+        vertices: cleaned.positions.len(),
+        humanoid,
+        ncv,
+        skin: None,
+        eigen,
+        timings_s: RigTimings {
+            clean: clean_s,
+            proxy: proxy_s,
+            operators: operators_s,
+            ..timings_s
+        },
+        peak_memory_bytes: None,
+        clean: cleaned.report.clone(),
+        proxy: proxy.as_ref().map(|x| x.report.clone()),
+    };
+    // The stage-1 segments of the full main body, from the rigged body's.
+    let full_segments = |segment: &[u32]| -> Vec<u32> {
+        match &proxy {
+            None => segment.to_vec(),
+            Some(x) => {
+                let mut of_work = vec![u32::MAX; work.positions.len()];
+                for (i, &v) in body.vertices.iter().enumerate() {
+                    of_work[v as usize] = segment[i];
+                }
+                let all = x.labels(&of_work, u32::MAX);
+                (0..cleaned.positions.len())
+                    .filter(|&v| cleaned.component[v] == 0)
+                    .map(|v| all[v])
+                    .collect()
+            }
+        }
+    };
     if let Some((skeleton, source)) = &p.skeleton {
+        let report = report(
+            format!("given skeleton ({source})"),
+            None,
+            None,
+            None,
+            RigTimings::default(),
+        );
+        let segment = full_segments(&vec![0; body.positions.len()]);
         return Ok(Rigged {
             skeleton: skeleton.clone(),
-            report: RigReport {
-                path: path.display().to_string(),
-                method: format!("given skeleton ({source})"),
-                body_vertices: body.body.positions.len(),
-                vertices: body.cleaned.positions.len(),
-                humanoid: None,
-                ncv: None,
-                skin: None,
-                eigen: None,
-                timings_s: RigTimings {
-                    clean: body.clean_s,
-                    operators: body.operators_s,
-                    ..Default::default()
-                },
-                peak_memory_bytes: None,
-                clean: body.cleaned.report.clone(),
-            },
-            segment: vec![0; body.body.positions.len()],
-            cleaned: body.cleaned,
+            report,
+            segment,
+            cleaned,
+            proxy,
             symbolic: None,
         });
     }
-    if body.body.positions.len() < MIN_BODY_VERTICES {
+    if body.positions.len() < MIN_BODY_VERTICES {
         return Err(Error::InvalidMesh {
             path: path.to_path_buf(),
             message: format!(
                 "the main body has {} vertices: too small to rig (at least {MIN_BODY_VERTICES} \
                  are needed to place {} joints)",
-                body.body.positions.len(),
+                body.positions.len(),
                 crate::skeleton::ncv_method::JOINTS
             ),
         });
@@ -172,48 +243,40 @@ pub fn rig_with_progress(
     if p.method == Method::Ncv {
         progress.stage("NCV joints");
         let t = Instant::now();
-        let (skeleton, ncv) = crate::skeleton::ncv_method::rig(
-            &body.body.positions,
-            &body.body.triangles,
-            &body.laplacian,
+        let (skeleton, ncv) =
+            crate::skeleton::ncv_method::rig(&body.positions, &body.triangles, &laplacian);
+        let report = report(
+            format!(
+                "ncv ({} joints, k-means on vertices above the mean NCV)",
+                crate::skeleton::ncv_method::JOINTS
+            ),
+            None,
+            Some(ncv),
+            None,
+            RigTimings {
+                skeleton: t.elapsed().as_secs_f64(),
+                ..Default::default()
+            },
         );
+        let segment = full_segments(&vec![0; body.positions.len()]);
         return Ok(Rigged {
             skeleton,
-            report: RigReport {
-                path: path.display().to_string(),
-                method: format!(
-                    "ncv ({} joints, k-means on vertices above the mean NCV)",
-                    crate::skeleton::ncv_method::JOINTS
-                ),
-                body_vertices: body.body.positions.len(),
-                vertices: body.cleaned.positions.len(),
-                humanoid: None,
-                ncv: Some(ncv),
-                skin: None,
-                eigen: None,
-                timings_s: RigTimings {
-                    clean: body.clean_s,
-                    operators: body.operators_s,
-                    skeleton: t.elapsed().as_secs_f64(),
-                    ..Default::default()
-                },
-                peak_memory_bytes: None,
-                clean: body.cleaned.report.clone(),
-            },
-            segment: vec![0; body.body.positions.len()],
-            cleaned: body.cleaned,
+            report,
+            segment,
+            cleaned,
+            proxy,
             symbolic: None,
         });
     }
     let d = p.humanoid.d.max(1);
     progress.stage(&format!(
         "eigen-solve ({d} pairs, {} vertices)",
-        body.body.positions.len()
+        body.positions.len()
     ));
     let t = Instant::now();
     let e = eigs(
-        &body.laplacian,
-        &body.mass,
+        &laplacian,
+        &mass,
         &EigenParams {
             k: d,
             ..Default::default()
@@ -232,8 +295,8 @@ pub fn rig_with_progress(
     };
     progress.stage("segmentation and joints");
     let h = humanoid::rig(
-        &body.body.positions,
-        &body.body.triangles,
+        &body.positions,
+        &body.triangles,
         &g,
         d,
         declared_up,
@@ -251,33 +314,28 @@ pub fn rig_with_progress(
             ),
         });
     }
+    let report = report(
+        format!(
+            "gps (d = {d}, hierarchical seeded k-means on {})",
+            gpu.filter(|g| g.healthy())
+                .map_or("the CPU".to_string(), |g| g.info.name.clone())
+        ),
+        Some(h.report),
+        None,
+        Some(e.info.clone()),
+        RigTimings {
+            eigs: eigs_s,
+            skeleton: skeleton_s,
+            ..Default::default()
+        },
+    );
+    let segment = full_segments(&h.segment);
     Ok(Rigged {
         skeleton: h.skeleton,
-        report: RigReport {
-            path: path.display().to_string(),
-            method: format!(
-                "gps (d = {d}, hierarchical seeded k-means on {})",
-                gpu.filter(|g| g.healthy())
-                    .map_or("the CPU".to_string(), |g| g.info.name.clone())
-            ),
-            body_vertices: body.body.positions.len(),
-            vertices: body.cleaned.positions.len(),
-            humanoid: Some(h.report),
-            ncv: None,
-            skin: None,
-            eigen: Some(e.info.clone()),
-            timings_s: RigTimings {
-                clean: body.clean_s,
-                operators: body.operators_s,
-                eigs: eigs_s,
-                skeleton: skeleton_s,
-                ..Default::default()
-            },
-            peak_memory_bytes: None,
-            clean: body.cleaned.report.clone(),
-        },
-        segment: h.segment,
-        cleaned: body.cleaned,
+        report,
+        segment,
+        cleaned,
+        proxy,
         symbolic: e.symbolic,
     })
 }
@@ -298,7 +356,7 @@ pub fn skin(
     gpu: Option<&crate::gpu::GpuContext>,
 ) -> Result<crate::skin::Skinning> {
     let t = Instant::now();
-    let c = &r.cleaned;
+    let c = r.proxy.as_ref().map_or(&r.cleaned, |x| &x.cleaned);
     let (l, mass, _) = crate::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
     let mesh = crate::skin::SkinMesh {
         positions: &c.positions,
@@ -308,7 +366,14 @@ pub fn skin(
         component: &c.component,
         symbolic: r.symbolic.as_ref(),
     };
-    let s = crate::skin::bone_heat(&mesh, &r.skeleton, p, gpu)?;
+    let mut s = crate::skin::bone_heat(&mesh, &r.skeleton, p, gpu)?;
+    if let Some(x) = &r.proxy {
+        let t = Instant::now();
+        s.weights = x.weights(&r.cleaned, &s.weights, p.max_influences);
+        s.report.proxy_vertices = Some(s.report.vertices);
+        s.report.vertices = s.weights.len();
+        s.report.timings_s.transfer = t.elapsed().as_secs_f64();
+    }
     r.report.timings_s.skin = t.elapsed().as_secs_f64();
     r.report.skin = Some(s.report.clone());
     Ok(s)

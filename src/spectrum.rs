@@ -65,13 +65,7 @@ pub struct MainBody {
 /// Fails with a message naming `path` when cleaning leaves no faces.
 pub fn main_body(path: &Path, mesh: &Mesh) -> Result<MainBody> {
     let t = Instant::now();
-    let cleaned = crate::mesh::clean::clean(mesh);
-    if cleaned.triangles.is_empty() {
-        return Err(Error::InvalidMesh {
-            path: path.to_path_buf(),
-            message: "no faces left after dropping degenerate ones".into(),
-        });
-    }
+    let cleaned = clean_checked(path, mesh)?;
     let body = component(&cleaned, 0);
     let clean_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
@@ -84,6 +78,19 @@ pub fn main_body(path: &Path, mesh: &Mesh) -> Result<MainBody> {
         clean_s,
         operators_s: t.elapsed().as_secs_f64(),
     })
+}
+
+/// Cleans `mesh` (read from `path`); fails with a message naming `path` when cleaning leaves no
+/// faces.
+pub fn clean_checked(path: &Path, mesh: &Mesh) -> Result<Cleaned> {
+    let cleaned = crate::mesh::clean::clean(mesh);
+    if cleaned.triangles.is_empty() {
+        return Err(Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: "no faces left after dropping degenerate ones".into(),
+        });
+    }
+    Ok(cleaned)
 }
 
 /// What `autorig spectrum` reports (its `--json` output).

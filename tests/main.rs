@@ -9,6 +9,7 @@ mod motion;
 mod operators;
 mod poses;
 mod preview;
+mod proxy;
 mod robustness;
 mod shaders;
 mod skeleton;

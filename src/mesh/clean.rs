@@ -99,10 +99,13 @@ impl Topology {
     /// Counts the topology of `n` vertices and #F × 3 `triangles` (edges from a vertex to itself
     /// are ignored; unreferenced vertices are not components).
     pub fn of(n: usize, triangles: &[[u32; 3]]) -> Topology {
-        let sorted = sorted_edges(triangles);
-        let (edges, boundary_edges, non_manifold_edges) = count_runs(&sorted);
-        let edge_components = edge_components_of(triangles.len(), &sorted);
-        drop(sorted);
+        Topology::of_sorted(n, triangles, &sorted_edges(triangles))
+    }
+
+    /// [`Topology::of`] given the triangles' [`sorted_edges`].
+    fn of_sorted(n: usize, triangles: &[[u32; 3]], sorted: &[(u64, u32)]) -> Topology {
+        let (edges, boundary_edges, non_manifold_edges) = count_runs(sorted);
+        let edge_components = edge_components_of(triangles.len(), sorted);
         let (component, sizes) = components(n, triangles);
         let mut used = vec![false; n];
         for t in triangles {
@@ -155,7 +158,8 @@ pub struct Cleaned {
 /// Cleans `mesh` (see the module docs for what that means).
 pub fn clean(mesh: &Mesh) -> Cleaned {
     let nv_in = mesh.positions.len();
-    let before = Topology::of(nv_in, &mesh.triangles);
+    let mut before_edges = sorted_edges(&mesh.triangles);
+    let before = Topology::of_sorted(nv_in, &mesh.triangles, &before_edges);
     // Weld by exact position.
     let mut first: HashMap<[u32; 3], u32> =
         HashMap::with_capacity_and_hasher(nv_in, Default::default());
@@ -232,16 +236,26 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         *t = t.map(|i| new_index[i as usize]);
     }
     let raw_to_clean = weld_of.iter().map(|&w| new_index[w as usize]).collect();
-    let o = orient(&positions, &mut triangles);
+    // Cleaning that changed nothing leaves the triangles as loaded: orient from their sorted
+    // edges instead of sorting them again.
+    let unchanged = report.welded == 0
+        && report.degenerate_faces == 0
+        && report.duplicate_faces == 0
+        && report.unreferenced_vertices == 0;
+    if !unchanged {
+        before_edges = Vec::new();
+    }
+    let half = if unchanged {
+        directed(&triangles, before_edges)
+    } else {
+        half_edges(&triangles)
+    };
+    let o = orient_half_edges(&positions, &mut triangles, half);
     report.reoriented_faces = o.reoriented;
     report.inverted_patches = o.inverted_patches;
     report.orientation_conflicts = o.conflicts;
 
     // Cleaning that changed nothing leaves the topology as it was.
-    let unchanged = report.welded == 0
-        && report.degenerate_faces == 0
-        && report.duplicate_faces == 0
-        && report.unreferenced_vertices == 0;
     report.after = if unchanged {
         report.before.clone()
     } else {
@@ -255,6 +269,73 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         triangles,
         raw_to_clean,
         origins,
+        triangle_source,
+        component,
+        report,
+    }
+}
+
+/// A simplification of a cleaned mesh, as a [`Cleaned`] (`origins`: per vertex of
+/// `positions`): vertices are distinct and faces consistently wound already, so only faces that
+/// became degenerate or duplicate are dropped (then unreferenced vertices) and components
+/// found; nothing is welded or re-wound, and the report's topology is left empty. The maps are
+/// to the given lists.
+pub fn simplified(
+    positions: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    origins: Vec<VertexOrigin>,
+) -> Cleaned {
+    let nv_in = positions.len();
+    let mut report = CleanReport {
+        vertices_in: nv_in,
+        triangles_in: triangles.len(),
+        ..Default::default()
+    };
+    let mut seen: HashMap<[u32; 3], ()> =
+        HashMap::with_capacity_and_hasher(triangles.len(), Default::default());
+    let mut kept = Vec::with_capacity(triangles.len());
+    let mut triangle_source = Vec::with_capacity(triangles.len());
+    for (f, &t) in triangles.iter().enumerate() {
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || zero_area(&positions, t) {
+            report.degenerate_faces += 1;
+            continue;
+        }
+        let mut key = t;
+        key.sort_unstable();
+        if seen.insert(key, ()).is_some() {
+            report.duplicate_faces += 1;
+            continue;
+        }
+        kept.push(t);
+        triangle_source.push(f as u32);
+    }
+    let mut new_index = vec![u32::MAX; nv_in];
+    for t in &kept {
+        for &i in t {
+            new_index[i as usize] = 0;
+        }
+    }
+    let mut out_positions = Vec::with_capacity(nv_in);
+    let mut out_origins = Vec::with_capacity(nv_in);
+    for (v, slot) in new_index.iter_mut().enumerate() {
+        if *slot == 0 {
+            *slot = out_positions.len() as u32;
+            out_positions.push(positions[v]);
+            out_origins.push(origins[v]);
+        }
+    }
+    report.unreferenced_vertices = nv_in - out_positions.len();
+    for t in &mut kept {
+        *t = t.map(|i| new_index[i as usize]);
+    }
+    let (component, _) = components(out_positions.len(), &kept);
+    report.vertices = out_positions.len();
+    report.triangles = kept.len();
+    Cleaned {
+        positions: out_positions,
+        triangles: kept,
+        raw_to_clean: new_index,
+        origins: out_origins,
         triangle_source,
         component,
         report,
@@ -277,8 +358,12 @@ pub struct Orientation {
 /// opposite directions; a closed patch enclosing a volume with negative signed volume is
 /// reversed, an open or flat one keeps its majority winding.
 pub fn orient(positions: &[[f32; 3]], triangles: &mut [[u32; 3]]) -> Orientation {
-    let nf = triangles.len();
-    // Half-edges keyed by their undirected edge; `forward` when they run low → high index.
+    let half = half_edges(triangles);
+    orient_half_edges(positions, triangles, half)
+}
+
+/// Half-edges keyed by their undirected edge, sorted; `forward` when they run low → high index.
+fn half_edges(triangles: &[[u32; 3]]) -> Vec<(u64, u32, bool)> {
     let mut half: Vec<(u64, u32, bool)> = triangles
         .par_iter()
         .enumerate()
@@ -291,6 +376,30 @@ pub fn orient(positions: &[[f32; 3]], triangles: &mut [[u32; 3]]) -> Orientation
         })
         .collect();
     half.par_sort_unstable();
+    half
+}
+
+/// [`half_edges`] from the [`sorted_edges`] of the same triangles (none degenerate): the same
+/// list, without sorting again.
+fn directed(triangles: &[[u32; 3]], sorted: Vec<(u64, u32)>) -> Vec<(u64, u32, bool)> {
+    sorted
+        .into_par_iter()
+        .map(|(key, f)| {
+            let (lo, hi) = ((key >> 32) as u32, key as u32);
+            let t = triangles[f as usize];
+            let forward = (0..3).any(|k| t[k] == lo && t[(k + 1) % 3] == hi);
+            (key, f, forward)
+        })
+        .collect()
+}
+
+/// [`orient`] given the triangles' [`half_edges`].
+fn orient_half_edges(
+    positions: &[[f32; 3]],
+    triangles: &mut [[u32; 3]],
+    half: Vec<(u64, u32, bool)>,
+) -> Orientation {
+    let nf = triangles.len();
     // Face adjacency across manifold edges: (neighbour, same direction ⇒ flip parity differs).
     let mut degree = vec![0u32; nf + 1];
     let mut open = vec![false; nf];

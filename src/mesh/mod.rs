@@ -15,6 +15,7 @@ pub mod clean;
 pub(crate) mod gltf_load;
 mod obj;
 mod ply;
+pub mod proxy;
 mod stl;
 
 use crate::error::{Error, Result};

@@ -146,6 +146,9 @@ pub struct SkinReport {
     pub segments: usize,
     /// Vertices weighted.
     pub vertices: usize,
+    /// Vertices of the proxy the weights were solved on, when they were carried from one
+    /// ([`crate::mesh::proxy`]); `None` when solved on every vertex.
+    pub proxy_vertices: Option<usize>,
     /// Connected components of the mesh.
     pub components: usize,
     /// Fallback vertices: they see no bone and take the nearest bone's heat instead.
@@ -186,6 +189,8 @@ pub struct SkinTimings {
     pub solve: f64,
     /// Truncation and renormalisation.
     pub finish: f64,
+    /// Interpolating a proxy's weights onto the full mesh (0 without a proxy).
+    pub transfer: f64,
 }
 
 /// Per-vertex weights: up to `max_influences` (joint, weight) pairs, weights descending,
@@ -576,6 +581,7 @@ pub fn bone_heat(
             joints: nj,
             segments: segs.len(),
             vertices: n,
+            proxy_vertices: None,
             components: ncomp,
             unseen_vertices,
             unseen_components,
@@ -593,13 +599,14 @@ pub fn bone_heat(
                 factor: factor_s,
                 solve: solve_s,
                 finish: finish_s,
+                transfer: 0.0,
             },
         },
     })
 }
 
 /// f32 weights summing to 1 in f32 arithmetic (the largest absorbs the rounding).
-fn normalised(list: &[(u32, f64)]) -> Vec<(u32, f32)> {
+pub(crate) fn normalised(list: &[(u32, f64)]) -> Vec<(u32, f32)> {
     let sum: f64 = list.iter().map(|x| x.1).sum();
     let mut out: Vec<(u32, f32)> = list.iter().map(|&(j, x)| (j, (x / sum) as f32)).collect();
     let rest: f32 = out[1..].iter().map(|x| x.1).sum();

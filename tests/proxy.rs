@@ -1,0 +1,133 @@
+//! The working proxy (issue 6): a large mesh rigged on a simplified copy keeps the full rig's
+//! joints and weights closely, every full vertex gets weights, a kept vertex gets its proxy
+//! vertex's weights exactly, and small meshes or `proxy: None` are rigged as they are.
+
+use crate::support::{data, report};
+use autorig::mesh::proxy::ProxyParams;
+use autorig::rig::{rig, skin, RigParams};
+use autorig::skin::SkinParams;
+use autorig::Mesh;
+
+fn bbox_diag(p: &[[f32; 3]]) -> f32 {
+    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+    for q in p {
+        for k in 0..3 {
+            lo[k] = lo[k].min(q[k]);
+            hi[k] = hi[k].max(q[k]);
+        }
+    }
+    (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt()
+}
+
+#[test]
+fn a_proxy_rig_stays_close_to_the_full_rig() {
+    let path = data("makehuman-base.obj");
+    let mesh = Mesh::load(&path).unwrap();
+    let mut full = rig(
+        &path,
+        &mesh,
+        &RigParams {
+            proxy: None,
+            ..Default::default()
+        },
+        None,
+    )
+    .unwrap();
+    assert!(full.proxy.is_none() && full.report.proxy.is_none());
+    let mut small = rig(
+        &path,
+        &mesh,
+        &RigParams {
+            proxy: Some(ProxyParams::with_vertices(8000)),
+            ..Default::default()
+        },
+        None,
+    )
+    .unwrap();
+    let pr = small
+        .report
+        .proxy
+        .clone()
+        .expect("19k vertices > 2 x 8000: a proxy");
+    assert!(
+        (7000..=9500).contains(&pr.vertices),
+        "proxy of {} vertices",
+        pr.vertices
+    );
+    assert_eq!(pr.full_vertices, full.cleaned.positions.len());
+    // The body's 154 components include eyelashes and teeth of a few vertices each, some of
+    // which the simplification removes: their vertices take the nearest proxy vertex's weights.
+    assert!(
+        pr.unseeded_vertices * 100 <= pr.full_vertices,
+        "{} unseeded",
+        pr.unseeded_vertices
+    );
+    assert_eq!(small.segment.len(), full.segment.len());
+    let diag = bbox_diag(&full.cleaned.positions);
+    let mut worst = 0f32;
+    for (a, b) in full.skeleton.joints.iter().zip(&small.skeleton.joints) {
+        assert_eq!(a.name, b.name);
+        let d = (0..3)
+            .map(|k| (a.position[k] - b.position[k]).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        worst = worst.max(d / diag);
+    }
+    let p = SkinParams::default();
+    let wf = skin(&mut full, &p, None).unwrap().weights;
+    let s = skin(&mut small, &p, None).unwrap();
+    let ws = s.weights;
+    assert_eq!(ws.len(), wf.len());
+    assert_eq!(s.report.proxy_vertices, Some(pr.vertices));
+    let nj = full.skeleton.joints.len();
+    let dense = |l: &[(u32, f32)]| {
+        let mut d = vec![0f64; nj];
+        for &(j, w) in l {
+            d[j as usize] += f64::from(w);
+        }
+        d
+    };
+    let mut l1 = 0f64;
+    for (v, (a, b)) in wf.iter().zip(&ws).enumerate() {
+        let sum: f64 = b.iter().map(|e| f64::from(e.1)).sum();
+        assert!((sum - 1.0).abs() <= 1e-6, "vertex {v}: {b:?}");
+        assert!(!b.is_empty() && b.len() <= p.max_influences);
+        assert!(b.windows(2).all(|w| w[0].1 >= w[1].1), "vertex {v}: {b:?}");
+        let (da, db) = (dense(a), dense(b));
+        l1 += da.iter().zip(&db).map(|(x, y)| (x - y).abs()).sum::<f64>();
+    }
+    l1 /= wf.len() as f64;
+    report(&format!(
+        "proxy: MakeHuman body {} -> {} vertices ({} in removed components; error {:.1e}, {:.2} s); joints within {worst:.4} of the diagonal of the full rig's; weights L1 {l1:.4} per vertex",
+        pr.full_vertices, pr.vertices, pr.unseeded_vertices, pr.relative_error, pr.seconds
+    ));
+    assert!(worst <= 0.02, "a joint moved {worst} of the diagonal");
+    assert!(l1 <= 0.1, "weights L1 {l1} per vertex from the full rig's");
+}
+
+#[test]
+fn a_kept_vertex_gets_its_proxy_vertex_weights() {
+    let path = data("makehuman-base.obj");
+    let mesh = Mesh::load(&path).unwrap();
+    let cleaned = autorig::mesh::clean::clean(&mesh);
+    let px = autorig::mesh::proxy::build(&cleaned, &ProxyParams::with_vertices(4000)).unwrap();
+    // Weights that name each proxy vertex by itself: a kept vertex must get exactly its own.
+    let own: autorig::skin::VertexWeights = (0..px.cleaned.positions.len() as u32)
+        .map(|v| vec![(v, 1.0)])
+        .collect();
+    let w = px.weights(&cleaned, &own, 4);
+    // Proxy vertex k is the full vertex at the same position (cleaned positions are distinct).
+    let at: std::collections::HashMap<[u32; 3], usize> = cleaned
+        .positions
+        .iter()
+        .enumerate()
+        .map(|(v, p)| (p.map(f32::to_bits), v))
+        .collect();
+    for (k, p) in px.cleaned.positions.iter().enumerate() {
+        let v = at[&p.map(f32::to_bits)];
+        assert_eq!(px.seed[v], k as u32, "kept vertex {v}");
+        assert_eq!(w[v], vec![(k as u32, 1.0)], "kept vertex {v}");
+    }
+    // Below the threshold there is no proxy.
+    assert!(autorig::mesh::proxy::build(&cleaned, &ProxyParams::with_vertices(10_000)).is_none());
+}
