@@ -6,9 +6,12 @@ Usage: pipeline.py AUTORIG_BINARY MESH.ply [MESH.ply ...]
 For each mesh (binary PLY as `autorig refine` writes it), in one run:
 
 1. autorig: `--backend cpu rig MESH -o X.glb --report R.json --force`; its stage times are the
-   report's `timings_s` (load, clean, operators, eigs, skeleton, skin, export, total) and
-   `skin.timings_s`. A second run with `-o SKEL.json` (untimed) writes the skeleton that the
-   Python pipeline and Blender then skin, so all three skin the same bones.
+   report's `timings_s` (load, clean, proxy, operators, eigs, skeleton, skin, export, total) and
+   `skin.timings_s`. By default a mesh of more than 50 000 vertices is rigged on a simplified
+   copy of about 25 000 (`--proxy`); the same command with `--proxy 0` (every vertex, as the
+   Python pipeline does) is timed too and printed below the table. A run with `-o SKEL.json`
+   (untimed) writes the default rig's skeleton, which the Python pipeline and Blender then skin,
+   so all of them skin the same bones.
 2. Python, in this process, each stage timed with time.perf_counter: the PLY read with numpy
    (no weld: the PLY is already clean); igl.cotmatrix + igl.massmatrix(BARYCENTRIC), L = -cot;
    SciPy eigsh(L, k = 9, M, sigma = -1e-6 / area, which = 'LM', tol = 1e-10) in its default
@@ -62,11 +65,14 @@ BLENDER_TIMEOUT = float(os.environ.get("BLENDER_TIMEOUT", "1800"))
 
 def ours(binary, mesh, d):
     rep = os.path.join(d, "report.json")
+    full = os.path.join(d, "report-full.json")
     skel = os.path.join(d, "skeleton.json")
     subprocess.run([binary, "--backend", "cpu", "-q", "rig", mesh, "-o", os.path.join(d, "rig.glb"),
                     "--report", rep, "--force"], check=True)
+    subprocess.run([binary, "--backend", "cpu", "-q", "rig", mesh, "-o", os.path.join(d, "full.glb"),
+                    "--report", full, "--force", "--proxy", "0"], check=True)
     subprocess.run([binary, "--backend", "cpu", "-q", "rig", mesh, "-o", skel, "--force"], check=True)
-    return json.load(open(rep)), skel
+    return json.load(open(rep)), json.load(open(full)), skel
 
 
 def bone_segments(joints, V, F):
@@ -199,6 +205,14 @@ def fmt(x):
     return "—" if x is None or x != x else f"{x:.3f} s"
 
 
+def proxy_label(rep):
+    p = rep.get("proxy")
+    if not p:
+        return "proxy (none: every vertex rigged)"
+    return (f"proxy (simplified to {p['vertices']} vertices; eigs, skeleton and skin run there, "
+            f"weights interpolated back)")
+
+
 def ratio(a, b):
     return "—" if a is None or b is None or a != a or b != b or b <= 0 else f"{a / b:.1f}×"
 
@@ -217,7 +231,7 @@ def main():
           "them) and no glTF written -- the comparison favours Python.")
     for mesh in meshes:
         with tempfile.TemporaryDirectory() as d:
-            rep, skel = ours(binary, mesh, d)
+            rep, full, skel = ours(binary, mesh, d)
             joints = json.load(open(skel))["joints"]
             py, py_skin, info = python_pipeline(mesh, joints)
             b = blender(bl, mesh, joints, d) if bl else {"status": "no blender", "seconds": float("nan")}
@@ -230,6 +244,7 @@ def main():
         rows = [
             ("load", o["load"], py["load"]),
             ("clean (weld, components)", o["clean"], None),
+            (proxy_label(rep), o.get("proxy", 0.0), None),
             ("operators (L, M)", o["operators"], py["operators"]),
             (f"eigs ({K} pairs; Python: eigsh SuperLU shift-invert)", o["eigs"], py["eigs"]),
             ("skeleton (Python: GPS + hierarchical KMeans only)", o["skeleton"], py["segmentation"]),
@@ -244,9 +259,15 @@ def main():
         for label, a, p in rows:
             print(f"| {label} | {fmt(a)} | {fmt(p)} | {ratio(p, a)} |")
         print(f"\nEnd to end: Python pipeline / autorig = **{ratio(py['total'], o['total'])}**.\n")
+        of = full["timings_s"]
+        print(f"autorig `--proxy 0` (every vertex, as the Python pipeline): total {fmt(of['total'])} "
+              f"(eigs {fmt(of['eigs'])}, skeleton {fmt(of['skeleton'])}, skin {fmt(of['skin'])}); "
+              f"Python / autorig = **{ratio(py['total'], of['total'])}**; "
+              f"Blender / autorig skin = {ratio(b['seconds'], of['skin'])}.\n")
         print("| skinning on autorig's skeleton | seconds | / autorig skin |")
         print("|---|---|---|")
-        print(f"| autorig skin stage (heat with visibility + factor + solve + finish) | {fmt(o['skin'])} | 1.0× |")
+        print(f"| autorig skin stage (heat with visibility + factor + solve + finish"
+              f"{' on the proxy + interpolation' if rep.get('proxy') else ''}) | {fmt(o['skin'])} | 1.0× |")
         print(f"| Python: heat (no visibility) + CHOLMOD factor + solve + top {INFLUENCES} | "
               f"{fmt(py['skin'])} | {ratio(py['skin'], o['skin'])} |")
         extra = f"; {b['unweighted']} vertices without weights" if "unweighted" in b else ""
