@@ -253,6 +253,7 @@ def main():
             ("&nbsp;&nbsp;factor (Python: CHOLMOD)", os_["factor"], py_skin["factor"]),
             ("&nbsp;&nbsp;solve (all joints)", os_["solve"], py_skin["solve"]),
             (f"&nbsp;&nbsp;finish (top {INFLUENCES}, renormalise)", os_["finish"], py_skin["finish"]),
+            ("&nbsp;&nbsp;interpolation onto every vertex (autorig's proxy)", os_.get("transfer", 0.0), None),
             ("export glTF (Python: none)", o["export"], None),
             ("**total**", o["total"], py["total"]),
         ]

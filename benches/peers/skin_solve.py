@@ -3,8 +3,8 @@ linear system, (L + D) W = B with one column per joint.
 
 Usage: skin_solve.py AUTORIG_BINARY MESH [MESH ...]
 
-autorig rigs each mesh (`--backend cpu rig MESH -o X.glb --force --skin-system DIR`), which writes
-the system it solved; its time is the report's factor + solve seconds (the heat and visibility
+autorig rigs each mesh (`--backend cpu rig MESH -o X.glb --force --skin-system DIR --proxy 0`:
+every vertex, no simplified copy), which writes the system it solved; its time is the report's factor + solve seconds (the heat and visibility
 step, which the Python pipeline would also need, is not counted on either side). SciPy: CHOLMOD
 (scikit-sparse) factorisation + one solve with all columns, and SciPy's default sparse LU
 (`scipy.sparse.linalg.factorized`, SuperLU) + one solve per column. The solutions are compared.
@@ -34,7 +34,7 @@ def main():
             rep = os.path.join(d, "report.json")
             subprocess.run([binary, "--backend", "cpu", "--quiet", "rig", mesh, "-o",
                             os.path.join(d, "rig.glb"), "--force", "--report", rep,
-                            "--skin-system", d], check=True)
+                            "--skin-system", d, "--proxy", "0"], check=True)
             r = json.load(open(rep))["skin"]
             ours = r["timings_s"]["factor"] + r["timings_s"]["solve"]
             A = sp.csr_matrix((np.load(f"{d}/A_data.npy"), np.load(f"{d}/A_indices.npy"),
