@@ -18,6 +18,8 @@
 //! Mesh::load            file → Mesh (positions #V×3 f32, triangles #F×3 u32, the file's units)
 //! mesh::clean::clean    Mesh → Cleaned (welded, degenerate/duplicate faces dropped, re-wound,
 //!                       components; maps back to the file's vertices)
+//! mesh::proxy::build    Cleaned → a simplified copy of a large mesh (Proxy) that the stages
+//!                       below run on, and the maps that carry joints and weights back
 //! Operators::build      positions, triangles → cotangent Laplacian L (#V×#V CSR, f64),
 //!                       lumped mass M (#V), normals, NCV
 //! spectral::eigs        L, M → the smallest non-zero eigenpairs of L φ = λ M φ

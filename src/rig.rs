@@ -1,4 +1,5 @@
-//! `autorig rig`: mesh → main body → eigenpairs → GPS → humanoid skeleton.
+//! `autorig rig`: mesh → (proxy of a large mesh) → main body → eigenpairs → GPS → humanoid
+//! skeleton; [`skin`] then weights every vertex.
 
 use crate::error::{Error, Result};
 use crate::mesh::proxy::{self, Proxy, ProxyParams};
@@ -424,7 +425,8 @@ impl Rig {
 
 /// Rigs a loaded mesh on the CPU: cleaning, operators, eigenpairs, GPS, the humanoid skeleton
 /// and bone-heat skinning (the stages of [`rig`] then [`skin`], which take a GPU context when
-/// one is wanted). Errors name `mesh.source.path`; a mesh that does not look like a standing
+/// one is wanted); a mesh of more than twice `p.proxy`'s vertices is rigged on a simplified
+/// copy and its weights interpolated back ([`crate::mesh::proxy`]). Errors name `mesh.source.path`; a mesh that does not look like a standing
 /// humanoid is refused unless `p.force`.
 ///
 /// ```no_run
