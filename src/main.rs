@@ -229,6 +229,21 @@ enum Command {
     },
 }
 
+/// `--proxy N`: 0 is off; otherwise at least [`autorig::mesh::proxy::MIN_VERTICES`].
+fn proxy_params(n: usize) -> autorig::Result<Option<autorig::mesh::proxy::ProxyParams>> {
+    use autorig::mesh::proxy::{ProxyParams, MIN_VERTICES};
+    if n == 0 {
+        return Ok(None);
+    }
+    if n < MIN_VERTICES {
+        return Err(autorig::Error::argument(format!(
+            "--proxy {n}: a proxy needs at least {MIN_VERTICES} vertices to carry the limbs \
+             (0 rigs every vertex)"
+        )));
+    }
+    Ok(Some(ProxyParams::with_vertices(n)))
+}
+
 /// Parses `A..B`.
 fn parse_range(s: &str) -> std::result::Result<(usize, usize), String> {
     let (a, b) = s
@@ -620,8 +635,7 @@ fn run(cli: Cli) -> Result<()> {
                 },
                 force: *force,
                 skeleton: given,
-                proxy: (*proxy > 0)
-                    .then(|| autorig::mesh::proxy::ProxyParams::with_vertices(*proxy)),
+                proxy: proxy_params(*proxy)?,
             };
             let backend = backend(&cli)?;
             let mut r = autorig::rig::rig_with_progress(
@@ -940,6 +954,7 @@ fn run(cli: Cli) -> Result<()> {
             json,
             proxy,
         } => {
+            proxy_params(*proxy)?;
             let exe = std::env::current_exe()?;
             let report = autorig::bench::run(
                 &exe,

@@ -160,19 +160,23 @@ pub fn rig_with_progress(
     let t = Instant::now();
     let cleaned = crate::spectrum::clean_checked(path, mesh)?;
     let clean_s = t.elapsed().as_secs_f64();
-    let proxy = p.proxy.as_ref().and_then(|pp| {
-        progress.stage(&format!(
-            "simplifying {} vertices to about {}",
-            cleaned.positions.len(),
-            pp.vertices
-        ));
-        proxy::build(&cleaned, pp)
-    });
+    let proxy = p
+        .proxy
+        .as_ref()
+        .filter(|pp| pp.applies(cleaned.positions.len()))
+        .and_then(|pp| {
+            progress.stage(&format!(
+                "simplifying {} vertices to about {}",
+                cleaned.positions.len(),
+                pp.vertices
+            ));
+            proxy::build(&cleaned, pp)
+        });
     let proxy_s = proxy.as_ref().map_or(0.0, |x| x.report.seconds);
     progress.stage("main body, L and M");
     let t = Instant::now();
     let work = proxy.as_ref().map_or(&cleaned, |x| &x.cleaned);
-    let body = crate::spectrum::component(work, 0);
+    let body = crate::spectrum::component(work, proxy.as_ref().map_or(0, |x| x.body_component));
     let (laplacian, mass, _) =
         crate::geometry::laplacian::laplacian_and_mass(&body.positions, &body.triangles);
     let operators_s = t.elapsed().as_secs_f64();
@@ -305,6 +309,18 @@ pub fn rig_with_progress(
         gpu,
     )?;
     let skeleton_s = t.elapsed().as_secs_f64();
+    let mut h = h;
+    if let Some(x) = &proxy {
+        // The report's extremities are main-body vertex ids: the full mesh's.
+        for e in h.report.extremities.iter_mut() {
+            let v = x.full_vertex[body.vertices[*e] as usize] as usize;
+            *e = if cleaned.component.get(v) == Some(&0) {
+                cleaned.component[..v].iter().filter(|&&c| c == 0).count()
+            } else {
+                usize::MAX
+            };
+        }
+    }
     if h.report.confidence < 0.5 && !p.force {
         return Err(Error::InvalidMesh {
             path: path.to_path_buf(),
@@ -350,7 +366,8 @@ pub fn peak_memory_bytes() -> Option<u64> {
 }
 
 /// Bone-heat weights for the rig's skeleton on the whole cleaned mesh (every component, not
-/// only the main body); the report gains the skinning figures.
+/// only the main body): solved there, or on the proxy (every component of it) and
+/// interpolated onto every vertex ([`Proxy::weights`]); the report gains the skinning figures.
 pub fn skin(
     r: &mut Rigged,
     p: &crate::skin::SkinParams,

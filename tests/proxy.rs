@@ -111,9 +111,10 @@ fn a_kept_vertex_gets_its_proxy_vertex_weights() {
     let mesh = Mesh::load(&path).unwrap();
     let cleaned = autorig::mesh::clean::clean(&mesh);
     let px = autorig::mesh::proxy::build(&cleaned, &ProxyParams::with_vertices(4000)).unwrap();
-    // Weights that name each proxy vertex by itself: a kept vertex must get exactly its own.
+    // Weights that name each proxy vertex (two influences, as a solve leaves them): a kept
+    // vertex must get exactly its own, bit for bit.
     let own: autorig::skin::VertexWeights = (0..px.cleaned.positions.len() as u32)
-        .map(|v| vec![(v, 1.0)])
+        .map(|v| vec![(v, 0.7), (v + 1_000_000, 0.3)])
         .collect();
     let w = px.weights(&cleaned, &own, 4);
     // Proxy vertex k is the full vertex at the same position (cleaned positions are distinct).
@@ -126,8 +127,72 @@ fn a_kept_vertex_gets_its_proxy_vertex_weights() {
     for (k, p) in px.cleaned.positions.iter().enumerate() {
         let v = at[&p.map(f32::to_bits)];
         assert_eq!(px.seed[v], k as u32, "kept vertex {v}");
-        assert_eq!(w[v], vec![(k as u32, 1.0)], "kept vertex {v}");
+        assert_eq!(w[v], own[k], "kept vertex {v}");
     }
     // Below the threshold there is no proxy.
     assert!(autorig::mesh::proxy::build(&cleaned, &ProxyParams::with_vertices(10_000)).is_none());
+}
+
+/// The body the proxy rigs is the one the full mesh would: the proxy component holding the
+/// seeds of the full mesh's largest component, even where simplification makes another
+/// component the proxy's largest (a smooth sphere larger than the body loses more vertices).
+#[test]
+fn the_proxy_rigs_the_full_mesh_s_main_body() {
+    let body = Mesh::load(data("makehuman-base.obj")).unwrap();
+    let cb = autorig::mesh::clean::clean(&body);
+    let (sp, sf) = autorig::testing::icosphere(3);
+    let (sp, sf) = autorig::testing::refine_to(&sp, &sf, 25_000);
+    let mut mesh = body.clone();
+    let off = mesh.positions.len() as u32;
+    mesh.positions.extend(
+        sp.iter()
+            .map(|p| [p[0] * 3.0 + 20.0, p[1] * 3.0, p[2] * 3.0]),
+    );
+    mesh.triangles.extend(sf.iter().map(|t| t.map(|i| i + off)));
+    mesh.origins
+        .extend((0..sp.len() as u32).map(|index| autorig::mesh::VertexOrigin { part: 0, index }));
+    mesh.triangle_groups.clear();
+    let full = autorig::mesh::clean::clean(&mesh);
+    // The sphere is the full mesh's component 0.
+    assert_eq!(full.component[off as usize], 0);
+    assert!(cb.positions.len() < sp.len());
+    let px = autorig::mesh::proxy::build(&full, &ProxyParams::with_vertices(12_000)).unwrap();
+    let c = px.body_component;
+    let mut n = 0;
+    for (k, &pc) in px.cleaned.component.iter().enumerate() {
+        if pc == c {
+            let v = px.full_vertex[k] as usize;
+            assert_eq!(
+                full.component[v], 0,
+                "proxy vertex {k} of the body is not the sphere's"
+            );
+            n += 1;
+        }
+    }
+    report(&format!(
+        "proxy body: component {c} of the proxy ({n} vertices), the full mesh's largest (the sphere, {} vertices)",
+        sp.len()
+    ));
+}
+
+#[test]
+fn a_tiny_proxy_is_refused() {
+    let m = data("CesiumMan.glb");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.glb");
+    let (code, _, err) = crate::support::autorig(&[
+        "--backend",
+        "cpu",
+        "rig",
+        m.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--proxy",
+        "20",
+    ]);
+    let lines = crate::support::our_lines(&err);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].contains("--proxy 20"), "{err}");
+    assert!(!out.exists());
 }

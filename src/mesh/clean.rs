@@ -177,6 +177,10 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         weld_of.push(w);
     }
     drop(first);
+    if welded_pos.len() < nv_in {
+        // Cleaning changes the triangles: the loaded ones' edges are not needed again.
+        before_edges = Vec::new();
+    }
 
     // Drop degenerate and duplicate faces.
     let mut report = CleanReport {

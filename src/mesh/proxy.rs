@@ -50,6 +50,11 @@ impl Default for ProxyParams {
 }
 
 impl ProxyParams {
+    /// Whether a cleaned mesh of `n` vertices gets a proxy.
+    pub fn applies(&self, n: usize) -> bool {
+        n > self.min_vertices.max(self.vertices)
+    }
+
     /// A proxy of `vertices` vertices for meshes of more than twice that.
     pub fn with_vertices(vertices: usize) -> ProxyParams {
         ProxyParams {
@@ -63,6 +68,10 @@ impl ProxyParams {
 /// The default proxy size.
 pub const DEFAULT_VERTICES: usize = 25_000;
 
+/// The smallest proxy size `--proxy` accepts (besides 0, off): fewer vertices cannot carry the
+/// body's limbs through the segmentation.
+pub const MIN_VERTICES: usize = 1_000;
+
 /// A simplified copy of a cleaned mesh and the map from the full mesh onto it.
 #[derive(Clone, Debug)]
 pub struct Proxy {
@@ -70,6 +79,11 @@ pub struct Proxy {
     pub cleaned: Cleaned,
     /// #V(full): the proxy vertex each full vertex takes its labels from (see the module docs).
     pub seed: Vec<u32>,
+    /// #V(proxy): the full vertex each proxy vertex is (they share the position).
+    pub full_vertex: Vec<u32>,
+    /// The proxy component the rig is made on: the one most of the full main body's vertices
+    /// are seeded in (simplification can change which component is the largest).
+    pub body_component: u32,
     /// Figures for the report.
     pub report: ProxyReport,
 }
@@ -77,11 +91,11 @@ pub struct Proxy {
 /// What the simplification did.
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct ProxyReport {
-    /// Vertices and triangles of the full cleaned mesh.
+    /// Vertices of the full cleaned mesh.
     pub full_vertices: usize,
     /// Triangles of the full cleaned mesh.
     pub full_triangles: usize,
-    /// Vertices and triangles of the proxy.
+    /// Vertices of the proxy.
     pub vertices: usize,
     /// Triangles of the proxy.
     pub triangles: usize,
@@ -93,11 +107,12 @@ pub struct ProxyReport {
     pub seconds: f64,
 }
 
-/// The proxy of the cleaned mesh `full`, or `None` when `full` is small
-/// enough to rig as it is or the simplification could not remove a fifth of its vertices.
+/// The proxy of the cleaned mesh `full`, or `None` when `full` is small enough to rig as it
+/// is ([`ProxyParams::applies`]), or the simplification could not remove a fifth of its
+/// vertices, or it left the body fewer than [`MIN_VERTICES`] / 2 vertices.
 pub fn build(full: &Cleaned, p: &ProxyParams) -> Option<Proxy> {
     let n = full.positions.len();
-    if n <= p.min_vertices.max(p.vertices) {
+    if !p.applies(n) {
         return None;
     }
     let t = Instant::now();
@@ -168,6 +183,37 @@ pub fn build(full: &Cleaned, p: &ProxyParams) -> Option<Proxy> {
         next.clear();
     }
     let unseeded_vertices = seed.iter().filter(|&&s| s == u32::MAX).count();
+    let mut full_vertex = vec![u32::MAX; cleaned.positions.len()];
+    for (k, &v) in kept.iter().enumerate() {
+        let c = cleaned.raw_to_clean[k];
+        if c != u32::MAX {
+            full_vertex[c as usize] = v;
+        }
+    }
+    // The body: the proxy component holding the seeds of most of the full main body (lowest id
+    // on ties); it must keep enough vertices to rig.
+    let mut votes = vec![
+        0usize;
+        cleaned
+            .component
+            .iter()
+            .max()
+            .map_or(0, |&c| c as usize + 1)
+    ];
+    for (v, &s) in seed.iter().enumerate() {
+        if full.component[v] == 0 && s != u32::MAX {
+            votes[cleaned.component[s as usize] as usize] += 1;
+        }
+    }
+    let body_component = (0..votes.len()).max_by_key(|&c| (votes[c], usize::MAX - c))? as u32;
+    let body_vertices = cleaned
+        .component
+        .iter()
+        .filter(|&&c| c == body_component)
+        .count();
+    if body_vertices < MIN_VERTICES / 2 {
+        return None;
+    }
     let report = ProxyReport {
         full_vertices: n,
         full_triangles: full.triangles.len(),
@@ -180,6 +226,8 @@ pub fn build(full: &Cleaned, p: &ProxyParams) -> Option<Proxy> {
     Some(Proxy {
         cleaned,
         seed,
+        full_vertex,
+        body_component,
         report,
     })
 }
@@ -243,7 +291,8 @@ fn vertex_triangles(n: usize, triangles: &[[u32; 3]]) -> Adjacency {
     Adjacency { ptr, nbr }
 }
 
-/// Points bucketed in a uniform grid of about one point per cell, for nearest-point queries.
+/// Points bucketed in a uniform grid (cells of the largest extent / ∛n), for nearest-point
+/// queries.
 struct Grid<'a> {
     points: &'a [[f32; 3]],
     lo: [f64; 3],
@@ -253,6 +302,7 @@ struct Grid<'a> {
 }
 
 impl<'a> Grid<'a> {
+    /// `points` must not be empty.
     fn new(points: &'a [[f32; 3]]) -> Grid<'a> {
         let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
         for p in points {
@@ -294,12 +344,18 @@ impl<'a> Grid<'a> {
             if best.0.is_finite() && ((r - 1).max(0) as f64 * self.cell).powi(2) > best.0 {
                 break;
             }
+            // The shell's cells only: all of z on its x and y faces, z = ±r inside them.
             for dx in -r..=r {
                 for dy in -r..=r {
-                    for dz in -r..=r {
-                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
-                            continue;
-                        }
+                    let side = dx.abs() == r || dy.abs() == r;
+                    let zs: Vec<i64> = if side {
+                        (-r..=r).collect()
+                    } else if r > 0 {
+                        vec![-r, r]
+                    } else {
+                        vec![0]
+                    };
+                    for dz in zs {
                         let Some(list) = self.cells.get(&[c[0] + dx, c[1] + dy, c[2] + dz]) else {
                             continue;
                         };
@@ -392,7 +448,11 @@ impl Proxy {
     }
 
     /// Weights per full vertex of `full` from weights per proxy vertex (see the module docs):
-    /// at most `max_influences` per vertex, descending, summing to 1.
+    /// at most `max_influences` per vertex, descending, summing to 1. A full vertex at a proxy
+    /// vertex gets its weights unchanged. Blending corners with different influences leaves
+    /// small tails below the solve's cut (0.025); they are kept: cutting them again moved the
+    /// weights away from the full-resolution solve's (armadillo-100k, L1 per vertex to the
+    /// full rig 0.0285 kept, 0.0327 cut).
     pub fn weights(
         &self,
         full: &Cleaned,
@@ -403,7 +463,8 @@ impl Proxy {
         let vt = vertex_triangles(pc.positions.len(), &pc.triangles);
         let f64s = |p: [f32; 3]| p.map(f64::from);
         // Only for vertices of components the simplification removed (eyelashes, scan dust).
-        let grid = (self.report.unseeded_vertices > 0).then(|| Grid::new(&pc.positions));
+        let grid = (self.report.unseeded_vertices > 0 && !pc.positions.is_empty())
+            .then(|| Grid::new(&pc.positions));
         let nearest_vertex = |p: [f64; 3]| grid.as_ref().map_or(0, |g| g.nearest(p));
         full.positions
             .par_iter()
@@ -453,6 +514,10 @@ impl Proxy {
                     return weights[s as usize].clone();
                 }
                 let t = pc.triangles[best.1 as usize];
+                if let Some(k) = (0..3).find(|&k| best.2[k] == 1.0) {
+                    // At a proxy vertex (a kept vertex among them): its weights as they are.
+                    return weights[t[k] as usize].clone();
+                }
                 let mut acc: Vec<(u32, f64)> = Vec::with_capacity(12);
                 for k in 0..3 {
                     if best.2[k] <= 0.0 {

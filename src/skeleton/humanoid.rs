@@ -100,7 +100,8 @@ pub struct HumanoidReport {
     pub confidence: f64,
     /// Why the confidence is what it is (each failed check, with its figure).
     pub reasons: Vec<String>,
-    /// Vertex ids (of the main body) of head, left hand, right hand, left foot, right foot.
+    /// Vertex ids (of the main body) of head, left hand, right hand, left foot, right foot
+    /// (with a proxy, of the full mesh's main body; `usize::MAX` for one outside it).
     pub extremities: [usize; 5],
     /// Their positions.
     pub extremity_positions: [[f32; 3]; 5],

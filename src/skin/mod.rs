@@ -147,7 +147,8 @@ pub struct SkinReport {
     /// Vertices weighted.
     pub vertices: usize,
     /// Vertices of the proxy the weights were solved on, when they were carried from one
-    /// ([`crate::mesh::proxy`]); `None` when solved on every vertex.
+    /// ([`crate::mesh::proxy`]); `None` when solved on every vertex. With a proxy, `vertices`
+    /// counts the full mesh's weighted vertices and every other count here is the proxy's.
     pub proxy_vertices: Option<usize>,
     /// Connected components of the mesh.
     pub components: usize,
