@@ -46,6 +46,11 @@ pub struct VertexFaces {
 }
 
 impl VertexFaces {
+    /// The faces at vertex `v`.
+    pub fn of(&self, v: u32) -> &[u32] {
+        &self.idx[self.ptr[v as usize] as usize..self.ptr[v as usize + 1] as usize]
+    }
+
     /// Builds the incidence lists of `n` vertices from #F × 3 triangles (counting sort).
     pub fn build(n: usize, triangles: &[[u32; 3]]) -> VertexFaces {
         let mut ptr = vec![0u32; n + 1];

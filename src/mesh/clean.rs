@@ -190,10 +190,6 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         before,
         ..Default::default()
     };
-    let mut seen: HashMap<[u32; 3], ()> =
-        HashMap::with_capacity_and_hasher(mesh.triangles.len(), Default::default());
-    let mut triangles = Vec::with_capacity(mesh.triangles.len());
-    let mut triangle_source = Vec::with_capacity(mesh.triangles.len());
     let welded_tris: Vec<[u32; 3]> = mesh
         .triangles
         .par_iter()
@@ -203,42 +199,13 @@ pub fn clean(mesh: &Mesh) -> Cleaned {
         .par_iter()
         .map(|&t| t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || zero_area(&welded_pos, t))
         .collect();
-    for (f, &t) in welded_tris.iter().enumerate() {
-        if degenerate[f] {
-            report.degenerate_faces += 1;
-            continue;
-        }
-        let mut key = t;
-        key.sort_unstable();
-        if seen.insert(key, ()).is_some() {
-            report.duplicate_faces += 1;
-            continue;
-        }
-        triangles.push(t);
-        triangle_source.push(f as u32);
-    }
-    drop(seen);
+    let (mut triangles, triangle_source) = keep_faces(&welded_tris, &degenerate, &mut report);
+    drop(welded_tris);
 
     // Drop unreferenced vertices, keeping order.
-    let mut new_index = vec![u32::MAX; welded_pos.len()];
-    for t in &triangles {
-        for &i in t {
-            new_index[i as usize] = 0;
-        }
-    }
-    let mut positions = Vec::with_capacity(welded_pos.len());
-    let mut origins = Vec::with_capacity(welded_pos.len());
-    for (w, slot) in new_index.iter_mut().enumerate() {
-        if *slot == 0 {
-            *slot = positions.len() as u32;
-            positions.push(welded_pos[w]);
-            origins.push(welded_origin[w]);
-        }
-    }
+    let new_index = renumber(welded_pos.len(), &mut triangles);
+    let (positions, origins) = compact(&new_index, &welded_pos, &welded_origin);
     report.unreferenced_vertices = welded_pos.len() - positions.len();
-    for t in &mut triangles {
-        *t = t.map(|i| new_index[i as usize]);
-    }
     let raw_to_clean = weld_of.iter().map(|&w| new_index[w as usize]).collect();
     // Cleaning that changed nothing leaves the triangles as loaded: orient from their sorted
     // edges instead of sorting them again.
@@ -295,43 +262,14 @@ pub fn simplified(
         triangles_in: triangles.len(),
         ..Default::default()
     };
-    let mut seen: HashMap<[u32; 3], ()> =
-        HashMap::with_capacity_and_hasher(triangles.len(), Default::default());
-    let mut kept = Vec::with_capacity(triangles.len());
-    let mut triangle_source = Vec::with_capacity(triangles.len());
-    for (f, &t) in triangles.iter().enumerate() {
-        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || zero_area(&positions, t) {
-            report.degenerate_faces += 1;
-            continue;
-        }
-        let mut key = t;
-        key.sort_unstable();
-        if seen.insert(key, ()).is_some() {
-            report.duplicate_faces += 1;
-            continue;
-        }
-        kept.push(t);
-        triangle_source.push(f as u32);
-    }
-    let mut new_index = vec![u32::MAX; nv_in];
-    for t in &kept {
-        for &i in t {
-            new_index[i as usize] = 0;
-        }
-    }
-    let mut out_positions = Vec::with_capacity(nv_in);
-    let mut out_origins = Vec::with_capacity(nv_in);
-    for (v, slot) in new_index.iter_mut().enumerate() {
-        if *slot == 0 {
-            *slot = out_positions.len() as u32;
-            out_positions.push(positions[v]);
-            out_origins.push(origins[v]);
-        }
-    }
+    let degenerate: Vec<bool> = triangles
+        .par_iter()
+        .map(|&t| t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || zero_area(&positions, t))
+        .collect();
+    let (mut kept, triangle_source) = keep_faces(&triangles, &degenerate, &mut report);
+    let new_index = renumber(nv_in, &mut kept);
+    let (out_positions, out_origins) = compact(&new_index, &positions, &origins);
     report.unreferenced_vertices = nv_in - out_positions.len();
-    for t in &mut kept {
-        *t = t.map(|i| new_index[i as usize]);
-    }
     let (component, _) = components(out_positions.len(), &kept);
     report.vertices = out_positions.len();
     report.triangles = kept.len();
@@ -344,6 +282,73 @@ pub fn simplified(
         component,
         report,
     }
+}
+
+/// The faces of `tris` that are neither `degenerate` nor a repeat of an earlier face over the
+/// same three vertices (either winding), with the index of each in `tris`; counts both kinds.
+fn keep_faces(
+    tris: &[[u32; 3]],
+    degenerate: &[bool],
+    report: &mut CleanReport,
+) -> (Vec<[u32; 3]>, Vec<u32>) {
+    let mut seen: HashMap<[u32; 3], ()> =
+        HashMap::with_capacity_and_hasher(tris.len(), Default::default());
+    let mut kept = Vec::with_capacity(tris.len());
+    let mut source = Vec::with_capacity(tris.len());
+    for (f, &t) in tris.iter().enumerate() {
+        if degenerate[f] {
+            report.degenerate_faces += 1;
+            continue;
+        }
+        let mut key = t;
+        key.sort_unstable();
+        if seen.insert(key, ()).is_some() {
+            report.duplicate_faces += 1;
+            continue;
+        }
+        kept.push(t);
+        source.push(f as u32);
+    }
+    (kept, source)
+}
+
+/// Renumbers the `n` vertices that `triangles` use, in order, and rewrites `triangles`; the
+/// map (#n, `u32::MAX` for an unused vertex).
+fn renumber(n: usize, triangles: &mut [[u32; 3]]) -> Vec<u32> {
+    let mut new_index = vec![u32::MAX; n];
+    for t in triangles.iter() {
+        for &i in t {
+            new_index[i as usize] = 0;
+        }
+    }
+    let mut next = 0u32;
+    for slot in new_index.iter_mut() {
+        if *slot == 0 {
+            *slot = next;
+            next += 1;
+        }
+    }
+    for t in triangles.iter_mut() {
+        *t = t.map(|i| new_index[i as usize]);
+    }
+    new_index
+}
+
+/// The positions and origins of the vertices [`renumber`] kept, in their new order.
+fn compact(
+    new_index: &[u32],
+    positions: &[[f32; 3]],
+    origins: &[VertexOrigin],
+) -> (Vec<[f32; 3]>, Vec<VertexOrigin>) {
+    let kept = new_index.iter().filter(|&&k| k != u32::MAX).count();
+    let (mut p, mut o) = (Vec::with_capacity(kept), Vec::with_capacity(kept));
+    for (v, &k) in new_index.iter().enumerate() {
+        if k != u32::MAX {
+            p.push(positions[v]);
+            o.push(origins[v]);
+        }
+    }
+    (p, o)
 }
 
 /// What [`orient`] changed.

@@ -25,6 +25,7 @@
 //! the nearest proxy vertex in space.
 
 use super::clean::{simplified, Cleaned};
+use crate::geometry::VertexFaces;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -165,17 +166,19 @@ pub fn build(full: &Cleaned, p: &ProxyParams) -> Option<Proxy> {
             frontier.push(v);
         }
     }
-    let adj = vertex_neighbours(n, &full.triangles);
+    let vf = VertexFaces::build(n, &full.triangles);
     let mut next = Vec::new();
     while !frontier.is_empty() {
         // Level by level; within a level the first frontier vertex to reach a vertex wins,
         // in the order meshoptimizer (deterministically) listed the kept vertices.
         for &v in &frontier {
             let s = seed[v as usize];
-            for &u in adj.of(v) {
-                if seed[u as usize] == u32::MAX {
-                    seed[u as usize] = s;
-                    next.push(u);
+            for &f in vf.of(v) {
+                for &u in &full.triangles[f as usize] {
+                    if seed[u as usize] == u32::MAX {
+                        seed[u as usize] = s;
+                        next.push(u);
+                    }
                 }
             }
         }
@@ -230,65 +233,6 @@ pub fn build(full: &Cleaned, p: &ProxyParams) -> Option<Proxy> {
         body_component,
         report,
     })
-}
-
-/// Vertex → vertices adjacency in CSR form.
-struct Adjacency {
-    ptr: Vec<u32>,
-    nbr: Vec<u32>,
-}
-
-impl Adjacency {
-    fn of(&self, v: u32) -> &[u32] {
-        &self.nbr[self.ptr[v as usize] as usize..self.ptr[v as usize + 1] as usize]
-    }
-}
-
-/// Each vertex's neighbours through triangle edges (an edge listed from both faces appears
-/// twice; the searches here do not mind).
-fn vertex_neighbours(n: usize, triangles: &[[u32; 3]]) -> Adjacency {
-    let mut ptr = vec![0u32; n + 1];
-    for t in triangles {
-        for &v in t {
-            ptr[v as usize + 1] += 2;
-        }
-    }
-    for v in 0..n {
-        ptr[v + 1] += ptr[v];
-    }
-    let mut fill = ptr.clone();
-    let mut nbr = vec![0u32; ptr[n] as usize];
-    for t in triangles {
-        for k in 0..3 {
-            let v = t[k] as usize;
-            nbr[fill[v] as usize] = t[(k + 1) % 3];
-            nbr[fill[v] as usize + 1] = t[(k + 2) % 3];
-            fill[v] += 2;
-        }
-    }
-    Adjacency { ptr, nbr }
-}
-
-/// Vertex → incident triangles in CSR form.
-fn vertex_triangles(n: usize, triangles: &[[u32; 3]]) -> Adjacency {
-    let mut ptr = vec![0u32; n + 1];
-    for t in triangles {
-        for &v in t {
-            ptr[v as usize + 1] += 1;
-        }
-    }
-    for v in 0..n {
-        ptr[v + 1] += ptr[v];
-    }
-    let mut fill = ptr.clone();
-    let mut nbr = vec![0u32; ptr[n] as usize];
-    for (f, t) in triangles.iter().enumerate() {
-        for &v in t {
-            nbr[fill[v as usize] as usize] = f as u32;
-            fill[v as usize] += 1;
-        }
-    }
-    Adjacency { ptr, nbr }
 }
 
 /// Points bucketed in a uniform grid (cells of the largest extent / ∛n), for nearest-point
@@ -460,7 +404,7 @@ impl Proxy {
         max_influences: usize,
     ) -> crate::skin::VertexWeights {
         let pc = &self.cleaned;
-        let vt = vertex_triangles(pc.positions.len(), &pc.triangles);
+        let vt = VertexFaces::build(pc.positions.len(), &pc.triangles);
         let f64s = |p: [f32; 3]| p.map(f64::from);
         // Only for vertices of components the simplification removed (eyelashes, scan dust).
         let grid = (self.report.unseeded_vertices > 0 && !pc.positions.is_empty())
