@@ -299,7 +299,7 @@ pub fn rig_with_progress(
         crate::mesh::UpAxis::Unspecified => None,
     };
     progress.stage("segmentation and joints");
-    let h = humanoid::rig(
+    let mut h = humanoid::rig(
         &body.positions,
         &body.triangles,
         &g,
@@ -309,7 +309,6 @@ pub fn rig_with_progress(
         gpu,
     )?;
     let skeleton_s = t.elapsed().as_secs_f64();
-    let mut h = h;
     if let Some(x) = &proxy {
         // The report's extremities are main-body vertex ids: the full mesh's.
         for e in h.report.extremities.iter_mut() {

@@ -9,13 +9,7 @@ use autorig::skin::SkinParams;
 use autorig::Mesh;
 
 fn bbox_diag(p: &[[f32; 3]]) -> f32 {
-    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
-    for q in p {
-        for k in 0..3 {
-            lo[k] = lo[k].min(q[k]);
-            hi[k] = hi[k].max(q[k]);
-        }
-    }
+    let (lo, hi) = autorig::mesh::bounding_box(p);
     (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt()
 }
 

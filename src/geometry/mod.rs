@@ -3,6 +3,7 @@
 //! CPU twins otherwise); L and M are assembled on the CPU, where they are needed by the CPU
 //! eigensolver and are uploaded once for the GPU paths.
 
+pub mod closest;
 pub mod laplacian;
 pub mod ncv;
 pub mod normals;
@@ -10,6 +11,7 @@ pub mod normals;
 use crate::error::Result;
 use crate::gpu::GpuContext;
 use crate::linalg::Csr;
+pub use closest::closest_on_triangle;
 pub use laplacian::{laplacian_and_mass, LaplacianInfo};
 pub use normals::VertexFaces;
 use std::time::Instant;

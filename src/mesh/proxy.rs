@@ -25,7 +25,8 @@
 //! the nearest proxy vertex in space.
 
 use super::clean::{simplified, Cleaned};
-use crate::geometry::VertexFaces;
+use crate::geometry::{closest_on_triangle, VertexFaces};
+use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -248,13 +249,8 @@ struct Grid<'a> {
 impl<'a> Grid<'a> {
     /// `points` must not be empty.
     fn new(points: &'a [[f32; 3]]) -> Grid<'a> {
-        let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
-        for p in points {
-            for k in 0..3 {
-                lo[k] = lo[k].min(f64::from(p[k]));
-                hi[k] = hi[k].max(f64::from(p[k]));
-            }
-        }
+        let (lo, hi) = super::bounding_box(points);
+        let (lo, hi) = (lo.map(f64::from), hi.map(f64::from));
         let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0, f64::max).max(1e-30);
         let cell = extent / (points.len() as f64).cbrt().max(1.0);
         let dims = [0, 1, 2].map(|k| ((hi[k] - lo[k]) / cell) as i64 + 1);
@@ -318,63 +314,6 @@ impl<'a> Grid<'a> {
     }
 }
 
-/// The closest point of triangle (a, b, c) to p, as barycentric coordinates, and its squared
-/// distance (Ericson, Real-Time Collision Detection, 5.1.5), in f64.
-pub fn closest_on_triangle(p: [f64; 3], a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> ([f64; 3], f64) {
-    let sub = |x: [f64; 3], y: [f64; 3]| [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
-    let dot = |x: [f64; 3], y: [f64; 3]| x[0] * y[0] + x[1] * y[1] + x[2] * y[2];
-    let (ab, ac, ap) = (sub(b, a), sub(c, a), sub(p, a));
-    let (d1, d2) = (dot(ab, ap), dot(ac, ap));
-    let bary = 'b: {
-        if d1 <= 0.0 && d2 <= 0.0 {
-            break 'b [1.0, 0.0, 0.0];
-        }
-        let bp = sub(p, b);
-        let (d3, d4) = (dot(ab, bp), dot(ac, bp));
-        if d3 >= 0.0 && d4 <= d3 {
-            break 'b [0.0, 1.0, 0.0];
-        }
-        let vc = d1 * d4 - d3 * d2;
-        if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-            let v = d1 / (d1 - d3);
-            break 'b [1.0 - v, v, 0.0];
-        }
-        let cp = sub(p, c);
-        let (d5, d6) = (dot(ab, cp), dot(ac, cp));
-        if d6 >= 0.0 && d5 <= d6 {
-            break 'b [0.0, 0.0, 1.0];
-        }
-        let vb = d5 * d2 - d1 * d6;
-        if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-            let w = d2 / (d2 - d6);
-            break 'b [1.0 - w, 0.0, w];
-        }
-        let va = d3 * d6 - d5 * d4;
-        if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-            let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-            break 'b [0.0, 1.0 - w, w];
-        }
-        let denom = va + vb + vc;
-        if denom <= 0.0 || !denom.is_finite() {
-            // A degenerate triangle: its nearest corner.
-            let d = [dot(ap, ap), dot(bp, bp), dot(cp, cp)];
-            let k = (0..3).min_by(|&i, &j| d[i].total_cmp(&d[j])).unwrap_or(0);
-            let mut out = [0.0; 3];
-            out[k] = 1.0;
-            break 'b out;
-        }
-        let (v, w) = (vb / denom, vc / denom);
-        [1.0 - v - w, v, w]
-    };
-    let q = [
-        bary[0] * a[0] + bary[1] * b[0] + bary[2] * c[0],
-        bary[0] * a[1] + bary[1] * b[1] + bary[2] * c[1],
-        bary[0] * a[2] + bary[1] * b[2] + bary[2] * c[2],
-    ];
-    let d = sub(p, q);
-    (bary, dot(d, d))
-}
-
 impl Proxy {
     /// Per full vertex: the label of its seed (`labels` is per proxy vertex); `missing` where
     /// the vertex has none.
@@ -406,6 +345,7 @@ impl Proxy {
         let pc = &self.cleaned;
         let vt = VertexFaces::build(pc.positions.len(), &pc.triangles);
         let f64s = |p: [f32; 3]| p.map(f64::from);
+        let v3 = |p: [f32; 3]| DVec3::from(f64s(p));
         // Only for vertices of components the simplification removed (eyelashes, scan dust).
         let grid = (self.report.unseeded_vertices > 0 && !pc.positions.is_empty())
             .then(|| Grid::new(&pc.positions));
@@ -426,12 +366,13 @@ impl Proxy {
                     let mut best = (f64::INFINITY, 0u32, [1.0, 0.0, 0.0]);
                     for &f in cand {
                         let t = pc.triangles[f as usize];
-                        let (bary, d) = closest_on_triangle(
-                            p,
-                            f64s(pc.positions[t[0] as usize]),
-                            f64s(pc.positions[t[1] as usize]),
-                            f64s(pc.positions[t[2] as usize]),
+                        let (q, bary) = closest_on_triangle(
+                            DVec3::from(p),
+                            v3(pc.positions[t[0] as usize]),
+                            v3(pc.positions[t[1] as usize]),
+                            v3(pc.positions[t[2] as usize]),
                         );
+                        let d = (DVec3::from(p) - q).length_squared();
                         if d < best.0 {
                             best = (d, f, bary);
                         }
@@ -515,22 +456,5 @@ mod tests {
                 .unwrap();
             assert_eq!(d(g.nearest(p)), d(brute), "query {p:?}");
         }
-    }
-
-    #[test]
-    fn closest_point_regions() {
-        let (a, b, c) = ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
-        // Above the interior: the foot of the perpendicular.
-        let (w, d) = closest_on_triangle([0.25, 0.25, 2.0], a, b, c);
-        assert!((w[0] - 0.5).abs() < 1e-12 && (w[1] - 0.25).abs() < 1e-12);
-        assert!((d - 4.0).abs() < 1e-12);
-        // Beyond a corner, beyond an edge.
-        assert_eq!(
-            closest_on_triangle([-1.0, -1.0, 0.0], a, b, c).0,
-            [1.0, 0.0, 0.0]
-        );
-        let (w, d) = closest_on_triangle([1.0, 1.0, 0.0], a, b, c);
-        assert!((w[1] - 0.5).abs() < 1e-12 && (w[2] - 0.5).abs() < 1e-12);
-        assert!((d - 0.5).abs() < 1e-12);
     }
 }
