@@ -6,11 +6,12 @@
 //!
 //! `cargo bench --bench kernels` (all), `cargo bench --bench kernels -- spmv` (one group).
 
-use autorig::geometry::{laplacian_and_mass, ncv, normals, VertexFaces};
+use autorig::geometry::{laplacian_and_mass, ncv, normals};
 use autorig::gpu::GpuContext;
 use autorig::linalg::spmv::{self, GpuCsr};
+use autorig::mesh::refine::refine_to;
+use autorig::mesh::VertexFaces;
 use autorig::mesh::{clean::clean, Mesh};
-use autorig::testing::refine_to;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use std::path::Path;
 

@@ -6,9 +6,9 @@
 //!
 //! `cargo bench --bench skin`
 
+use autorig::mesh::refine::refine_to;
 use autorig::mesh::{clean::clean, Mesh};
 use autorig::skin::{bone_heat, SkinMesh, SkinParams};
-use autorig::testing::refine_to;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::path::Path;
 
@@ -20,11 +20,12 @@ fn bench(c: &mut Criterion) {
         return;
     }
     let mesh = Mesh::load(&scan).expect("the scan loads");
-    let params = autorig::rig::RigParams {
+    let params = autorig::RigParams {
         force: true,
+        skin: None,
         ..Default::default()
     };
-    let skeleton = autorig::rig::rig(&scan, &mesh, &params, None)
+    let skeleton = autorig::rig(&mesh, &params, None, &())
         .expect("a forced rig")
         .skeleton;
     let base = clean(&mesh);

@@ -8,10 +8,10 @@ fn main() -> Result<(), autorig::Error> {
         .nth(1)
         .unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/CesiumMan.glb").into());
     let mesh = autorig::Mesh::load(&path)?;
-    let rig = autorig::rig(&mesh, &autorig::RigParams::default())?;
+    let rig = autorig::rig(&mesh, &autorig::RigParams::default(), None, &())?;
     println!(
         "{path}: {} vertices, {} joints",
-        rig.positions.len(),
+        rig.positions().len(),
         rig.skeleton.joints.len()
     );
     println!("{:<18} {:<18} position", "joint", "parent");
@@ -31,10 +31,13 @@ fn main() -> Result<(), autorig::Error> {
         std::path::Path::new("rig_sample.glb"),
         &rig.glb(autorig::export::Names::Vrm),
     )?;
-    let picture = rig.preview(&autorig::preview::PreviewParams {
-        title: "rig_sample".into(),
-        ..Default::default()
-    })?;
+    let picture = rig.preview(
+        &autorig::preview::PreviewParams {
+            title: "rig_sample".into(),
+            ..Default::default()
+        },
+        None,
+    )?;
     autorig::output::write_atomic(std::path::Path::new("rig_sample.png"), &picture.png()?)?;
     println!("wrote rig_sample.glb and rig_sample.png");
     Ok(())

@@ -51,7 +51,8 @@ pub enum Error {
 }
 
 impl Error {
-    pub(crate) fn io(path: impl Into<PathBuf>, err: &std::io::Error) -> Self {
+    /// An I/O error on `path`, in words a user reads (no such file, permission denied, …).
+    pub fn io(path: impl Into<PathBuf>, err: &std::io::Error) -> Self {
         let path = path.into();
         let message = match err.kind() {
             std::io::ErrorKind::NotFound => "no such file".to_string(),
@@ -70,7 +71,8 @@ impl Error {
         }
     }
 
-    pub(crate) fn numerical(message: impl Into<String>) -> Self {
+    /// A numerical failure (a solve that broke down, a result out of range).
+    pub fn numerical(message: impl Into<String>) -> Self {
         Error::Numerical(message.into())
     }
 

@@ -5,14 +5,15 @@
 //!
 //! ```no_run
 //! let mesh = autorig::Mesh::load("tests/data/CesiumMan.glb")?;
-//! let rig = autorig::rig(&mesh, &autorig::RigParams::default())?;
+//! let rig = autorig::rig(&mesh, &autorig::RigParams::default(), None, &())?;
 //! println!("{} joints", rig.skeleton.joints.len());
 //! std::fs::write("rigged.glb", rig.glb(autorig::export::Names::Vrm))?;
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! The pipeline is a chain of stages, each producing a plain value that the next consumes, and
-//! each callable on its own (`examples/stages.rs` runs them one by one; see `ARCHITECTURE.md`):
+//! The pipeline ([`pipeline::rig`], re-exported as [`rig`]) is a chain of stages, each producing a
+//! plain value that the next consumes, and each callable on its own (`examples/stages.rs` runs
+//! them one by one; see `ARCHITECTURE.md`):
 //!
 //! ```text
 //! Mesh::load            file → Mesh (positions #V×3 f32, triangles #F×3 u32, the file's units)
@@ -31,35 +32,38 @@
 //! ```
 //!
 //! Each compute stage has a WGSL kernel under `shaders/<stage>/` and a CPU twin in the Rust
-//! module of the same stem; [`gpu::KERNELS`] lists them. The CPU path is the reference the GPU is
-//! checked against, and it runs everywhere: with no GPU adapter, [`pipeline::select_backend`]
-//! falls back to it with a notice.
+//! module of the same stem; [`kernels::KERNELS`] lists them. The CPU path is the reference the GPU
+//! is checked against, and it runs everywhere: without a hardware GPU adapter,
+//! [`pipeline::select_backend`] chooses it, with a notice.
+//!
+//! Layers only point down (a test reads the `use crate::…` lines): the base (`error`, `gpu`,
+//! `output`, `rng`, `union_find`) → `mesh` → `linalg` → `geometry` → `spectral` → `segment` →
+//! `skeleton` → `skin` → `export`, `preview`, `motion` → `pipeline` → `kernels`; the command line
+//! lives in the binary.
 
 #![deny(missing_docs)]
 
-pub mod bench;
-pub mod dims;
 pub mod error;
 pub mod export;
 pub mod geometry;
 pub mod gpu;
-pub mod info;
+pub mod kernels;
 pub mod linalg;
 pub mod mesh;
 pub mod motion;
 pub mod output;
 pub mod pipeline;
 pub mod preview;
-pub mod rig;
+pub mod rng;
 pub mod segment;
 pub mod skeleton;
 pub mod skin;
 pub mod spectral;
-pub mod spectrum;
+#[cfg(any(test, feature = "testing"))]
 pub mod testing;
 pub mod union_find;
 
 pub use error::{Error, Result};
 pub use geometry::Operators;
 pub use mesh::Mesh;
-pub use rig::{rig_mesh as rig, Rig, RigParams};
+pub use pipeline::{rig, Backend, BackendChoice, Rig, RigParams};

@@ -2,10 +2,13 @@
 //! boundaries. Each test reports its figures on stderr so the run shows they executed.
 
 use crate::support::{gpu, report};
-use autorig::geometry::{laplacian_and_mass, ncv, normals, normals_ncv_gpu, VertexFaces};
+use autorig::geometry::{laplacian_and_mass, ncv, normals, normals_ncv_gpu};
 use autorig::linalg::spmv::{self, GpuCsr};
 use autorig::linalg::Csr;
-use autorig::testing::{icosphere, refine_to, Rng, Soup};
+use autorig::mesh::refine::{refine_to, Soup};
+use autorig::mesh::VertexFaces;
+use autorig::rng::Rng;
+use autorig::testing::icosphere;
 
 fn mesh_with(n: usize) -> Soup {
     if n == 3 {
@@ -147,45 +150,6 @@ fn max_rel(a: &[f32], b: &[f32]) -> f32 {
         .map(|(x, y)| (x - y).abs())
         .fold(0f32, f32::max)
         / scale
-}
-
-#[test]
-fn spmm_matches_its_twin_and_n_spmvs() {
-    let Some(g) = gpu("spmm_matches_its_twin_and_n_spmvs") else {
-        return;
-    };
-    for (n, b) in [(63usize, 1usize), (64, 3), (65, 8), (1000, 5), (100_000, 8)] {
-        let (p, f) = mesh_with(n);
-        let (l, _, _) = laplacian_and_mass(&p, &f);
-        let vals = l.values_f32();
-        let x = noise(n * b, n as u64 + b as u64);
-        let dev = GpuCsr::upload(g, &l.row_ptr, &l.col, &vals).unwrap();
-        let xb = g.storage_from("x", &x).unwrap();
-        let yb = g.storage_zeroed::<f32>("y", n * b).unwrap();
-        let mut enc = g.encoder("spmm");
-        autorig::linalg::spmm::record(g, &mut enc, &dev, &xb, &yb, b).unwrap();
-        let y = g
-            .submit_and_read::<f32>("spmm", enc, &[(&yb, n * b)])
-            .unwrap()
-            .remove(0);
-        let mut twin = vec![0f32; n * b];
-        autorig::linalg::spmm::cpu(&l.row_ptr, &l.col, &vals, &x, b, &mut twin);
-        // Column c of the block equals an SpMV of column c.
-        let mut col_err = 0f32;
-        for c in 0..b {
-            let xc: Vec<f32> = (0..n).map(|i| x[i * b + c]).collect();
-            let mut yc = vec![0f32; n];
-            spmv::cpu(&l.row_ptr, &l.col, &vals, &xc, &mut yc);
-            let gc: Vec<f32> = (0..n).map(|i| y[i * b + c]).collect();
-            col_err = col_err.max(max_rel(&gc, &yc));
-        }
-        let e = max_rel(&y, &twin);
-        report(&format!(
-            "gpu parity [{}]: spmm n={n} cols={b}: max rel |Δ| vs twin {e:.2e}, vs column SpMVs {col_err:.2e}",
-            g.info.name
-        ));
-        assert!(e <= 1e-6 && col_err <= 1e-6, "n={n} b={b}: {e} {col_err}");
-    }
 }
 
 #[test]
@@ -333,7 +297,7 @@ fn cheb_step_matches_its_twin() {
 fn check_eigensolver(g: &autorig::gpu::GpuContext, name: &str, path: &std::path::Path) {
     use autorig::spectral::{clusters, eigs, gpu::eigs_gpu, principal_angles, EigenParams};
     let mesh = autorig::Mesh::load(path).unwrap();
-    let body = autorig::spectrum::main_body(path, &mesh).unwrap();
+    let body = autorig::geometry::main_body(path, &mesh).unwrap();
     let (l, m) = (&body.laplacian, &body.mass);
     let p = EigenParams::default();
     let cpu = eigs(l, m, &p).unwrap();
@@ -411,7 +375,7 @@ fn gpu_eigensolver_matches_the_cpu_on_the_armadillo() {
 
 /// GPS-like points: a few blobs in d dimensions, with area-like weights.
 fn blobs(n: usize, d: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
-    let mut r = autorig::testing::Rng(seed);
+    let mut r = autorig::rng::Rng(seed);
     let mut pts = Vec::with_capacity(n * d);
     for i in 0..n {
         let blob = (i % 5) as f32;
@@ -426,7 +390,7 @@ fn blobs(n: usize, d: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
 /// k-means++-like starting centres for `restarts` restarts: k distinct points each.
 fn starts(pts: &[f32], d: usize, k: usize, restarts: usize, seed: u64) -> Vec<f32> {
     let n = pts.len() / d;
-    let mut r = autorig::testing::Rng(seed);
+    let mut r = autorig::rng::Rng(seed);
     let mut c = Vec::new();
     for _ in 0..restarts * k {
         let i = (r.next_f32() * n as f32) as usize % n;
@@ -440,7 +404,7 @@ fn kmeans_kernels_match_their_twins() {
     let Some(g) = gpu("kmeans_kernels_match_their_twins") else {
         return;
     };
-    use autorig::segment::kmeans_gpu::{
+    use autorig::segment::kmeans::{
         assign_cpu, lloyd, update_cpu, UpdateParams, ASSIGN, BLOCK, FINISH, UPDATE,
     };
     // The last case passes lavapipe's 65 535 loop iterations per invocation for a kernel that
@@ -459,7 +423,7 @@ fn kmeans_kernels_match_their_twins() {
         let params = g
             .uniform(
                 "p",
-                &autorig::segment::kmeans_gpu::Params {
+                &autorig::segment::kmeans::Params {
                     n_points: n as u32,
                     d: d as u32,
                     k: k as u32,
@@ -571,9 +535,9 @@ fn rig_on_the_gpu_equals_the_rig_on_the_cpu_twins() {
     for name in ["CesiumMan.glb", "makehuman-base.obj"] {
         let path = crate::support::data(name);
         let mesh = autorig::Mesh::load(&path).unwrap();
-        let p = autorig::rig::RigParams::default();
-        let on_gpu = autorig::rig::rig(&path, &mesh, &p, Some(g)).unwrap();
-        let on_cpu = autorig::rig::rig(&path, &mesh, &p, None).unwrap();
+        let p = crate::support::skeleton_only();
+        let on_gpu = autorig::rig(&mesh, &p, Some(g), &()).unwrap();
+        let on_cpu = autorig::rig(&mesh, &p, None, &()).unwrap();
         assert_eq!(on_gpu.segment, on_cpu.segment, "{name}: segments");
         assert_eq!(on_gpu.skeleton, on_cpu.skeleton, "{name}: joints");
         report(&format!(
@@ -650,12 +614,12 @@ fn gpu_skinning_matches_the_cpu() {
         ("MakeHuman body", crate::support::data("makehuman-base.obj")),
     ] {
         let m = autorig::Mesh::load(&mesh).unwrap();
-        let mut r = autorig::rig::rig(&mesh, &m, &Default::default(), None).unwrap();
+        let mut r = autorig::rig(&m, &crate::support::skeleton_only(), None, &()).unwrap();
         let t = std::time::Instant::now();
-        let cpu = autorig::rig::skin(&mut r, &Default::default(), None).unwrap();
+        let cpu = r.skin(&Default::default(), None).unwrap().clone();
         let cpu_s = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        let dev = autorig::rig::skin(&mut r, &Default::default(), Some(g)).unwrap();
+        let dev = r.skin(&Default::default(), Some(g)).unwrap().clone();
         let gpu_s = t.elapsed().as_secs_f64();
         let nj = r.skeleton.joints.len();
         let dense = |w: &[Vec<(u32, f32)>]| -> Vec<f32> {

@@ -71,7 +71,7 @@ const PLY_HEAD: &str = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float 
 fn cases() -> Vec<Case> {
     let cesium = std::fs::read(data("CesiumMan.glb")).unwrap();
     let mut garbage = Vec::new();
-    let mut r = autorig::testing::Rng(99);
+    let mut r = autorig::rng::Rng(99);
     for _ in 0..4096 {
         garbage.push((r.next_f32() * 256.0) as u8);
     }

@@ -1,10 +1,13 @@
 //! Properties of the geometry operators on fixtures and random meshes, and an independent
 //! dense oracle for the cotangent Laplacian.
 
-use autorig::geometry::{laplacian_and_mass, normals, VertexFaces};
+use autorig::geometry::{laplacian_and_mass, normals};
 use autorig::linalg::Csr;
 use autorig::mesh::clean::edge_counts;
-use autorig::testing::{cylinder, icosphere, refine_to, sphere_with_hole, two_spheres, Rng, Soup};
+use autorig::mesh::refine::{refine_to, Soup};
+use autorig::mesh::VertexFaces;
+use autorig::rng::Rng;
+use autorig::testing::{cylinder, icosphere, sphere_with_hole, two_spheres};
 use proptest::prelude::*;
 
 fn check_laplacian(name: &str, l: &Csr, mass: &[f64], closed_manifold: Option<usize>) {

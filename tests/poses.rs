@@ -202,7 +202,7 @@ fn baked_cmu_poses_match_the_stored_frames_and_rig_to_the_same_skeleton() {
         let name = std::path::Path::new("baked.obj");
         let mesh =
             autorig::Mesh::from_bytes(obj.as_bytes(), autorig::mesh::Format::Obj, name).unwrap();
-        let rig = autorig::rig::rig(name, &mesh, &Default::default(), None).unwrap();
+        let rig = autorig::rig(&mesh, &crate::support::skeleton_only(), None, &()).unwrap();
         let topo: Vec<(Option<String>, Option<usize>)> = rig
             .skeleton
             .joints

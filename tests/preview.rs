@@ -4,15 +4,15 @@
 
 use crate::support::{autorig, data, our_lines, report};
 use autorig::preview::{render, Image, PreviewParams, BACKGROUND, JOINT, PARTS};
-use autorig::rig::RigParams;
+use autorig::RigParams;
 
 /// The rig of a bundled mesh on the CPU, and its skinning weights.
-fn rigged(name: &str) -> (autorig::rig::Rigged, autorig::skin::VertexWeights) {
+fn rigged(name: &str) -> (autorig::Rig, autorig::skin::VertexWeights) {
     let path = data(name);
     let mesh = autorig::Mesh::load(&path).unwrap();
-    let mut r = autorig::rig::rig(&path, &mesh, &RigParams::default(), None).unwrap();
-    let s = autorig::rig::skin(&mut r, &Default::default(), None).unwrap();
-    (r, s.weights)
+    let r = autorig::rig(&mesh, &RigParams::default(), None, &()).unwrap();
+    let w = r.weights().expect("the default rig skins").clone();
+    (r, w)
 }
 
 /// Pixels of the two views (above the legend band).

@@ -4,9 +4,9 @@
 
 use crate::support::{data, report};
 use autorig::mesh::proxy::ProxyParams;
-use autorig::rig::{rig, skin, RigParams};
 use autorig::skin::SkinParams;
 use autorig::Mesh;
+use autorig::{rig, RigParams};
 
 fn bbox_diag(p: &[[f32; 3]]) -> f32 {
     let (lo, hi) = autorig::mesh::bounding_box(p);
@@ -18,24 +18,26 @@ fn a_proxy_rig_stays_close_to_the_full_rig() {
     let path = data("makehuman-base.obj");
     let mesh = Mesh::load(&path).unwrap();
     let mut full = rig(
-        &path,
         &mesh,
         &RigParams {
             proxy: None,
+            skin: None,
             ..Default::default()
         },
         None,
+        &(),
     )
     .unwrap();
     assert!(full.proxy.is_none() && full.report.proxy.is_none());
     let mut small = rig(
-        &path,
         &mesh,
         &RigParams {
             proxy: Some(ProxyParams::with_vertices(8000)),
+            skin: None,
             ..Default::default()
         },
         None,
+        &(),
     )
     .unwrap();
     let pr = small
@@ -68,8 +70,8 @@ fn a_proxy_rig_stays_close_to_the_full_rig() {
         worst = worst.max(d / diag);
     }
     let p = SkinParams::default();
-    let wf = skin(&mut full, &p, None).unwrap().weights;
-    let s = skin(&mut small, &p, None).unwrap();
+    let wf = full.skin(&p, None).unwrap().weights.clone();
+    let s = small.skin(&p, None).unwrap().clone();
     let ws = s.weights;
     assert_eq!(ws.len(), wf.len());
     assert_eq!(s.report.proxy_vertices, Some(pr.vertices));
@@ -110,7 +112,7 @@ fn a_kept_vertex_gets_its_proxy_vertex_weights() {
     let own: autorig::skin::VertexWeights = (0..px.cleaned.positions.len() as u32)
         .map(|v| vec![(v, 0.7), (v + 1_000_000, 0.3)])
         .collect();
-    let w = px.weights(&cleaned, &own, 4);
+    let w = autorig::skin::transfer::weights(&px, &cleaned, &own, 4);
     // Proxy vertex k is the full vertex at the same position (cleaned positions are distinct).
     let at: std::collections::HashMap<[u32; 3], usize> = cleaned
         .positions
@@ -135,7 +137,7 @@ fn the_proxy_rigs_the_full_mesh_s_main_body() {
     let body = Mesh::load(data("makehuman-base.obj")).unwrap();
     let cb = autorig::mesh::clean::clean(&body);
     let (sp, sf) = autorig::testing::icosphere(3);
-    let (sp, sf) = autorig::testing::refine_to(&sp, &sf, 25_000);
+    let (sp, sf) = autorig::mesh::refine::refine_to(&sp, &sf, 25_000);
     let mut mesh = body.clone();
     let off = mesh.positions.len() as u32;
     mesh.positions.extend(

@@ -157,7 +157,7 @@ fn sigkill_during_rig_never_leaves_a_partial_output() {
     let full = t.elapsed().as_secs_f64();
     let want = std::fs::read(&reference).unwrap();
     let old = b"an older file the user had".to_vec();
-    let mut rng = autorig::testing::Rng(7);
+    let mut rng = autorig::rng::Rng(7);
     let mut moments: Vec<f64> = [0.02, 0.1, 0.3, 0.5, 0.7, 0.85, 0.95, 0.99, 1.01, 1.2, 1.5]
         .iter()
         .map(|f| f * full)
@@ -469,7 +469,7 @@ fn messy_copies_rig_like_the_clean_mesh_and_say_what_was_repaired() {
     let mesh = autorig::Mesh::load(data("makehuman-base.obj")).unwrap();
     let c = autorig::mesh::clean::clean(&mesh);
     let (p, f) = (c.positions.clone(), c.triangles.clone());
-    let mut rng = autorig::testing::Rng(3);
+    let mut rng = autorig::rng::Rng(3);
     let mixed: Vec<[u32; 3]> = f
         .iter()
         .map(|t| {

@@ -1,7 +1,8 @@
 //! CPU-only: every WGSL kernel parses and validates with naga, and its entry point, workgroup
 //! size, bindings and params struct layout match the Rust side's `KernelDesc`.
 
-use autorig::gpu::{BindingKind, KERNELS};
+use autorig::gpu::BindingKind;
+use autorig::kernels::KERNELS;
 use naga::{AddressSpace, StorageAccess, TypeInner};
 
 #[test]
@@ -168,7 +169,7 @@ fn every_shader_file_is_a_listed_kernel() {
         let rel = f.strip_prefix(&format!("{}/", root.display())).unwrap();
         assert!(
             KERNELS.iter().any(|k| k.path == rel) || render.iter().any(|r| r.0 == rel),
-            "{rel} is not listed in gpu::KERNELS or preview::gpu::RENDER_SHADERS"
+            "{rel} is not listed in kernels::KERNELS or preview::gpu::RENDER_SHADERS"
         );
     }
     assert_eq!(files.len(), KERNELS.len() + render.len());

@@ -415,7 +415,7 @@ fn rig_gt_poses(file: &str) -> Option<Vec<(f64, f64, f64, Vec<(String, Option<us
         let name = std::path::Path::new("posed.obj");
         let mesh =
             autorig::Mesh::from_bytes(obj.as_bytes(), autorig::mesh::Format::Obj, name).unwrap();
-        let rig = autorig::rig::rig(name, &mesh, &Default::default(), None).unwrap();
+        let rig = autorig::rig(&mesh, &crate::support::skeleton_only(), None, &()).unwrap();
         for (j, p) in joints.iter_mut().zip(&posed) {
             j.position = *p;
         }

@@ -125,7 +125,7 @@ fn eigenvalues_agree_with_scipy_eigsh() {
             .map(|v| v.as_f64().unwrap())
             .collect();
         let c = clean(&Mesh::load(data(file)).unwrap());
-        let body = autorig::spectrum::component(&c, 0);
+        let body = autorig::mesh::body::component(&c, 0);
         assert_eq!(body.positions.len() as u64, r["vertices"].as_u64().unwrap());
         let (l, m, _) = laplacian_and_mass(&body.positions, &body.triangles);
         let e = eigs(
@@ -191,7 +191,7 @@ fn block_lanczos_agrees_with_single_vector_lanczos() {
 #[test]
 fn dimension_study_reports_every_d_and_agrees_with_itself_at_d_max() {
     let mesh = Mesh::load(data("CesiumMan.glb")).unwrap();
-    let r = autorig::dims::dimension_study(&data("CesiumMan.glb"), &mesh, 12, 6).unwrap();
+    let r = autorig::segment::dims::dimension_study(&data("CesiumMan.glb"), &mesh, 12, 6).unwrap();
     assert_eq!(r.rows.len(), 12);
     let last = r.rows.last().unwrap();
     assert!((last.agreement - 1.0).abs() < 1e-12 && last.centroid_rmse == 0.0);

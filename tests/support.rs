@@ -49,6 +49,14 @@ pub fn gpu(test: &str) -> Option<&'static GpuContext> {
     }
 }
 
+/// Rig parameters for the skeleton alone (no skinning): the default method, proxy and checks.
+pub fn skeleton_only() -> autorig::RigParams {
+    autorig::RigParams {
+        skin: None,
+        ..Default::default()
+    }
+}
+
 /// Runs the `autorig` binary with `args`; returns (exit code, stdout, stderr).
 pub fn autorig(args: &[&str]) -> (i32, String, String) {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_autorig"))

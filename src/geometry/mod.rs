@@ -3,6 +3,7 @@
 //! CPU twins otherwise); L and M are assembled on the CPU, where they are needed by the CPU
 //! eigensolver and are uploaded once for the GPU paths.
 
+pub mod body;
 pub mod closest;
 pub mod laplacian;
 pub mod ncv;
@@ -11,9 +12,10 @@ pub mod normals;
 use crate::error::Result;
 use crate::gpu::GpuContext;
 use crate::linalg::Csr;
+use crate::mesh::VertexFaces;
+pub use body::{main_body, MainBody};
 pub use closest::closest_on_triangle;
 pub use laplacian::{laplacian_and_mass, LaplacianInfo};
-pub use normals::VertexFaces;
 use std::time::Instant;
 
 /// The operators of one mesh.

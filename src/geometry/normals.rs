@@ -2,6 +2,7 @@
 //! [`cpu`] (same f32 operations, same face order).
 
 use crate::gpu::{Binding, KernelDesc};
+use crate::mesh::VertexFaces;
 use rayon::prelude::*;
 
 /// Params of `normals.wgsl`.
@@ -35,46 +36,6 @@ pub const KERNEL: KernelDesc = KernelDesc {
     params: crate::params_layout!("Params", Params, [n_vertices, _pad0, _pad1, _pad2]),
 };
 
-/// Vertex → incident faces, in CSR form: faces of vertex `v` are `idx[ptr[v]..ptr[v+1]]`,
-/// ascending.
-#[derive(Clone, Debug)]
-pub struct VertexFaces {
-    /// n + 1 offsets.
-    pub ptr: Vec<u32>,
-    /// 3·#F face indices.
-    pub idx: Vec<u32>,
-}
-
-impl VertexFaces {
-    /// The faces at vertex `v`.
-    pub fn of(&self, v: u32) -> &[u32] {
-        &self.idx[self.ptr[v as usize] as usize..self.ptr[v as usize + 1] as usize]
-    }
-
-    /// Builds the incidence lists of `n` vertices from #F × 3 triangles (counting sort).
-    pub fn build(n: usize, triangles: &[[u32; 3]]) -> VertexFaces {
-        let mut ptr = vec![0u32; n + 1];
-        for t in triangles {
-            for &v in t {
-                ptr[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..n {
-            ptr[i + 1] += ptr[i];
-        }
-        let mut fill = ptr.clone();
-        let mut idx = vec![0u32; 3 * triangles.len()];
-        for (f, t) in triangles.iter().enumerate() {
-            for &v in t {
-                let at = &mut fill[v as usize];
-                idx[*at as usize] = f as u32;
-                *at += 1;
-            }
-        }
-        VertexFaces { ptr, idx }
-    }
-}
-
 #[inline]
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
@@ -91,7 +52,7 @@ fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 /// CPU twin: unit area-weighted normal per vertex (0 where the incident faces cancel).
 ///
-/// `positions`: #V × 3; `triangles`: #F × 3; `vf`: [`VertexFaces`] of the same mesh.
+/// `positions`: #V × 3; `triangles`: #F × 3; `vf`: [`crate::mesh::VertexFaces`] of the same mesh.
 pub fn cpu(positions: &[[f32; 3]], triangles: &[[u32; 3]], vf: &VertexFaces) -> Vec<[f32; 3]> {
     (0..positions.len())
         .into_par_iter()

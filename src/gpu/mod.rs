@@ -6,7 +6,8 @@
 //! workgroup size, its bindings (group 0, binding = position in the table) and the layout of its
 //! params struct. The same table builds the bind-group layout at run time and is checked against
 //! the parsed WGSL by a CPU-only test (`tests/shaders.rs`), so a layout mismatch fails without a
-//! GPU. [`KERNELS`] lists them all.
+//! GPU. This module names no kernel: [`crate::kernels::KERNELS`] lists them, above the stages
+//! that define them.
 
 use crate::error::{Error, Result};
 use std::sync::Arc;
@@ -83,26 +84,6 @@ pub struct KernelDesc {
     pub params: ParamsLayout,
 }
 
-/// Every compute kernel in the crate.
-pub const KERNELS: &[&KernelDesc] = &[
-    &crate::geometry::normals::KERNEL,
-    &crate::geometry::ncv::KERNEL,
-    &crate::linalg::spmv::KERNEL,
-    &crate::linalg::spmm::KERNEL,
-    &crate::linalg::mdot::KERNEL,
-    &crate::linalg::mdot_reduce::KERNEL,
-    &crate::linalg::block_axpy::KERNEL,
-    &crate::spectral::cheb_step::KERNEL,
-    &crate::segment::kmeans_gpu::ASSIGN,
-    &crate::segment::kmeans_gpu::UPDATE,
-    &crate::segment::kmeans_gpu::FINISH,
-    &crate::skin::gpu::HEAT_SPMM,
-    &crate::skin::gpu::HEAT_DOT,
-    &crate::skin::gpu::HEAT_REDUCE,
-    &crate::skin::gpu::PCG_STEP,
-    &crate::skin::gpu::PCG_DIR,
-];
-
 /// Builds a [`ParamsLayout`] from a `#[repr(C)]` struct and its field names.
 #[macro_export]
 #[doc(hidden)]
@@ -173,6 +154,59 @@ pub fn with_fallback<T>(
     }
 }
 
+/// Runs `f` with the process's stderr (descriptor 2) sent to a temporary file. Vulkan and GL
+/// drivers write there while an instance, adapter or device is made — Mesa prints `error:
+/// XDG_RUNTIME_DIR is invalid or not set` twice without a runtime folder although nothing
+/// failed — and a user reads that as our error. `AUTORIG_GPU_LOG=1` passes what they wrote on.
+/// Whatever fails is reported through the [`Result`]s of the calls inside, not by the driver's
+/// text. Anything else the process writes to stderr meanwhile (a spinner) is dropped too, so
+/// keep `f` to the driver calls.
+pub fn quiet_driver<T>(f: impl FnOnce() -> T) -> T {
+    #[cfg(unix)]
+    {
+        use std::io::{Read, Seek, Write};
+        use std::os::fd::AsRawFd;
+        /// Puts the saved descriptor back, also when `f` panics.
+        struct Restore(libc::c_int);
+        impl Drop for Restore {
+            fn drop(&mut self) {
+                // SAFETY: `self.0` is a descriptor this guard owns (from `dup`); `dup2` onto 2
+                // and `close` of our own copy touch no memory.
+                unsafe {
+                    libc::dup2(self.0, 2);
+                    libc::close(self.0);
+                }
+            }
+        }
+        let Ok(mut log) = tempfile::tempfile() else {
+            return f();
+        };
+        let _ = std::io::stderr().flush();
+        // SAFETY: plain descriptor calls on descriptor 2 and on a file we hold open.
+        let saved = unsafe { libc::dup(2) };
+        if saved < 0 || unsafe { libc::dup2(log.as_raw_fd(), 2) } < 0 {
+            if saved >= 0 {
+                // SAFETY: our own duplicate, not used after this.
+                unsafe { libc::close(saved) };
+            }
+            return f();
+        }
+        let out = {
+            let _restore = Restore(saved);
+            f()
+        };
+        if std::env::var("AUTORIG_GPU_LOG").as_deref() == Ok("1") {
+            let mut text = String::new();
+            if log.rewind().is_ok() && log.read_to_string(&mut text).is_ok() {
+                eprint!("{text}");
+            }
+        }
+        out
+    }
+    #[cfg(not(unix))]
+    f()
+}
+
 /// A compiled kernel: pipeline and bind-group layout.
 pub struct Kernel {
     /// The description it was built from.
@@ -182,19 +216,37 @@ pub struct Kernel {
 }
 
 impl GpuContext {
-    /// Opens the first suitable adapter. `WGPU_BACKEND` (e.g. `vulkan`, `gl`) restricts the
-    /// backends and `WGPU_ADAPTER_NAME` picks an adapter by a substring of its name; without them
-    /// the default (high-performance) adapter is used. Fails with [`Error::Gpu`] when none exists.
+    /// Opens the first suitable adapter, software ones included (lavapipe/llvmpipe, SwiftShader,
+    /// WARP): what `--backend gpu` and the parity tests use. `WGPU_BACKEND` (e.g. `vulkan`, `gl`)
+    /// restricts the backends and `WGPU_ADAPTER_NAME` picks an adapter by a substring of its name;
+    /// without them the default (high-performance) adapter is used. Fails with [`Error::Gpu`]
+    /// when none exists.
     pub fn new() -> Result<GpuContext> {
-        pollster::block_on(Self::new_async())
+        quiet_driver(|| pollster::block_on(Self::new_async(true)))
     }
 
-    async fn new_async() -> Result<GpuContext> {
+    /// Like [`GpuContext::new`], but refuses (with [`Error::Gpu`], saying why) an adapter that
+    /// is the CPU emulating a GPU — wgpu's `DeviceType::Cpu` — unless `WGPU_ADAPTER_NAME` asked
+    /// for it by name: on such an adapter every stage is slower than the CPU path. What
+    /// `--backend auto` opens.
+    pub fn hardware() -> Result<GpuContext> {
+        quiet_driver(|| pollster::block_on(Self::new_async(false)))
+    }
+
+    async fn new_async(software: bool) -> Result<GpuContext> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = wgpu::util::initialize_adapter_from_env_or_default(&instance, None)
             .await
             .map_err(|e| Error::gpu(format!("no GPU adapter available ({e})")))?;
+        let named = std::env::var_os("WGPU_ADAPTER_NAME").is_some_and(|n| !n.is_empty());
+        if !software && !named && adapter.get_info().device_type == wgpu::DeviceType::Cpu {
+            return Err(Error::gpu(format!(
+                "the only GPU adapter is {}, a software one (the CPU emulating a GPU, slower \
+                 than the CPU path; --backend gpu uses it)",
+                adapter.get_info().name
+            )));
+        }
         let info = adapter.get_info();
         let mut limits = adapter.limits();
         if let Some(cap) = std::env::var("AUTORIG_GPU_MAX_BINDING")

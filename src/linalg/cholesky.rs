@@ -342,7 +342,7 @@ mod tests {
             let n = a.n;
             let llt = Cholesky::with_diagonal(&a, &vec![1e-3; n], "grid").unwrap();
             planned += llt.symbolic.plan.is_some() as usize;
-            let mut rng = crate::testing::Rng(11);
+            let mut rng = crate::rng::Rng(11);
             let xs: Vec<Vec<f64>> = (0..3)
                 .map(|_| (0..n).map(|_| rng.next_f32() as f64 - 0.5).collect())
                 .collect();
@@ -383,7 +383,7 @@ mod tests {
             llt.symbolic.plan.is_some(),
             "a 25 600-unknown grid should get a supernodal factor and a plan"
         );
-        let mut rng = crate::testing::Rng(7);
+        let mut rng = crate::rng::Rng(7);
         for cols in [1usize, 2, 3, 4, 5, 9] {
             let b = Mat::<f64>::from_fn(n, cols, |_, _| rng.next_f32() as f64 - 0.5);
             let mut want = b.clone();

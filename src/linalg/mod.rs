@@ -6,7 +6,6 @@ pub mod cholesky;
 pub mod csr;
 pub mod mdot;
 pub mod mdot_reduce;
-pub mod spmm;
 pub mod spmv;
 pub mod supernodal;
 

@@ -627,7 +627,7 @@ pub fn components(n: usize, triangles: &[[u32; 3]]) -> (Vec<u32>, Vec<usize>) {
 /// Vertices whose incident faces split into more than one fan (faces around a vertex are in one
 /// fan when they connect through edges at that vertex).
 pub fn non_manifold_vertices(n: usize, triangles: &[[u32; 3]]) -> usize {
-    let vf = crate::geometry::VertexFaces::build(n, triangles);
+    let vf = super::VertexFaces::build(n, triangles);
     (0..n)
         .into_par_iter()
         .filter(|&v| {

@@ -11,12 +11,17 @@
 //! vertices, finds components and counts boundary/non-manifold edges, returning a [`clean::Cleaned`]
 //! whose `raw_to_clean` maps every loaded vertex to its cleaned vertex.
 
+pub mod body;
 pub mod clean;
 pub(crate) mod gltf_load;
 mod obj;
 mod ply;
 pub mod proxy;
+pub mod refine;
 mod stl;
+pub mod topology;
+
+pub use topology::VertexFaces;
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};

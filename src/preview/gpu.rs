@@ -10,7 +10,7 @@ use crate::gpu::GpuContext;
 pub const SHADER: &str = include_str!("../../shaders/preview/flat.wgsl");
 
 /// The render (not compute) shaders: `(path, source, entry points)`, checked by
-/// `tests/shaders.rs` beside [`crate::gpu::KERNELS`].
+/// `tests/shaders.rs` beside [`crate::kernels::KERNELS`].
 pub const RENDER_SHADERS: &[(&str, &str, &[&str])] =
     &[("shaders/preview/flat.wgsl", SHADER, &["vs_main", "fs_main"])];
 

@@ -1,6 +1,5 @@
-//! Segmentation in the GPS embedding: k-means with k-means++ restarts (the CPU reference used
-//! by the dimension study and the skeleton), and batched Lloyd steps as GPU kernels with CPU
-//! twins ([`kmeans_gpu`]).
+//! Segmentation in the GPS embedding: the one k-means ([`kmeans`]: batched Lloyd steps as GPU
+//! kernels with CPU twins, k-means++ restarts) and the paper's GPS dimension study ([`dims`]).
 
+pub mod dims;
 pub mod kmeans;
-pub mod kmeans_gpu;

@@ -27,7 +27,7 @@ use super::graph::Graph;
 use super::{Joint, Skeleton};
 use crate::error::Result;
 use crate::gpu::GpuContext;
-use crate::segment::kmeans_gpu;
+use crate::segment::kmeans;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -213,7 +213,7 @@ fn seeded_kmeans(
         .flat_map(|&v| gps[v * d..v * d + d].iter().copied())
         .collect();
     let run =
-        |g: Option<&GpuContext>| kmeans_gpu::lloyd(g, &pts, d, &w, seeds.len(), &centres, max_iter);
+        |g: Option<&GpuContext>| kmeans::lloyd(g, &pts, d, &w, seeds.len(), &centres, max_iter);
     Ok(crate::gpu::with_fallback(gpu, "k-means", |g| run(Some(g)), || run(None))?.labels)
 }
 

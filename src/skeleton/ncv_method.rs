@@ -7,8 +7,9 @@
 
 use super::humanoid::push_inside;
 use super::{Joint, Skeleton};
-use crate::geometry::{ncv, normals, VertexFaces};
+use crate::geometry::{ncv, normals};
 use crate::linalg::Csr;
+use crate::mesh::VertexFaces;
 use crate::segment::kmeans::{kmeans, KmeansParams};
 
 /// Joints the NCV method places.
@@ -48,6 +49,7 @@ pub fn rig(positions: &[[f32; 3]], triangles: &[[u32; 3]], l: &Csr) -> (Skeleton
     let w: Vec<f64> = cand.iter().map(|&v| area[v].max(1e-30)).collect();
     let centres = if cand.len() >= k && k > 0 {
         kmeans(
+            None,
             &pts,
             3,
             &w,
@@ -56,6 +58,7 @@ pub fn rig(positions: &[[f32; 3]], triangles: &[[u32; 3]], l: &Csr) -> (Skeleton
                 ..Default::default()
             },
         )
+        .expect("3 dimensions are within the k-means kernels' limit")
         .centres
     } else {
         positions.iter().take(1).flatten().copied().collect()

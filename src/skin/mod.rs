@@ -42,6 +42,7 @@
 //! `max_influences` (4) largest per vertex kept, renormalised to sum to 1.
 
 pub mod gpu;
+pub mod transfer;
 
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;

@@ -103,7 +103,7 @@ impl KrylovBackend for FilteredGpu<'_> {
     }
 
     fn start(&mut self, seed: u64) -> wgpu::Buffer {
-        let mut r = crate::testing::Rng(seed);
+        let mut r = crate::rng::Rng(seed);
         let v: Vec<f32> = (0..self.n).map(|_| r.next_f32() - 0.5).collect();
         Self::must(self.gpu.storage_from("v", &v))
     }
@@ -465,7 +465,7 @@ mod tests {
             "fixture should be ill-conditioned, λmax/λ1 = {ratio:.1e}"
         );
         let k = 10;
-        let mut rng = crate::testing::Rng(7);
+        let mut rng = crate::rng::Rng(7);
         // k + 2 vectors: exact ones mixed a little, rounded to f32, plus f32-level noise.
         let x: Vec<Vec<f64>> = (1..k + 3)
             .map(|j| {

@@ -82,7 +82,7 @@ pub struct LanczosParams {
     pub k: usize,
     /// Krylov subspace size before a restart; 0 picks max(2k + 1, k + 20) rounded up to whole
     /// blocks.
-    pub ncv: usize,
+    pub subspace: usize,
     /// Vectors the operator is applied to at once (block Lanczos); 1 is plain Lanczos. Larger
     /// blocks make fewer passes over the operator (for a Cholesky factor, fewer reads of it).
     pub block: usize,
@@ -98,7 +98,7 @@ impl Default for LanczosParams {
     fn default() -> Self {
         LanczosParams {
             k: 20,
-            ncv: 0,
+            subspace: 0,
             block: 1,
             tol: 1e-10,
             max_restarts: 200,
@@ -145,10 +145,10 @@ pub fn lanczos<B: KrylovBackend>(
     let n = b.n();
     let bs = p.block.max(1);
     let k = p.k.min(n.saturating_sub(1)).max(1);
-    let mut m = if p.ncv == 0 {
+    let mut m = if p.subspace == 0 {
         (2 * k + 1).max(k + 20)
     } else {
-        p.ncv
+        p.subspace
     }
     .max(k + bs + 1);
     m = m.div_ceil(bs) * bs;

@@ -27,7 +27,7 @@ pub struct EigenParams {
     /// Lanczos tolerance on the shift-inverted operator's Ritz residuals.
     pub tol: f64,
     /// Krylov subspace size (0 = automatic).
-    pub ncv: usize,
+    pub subspace: usize,
     /// Vectors solved together per pass over the Cholesky factor (block Lanczos); the columns
     /// of a pass are solved on separate threads. Measured on 2 cores at 1M vertices: k = 10,
     /// block 1 needs 40 passes (9.3 s of iterations), block 2 25 passes of 2 (7.4 s); k = 30,
@@ -40,7 +40,7 @@ impl Default for EigenParams {
         EigenParams {
             k: 20,
             tol: 1e-10,
-            ncv: 0,
+            subspace: 0,
             block: 2,
         }
     }
@@ -162,7 +162,7 @@ impl KrylovBackend for ShiftInvertCpu<'_> {
         self.mass.len()
     }
     fn start(&mut self, seed: u64) -> Vec<f64> {
-        let mut r = crate::testing::Rng(seed);
+        let mut r = crate::rng::Rng(seed);
         (0..self.n()).map(|_| r.next_f32() as f64 - 0.5).collect()
     }
     fn apply(&mut self, x: &[&Vec<f64>]) -> Vec<Vec<f64>> {
@@ -514,7 +514,7 @@ pub fn eigs(l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
         &mut backend,
         &LanczosParams {
             k: p.k,
-            ncv: p.ncv,
+            subspace: p.subspace,
             block: p.block,
             tol: p.tol,
             ..Default::default()

@@ -1,13 +1,13 @@
 //! `autorig bench`: the whole rig, end to end, on meshes of growing size, one table.
 //!
-//! Each mesh is a real scan refined by longest-edge bisection ([`crate::testing::refine_to`]) to
+//! Each mesh is a real scan refined by longest-edge bisection ([`autorig::mesh::refine::refine_to`]) to
 //! the requested vertex count and cached as PLY in the work folder. Each (size, backend) runs as
 //! its own child process — `autorig --backend B -q rig MESH -o OUT.glb --report R.json --force` —
 //! so that its peak memory is its own (the child's `VmHWM`, in the report) and a crash or an
 //! out-of-memory kill in one size does not take the table with it. The rows are read back from
 //! the children's reports.
 
-use crate::error::{Error, Result};
+use autorig::{Error, Result};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -18,7 +18,7 @@ pub struct BenchParams {
     pub sizes: Vec<usize>,
     /// Backends: `cpu`, `gpu`, `both`; `auto` means the CPU (lavapipe counts as an adapter, and
     /// its 1M-vertex rows take hours).
-    pub backend: crate::pipeline::BackendChoice,
+    pub backend: autorig::pipeline::BackendChoice,
     /// The mesh to refine; `None` picks, per size, the largest of [`default_bases`] that is
     /// not larger than the size.
     pub mesh: Option<PathBuf>,
@@ -174,15 +174,15 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
     // Each candidate cleaned once: (path, stem, cleaned).
     let mut bases = Vec::new();
     for path in &candidates {
-        let mesh = crate::mesh::Mesh::load(path)?;
-        let cleaned = crate::mesh::clean::clean(&mesh);
+        let mesh = autorig::mesh::Mesh::load(path)?;
+        let cleaned = autorig::mesh::clean::clean(&mesh);
         let stem = path
             .file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_else(|| "mesh".into());
         bases.push((path.clone(), stem, cleaned));
     }
-    use crate::pipeline::BackendChoice;
+    use autorig::pipeline::BackendChoice;
     let backends: &[&str] = match p.backend {
         BackendChoice::Auto | BackendChoice::Cpu => &["cpu"],
         BackendChoice::Gpu => &["gpu"],
@@ -217,8 +217,8 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
             .join(format!("{stem}-{have}-{}.ply", size_label(size)));
         if !file.is_file() {
             let (pos, tri) =
-                crate::testing::refine_to(&cleaned.positions, &cleaned.triangles, size);
-            crate::output::write_atomic(&file, &crate::output::ply_bytes(&pos, &tri))?;
+                autorig::mesh::refine::refine_to(&cleaned.positions, &cleaned.triangles, size);
+            autorig::output::write_atomic(&file, &autorig::output::ply_bytes(&pos, &tri))?;
         }
         for &b in backends {
             let out = p.work.join(format!("{stem}-{}-{b}.glb", size_label(size)));
@@ -395,4 +395,44 @@ mod tests {
         assert_eq!(size_label(1_000_000), "1m");
         assert_eq!(size_label(12_345), "12345");
     }
+}
+
+/// `autorig bench`'s arguments.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Vertex counts (comma-separated: 10k,100k,1m,2m)
+    #[arg(long, default_value = "100k,1m", value_parser = parse_sizes)]
+    sizes: std::vec::Vec<usize>,
+    /// The mesh to refine (default: ../shared/data/scans/armadillo.obj when present, else
+    /// tests/data/CesiumMan.glb)
+    #[arg(long)]
+    mesh: Option<PathBuf>,
+    /// Folder for the refined meshes, outputs and reports (kept between runs)
+    #[arg(long, default_value = "bench-out/bench")]
+    work: PathBuf,
+    /// Print the report as JSON
+    #[arg(long)]
+    json: bool,
+    /// The rigs' --proxy N: meshes of more than 2N vertices are rigged on a simplified copy
+    /// of about N (0: every vertex)
+    #[arg(long, value_name = "N", default_value_t = autorig::mesh::proxy::DEFAULT_VERTICES)]
+    proxy: usize,
+}
+
+/// `autorig bench`.
+pub fn run_command(g: &super::Global, a: &Args) -> anyhow::Result<()> {
+    super::args::proxy_params(a.proxy)?;
+    let exe = std::env::current_exe()?;
+    let report = run(
+        &exe,
+        &BenchParams {
+            sizes: a.sizes.clone(),
+            backend: g.backend,
+            mesh: a.mesh.clone(),
+            work: a.work.clone(),
+            proxy: a.proxy,
+        },
+        !g.quiet,
+    )?;
+    super::emit::emit_report(&report, a.json)
 }

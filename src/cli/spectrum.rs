@@ -1,97 +1,12 @@
 //! `autorig spectrum`: the smallest eigenpairs of the cleaned mesh's main body.
 
-use crate::error::{Error, Result};
-use crate::geometry::laplacian_and_mass;
-use crate::mesh::{clean::Cleaned, Mesh};
-use crate::spectral::{eigs, EigenInfo, EigenParams};
+use autorig::geometry::{main_body, MainBody};
+use autorig::mesh::Mesh;
+use autorig::spectral::{eigs, EigenInfo, EigenParams};
+use autorig::{Error, Result};
 use std::fmt;
 use std::path::Path;
 use std::time::Instant;
-
-/// The triangles of one component, renumbered: positions, triangles, and for each new vertex
-/// its index in the cleaned mesh.
-pub struct Submesh {
-    /// #V' × 3.
-    pub positions: Vec<[f32; 3]>,
-    /// #F' × 3.
-    pub triangles: Vec<[u32; 3]>,
-    /// #V' cleaned-mesh vertex indices.
-    pub vertices: Vec<u32>,
-}
-
-/// Extracts component `c` (0 = the largest) of a cleaned mesh.
-pub fn component(cleaned: &Cleaned, c: u32) -> Submesh {
-    let mut map = vec![u32::MAX; cleaned.positions.len()];
-    let mut vertices = Vec::new();
-    for (v, &id) in cleaned.component.iter().enumerate() {
-        if id == c {
-            map[v] = vertices.len() as u32;
-            vertices.push(v as u32);
-        }
-    }
-    let triangles = cleaned
-        .triangles
-        .iter()
-        .filter(|t| cleaned.component[t[0] as usize] == c)
-        .map(|t| t.map(|i| map[i as usize]))
-        .collect();
-    Submesh {
-        positions: vertices
-            .iter()
-            .map(|&v| cleaned.positions[v as usize])
-            .collect(),
-        triangles,
-        vertices,
-    }
-}
-
-/// The main body of a mesh with its operators: what every spectral command starts from.
-pub struct MainBody {
-    /// The cleaned mesh (all components).
-    pub cleaned: Cleaned,
-    /// Component 0 as its own mesh.
-    pub body: Submesh,
-    /// Its cotangent Laplacian.
-    pub laplacian: crate::linalg::Csr,
-    /// Its lumped masses.
-    pub mass: Vec<f64>,
-    /// Seconds to clean and extract the body.
-    pub clean_s: f64,
-    /// Seconds to assemble L and M.
-    pub operators_s: f64,
-}
-
-/// Cleans `mesh` (read from `path`), extracts its largest component and assembles L and M there.
-/// Fails with a message naming `path` when cleaning leaves no faces.
-pub fn main_body(path: &Path, mesh: &Mesh) -> Result<MainBody> {
-    let t = Instant::now();
-    let cleaned = clean_checked(path, mesh)?;
-    let body = component(&cleaned, 0);
-    let clean_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let (laplacian, mass, _) = laplacian_and_mass(&body.positions, &body.triangles);
-    Ok(MainBody {
-        cleaned,
-        body,
-        laplacian,
-        mass,
-        clean_s,
-        operators_s: t.elapsed().as_secs_f64(),
-    })
-}
-
-/// Cleans `mesh` (read from `path`); fails with a message naming `path` when cleaning leaves no
-/// faces.
-pub fn clean_checked(path: &Path, mesh: &Mesh) -> Result<Cleaned> {
-    let cleaned = crate::mesh::clean::clean(mesh);
-    if cleaned.triangles.is_empty() {
-        return Err(Error::InvalidMesh {
-            path: path.to_path_buf(),
-            message: "no faces left after dropping degenerate ones".into(),
-        });
-    }
-    Ok(cleaned)
-}
 
 /// What `autorig spectrum` reports (its `--json` output).
 #[derive(Clone, Debug, serde::Serialize)]
@@ -135,13 +50,13 @@ pub struct SpectrumTimings {
 
 /// Computes the spectrum of `mesh`'s main body (loaded from `path` in `load` seconds) with the
 /// solver parameters `params`.
-/// With `gpu`, the device eigensolver ([`crate::spectral::gpu::eigs_gpu`]) is used.
+/// With `gpu`, the device eigensolver ([`autorig::spectral::gpu::eigs_gpu`]) is used.
 pub fn spectrum(
     path: &Path,
     mesh: &Mesh,
     load: f64,
     params: &EigenParams,
-    gpu: Option<&crate::gpu::GpuContext>,
+    gpu: Option<&autorig::gpu::GpuContext>,
 ) -> Result<SpectrumReport> {
     let MainBody {
         cleaned,
@@ -151,10 +66,10 @@ pub fn spectrum(
         clean_s: clean,
         operators_s: operators,
     } = main_body(path, mesh)?;
-    let e = crate::gpu::with_fallback(
+    let e = autorig::gpu::with_fallback(
         gpu,
         "the eigen-solve",
-        |g| crate::spectral::gpu::eigs_gpu(g, &l, &m, params),
+        |g| autorig::spectral::gpu::eigs_gpu(g, &l, &m, params),
         || {
             eigs(&l, &m, params).map_err(|e| Error::InvalidMesh {
                 path: path.to_path_buf(),
@@ -231,4 +146,43 @@ impl fmt::Display for SpectrumReport {
         }
         Ok(())
     }
+}
+
+/// `autorig spectrum`'s arguments.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Mesh file.
+    mesh: std::path::PathBuf,
+    /// Number of non-zero eigenpairs.
+    #[arg(short, long, default_value_t = 20)]
+    k: usize,
+    /// Vectors solved together per pass over the Cholesky factor (block Lanczos), each on
+    /// its own thread (CPU path).
+    #[arg(long, default_value_t = 2)]
+    block: usize,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `autorig spectrum`.
+pub fn run(g: &super::Global, a: &Args) -> anyhow::Result<()> {
+    let t = Instant::now();
+    let mesh = super::load::load(g, &a.mesh)?;
+    let load = t.elapsed().as_secs_f64();
+    // The GPU eigensolver runs when asked for; `auto` keeps the CPU path, which is faster on
+    // every machine measured so far (see BENCHMARKS.md).
+    let backend = if g.backend == autorig::pipeline::BackendChoice::Gpu {
+        Some(super::load::backend(g)?)
+    } else {
+        None
+    };
+    let params = EigenParams {
+        k: a.k,
+        block: a.block.max(1),
+        ..Default::default()
+    };
+    let gpu = backend.as_ref().and_then(|b| b.gpu.as_ref());
+    let report = spectrum(&a.mesh, &mesh, load, &params, gpu)?;
+    super::emit::emit_report(&report, a.json)
 }

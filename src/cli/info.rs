@@ -1,13 +1,13 @@
 //! `autorig info`: what a mesh file holds before and after cleaning, with time per step.
 
-use crate::error::Result;
-use crate::geometry::{Operators, OperatorsInfo};
-use crate::gpu::GpuContext;
-use crate::mesh::{
+use autorig::geometry::{Operators, OperatorsInfo};
+use autorig::gpu::GpuContext;
+use autorig::mesh::{
     self,
     clean::{CleanReport, Topology},
     Mesh, Part, Units, UpAxis,
 };
+use autorig::Result;
 use std::fmt;
 use std::path::Path;
 use std::time::Instant;
@@ -67,7 +67,7 @@ pub fn info(path: &Path, mesh: &Mesh, load: f64, gpu: Option<&GpuContext>) -> Re
     let cleaned = mesh::clean::clean(mesh);
     let clean = t.elapsed().as_secs_f64();
     if cleaned.triangles.is_empty() {
-        return Err(crate::Error::InvalidMesh {
+        return Err(autorig::Error::InvalidMesh {
             path: path.to_path_buf(),
             message: "no faces left after dropping degenerate ones".into(),
         });
@@ -171,4 +171,25 @@ impl fmt::Display for InfoReport {
         }
         Ok(())
     }
+}
+
+/// `autorig info`'s arguments.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Mesh file (.obj .gltf .glb .ply .stl).
+    mesh: std::path::PathBuf,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// `autorig info`.
+pub fn run(g: &super::Global, a: &Args) -> anyhow::Result<()> {
+    let t = Instant::now();
+    let mesh = super::load::load(g, &a.mesh)?;
+    let load = t.elapsed().as_secs_f64();
+    let backend = super::load::backend(g)?;
+    let report = info(&a.mesh, &mesh, load, backend.gpu.as_ref())?;
+    super::load::notices(g, &backend, &super::spinner::Spinner::new(true));
+    super::emit::emit_report(&report, a.json)
 }

@@ -7,9 +7,9 @@
 //! centroids — the paper's "system output", where joints come from — divided by the bounding
 //! box diagonal.
 
+use super::kmeans::{kmeans, Clustering, KmeansParams};
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
-use crate::segment::kmeans::{kmeans, Clustering, KmeansParams};
 use crate::spectral::{eigs, gps, EigenParams};
 use std::fmt;
 use std::path::Path;
@@ -49,12 +49,12 @@ pub fn dimension_study(
     d_max: usize,
     clusters: usize,
 ) -> Result<DimsReport> {
-    let crate::spectrum::MainBody {
+    let crate::geometry::MainBody {
         body,
         laplacian: l,
         mass: m,
         ..
-    } = crate::spectrum::main_body(path, mesh)?;
+    } = crate::geometry::main_body(path, mesh)?;
     let e = eigs(
         &l,
         &m,
@@ -69,11 +69,12 @@ pub fn dimension_study(
     })?;
     let full = gps(&e, d_max);
     let n = body.positions.len();
-    let cluster_at = |d: usize| -> Clustering {
+    let cluster_at = |d: usize| -> Result<Clustering> {
         let pts: Vec<f32> = (0..n)
             .flat_map(|i| full[i * d_max..i * d_max + d].iter().copied())
             .collect();
         kmeans(
+            None,
             &pts,
             d,
             &m,
@@ -82,8 +83,12 @@ pub fn dimension_study(
                 ..Default::default()
             },
         )
+        .map_err(|e| Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
     };
-    let reference = cluster_at(d_max);
+    let reference = cluster_at(d_max)?;
     let (lo, hi) = crate::mesh::bounding_box(&body.positions);
     let diag = ((0..3)
         .map(|k| (hi[k] - lo[k]) as f64)
@@ -110,7 +115,7 @@ pub fn dimension_study(
         let c = if d == d_max {
             reference.clone()
         } else {
-            cluster_at(d)
+            cluster_at(d)?
         };
         let mut overlap = vec![vec![0f64; clusters]; clusters];
         for ((&a, &b), &w) in c.labels.iter().zip(&reference.labels).zip(&m) {

@@ -1,0 +1,586 @@
+//! The rig: the stage chain from a loaded mesh to a skeleton and skinning weights, and the
+//! backend it runs on ([`backend`]).
+//!
+//! [`rig`] is the whole chain, one call per stage, each returning the plain value the next
+//! takes: clean → working copy (the proxy of a large mesh) → main body and its operators →
+//! joints (a given skeleton, the NCV baseline, or the GPS method: eigen-solve, embedding,
+//! humanoid skeleton) → bone-heat weights of every vertex. Export, previews and motion take the
+//! [`Rig`] it returns.
+
+pub mod backend;
+
+pub use backend::{select_backend, Backend, BackendChoice};
+
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::linalg::{cholesky::Symbolic, Csr};
+use crate::mesh::body::{clean_checked, component, Submesh};
+use crate::mesh::clean::Cleaned;
+use crate::mesh::proxy::{self, Proxy, ProxyParams};
+use crate::mesh::Mesh;
+use crate::skeleton::humanoid::{self, HumanoidParams, HumanoidReport};
+use crate::skeleton::Skeleton;
+use crate::skin::{SkinParams, Skinning, VertexWeights};
+use crate::spectral::{eigs, gps, EigenInfo, EigenParams};
+use std::path::Path;
+use std::time::Instant;
+
+/// How joints are found.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Hierarchical seeded k-means in the GPS embedding (named joints, humanoid checks).
+    #[default]
+    Gps,
+    /// The paper's NCV baseline: k-means on high-curvature-variation vertices (unnamed joints,
+    /// no humanoid checks).
+    Ncv,
+}
+
+/// Parameters of [`rig`]: everything the command line sets.
+#[derive(Clone, Debug)]
+pub struct RigParams {
+    /// Joint placement method.
+    pub method: Method,
+    /// Segmentation parameters (GPS dimensions, ...).
+    pub humanoid: HumanoidParams,
+    /// Write a rig even when the humanoid checks fail (it is flagged in the report).
+    pub force: bool,
+    /// A given skeleton (`--skeleton FILE`: joints in the mesh's space) used instead of
+    /// extracting one; the string names its source for the report.
+    pub skeleton: Option<(Skeleton, String)>,
+    /// Rig a simplified copy of a large mesh and carry the results back
+    /// ([`crate::mesh::proxy`]); `None` rigs every vertex as it is.
+    pub proxy: Option<ProxyParams>,
+    /// Bone-heat skinning of every vertex; `None` finds the skeleton only.
+    pub skin: Option<SkinParams>,
+}
+
+impl Default for RigParams {
+    fn default() -> Self {
+        RigParams {
+            method: Method::default(),
+            humanoid: HumanoidParams::default(),
+            force: false,
+            skeleton: None,
+            proxy: Some(ProxyParams::default()),
+            skin: Some(SkinParams::default()),
+        }
+    }
+}
+
+/// What `autorig rig --report` writes.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct RigReport {
+    /// The input file.
+    pub path: String,
+    /// Skeleton method.
+    pub method: String,
+    /// Vertices of the main body rigged (the proxy's when there is one), and of the whole
+    /// cleaned mesh.
+    pub body_vertices: usize,
+    /// All cleaned vertices.
+    pub vertices: usize,
+    /// The humanoid checks (GPS method).
+    pub humanoid: Option<HumanoidReport>,
+    /// The NCV method's figures.
+    pub ncv: Option<crate::skeleton::ncv_method::NcvReport>,
+    /// The skinning's figures (when weights were computed).
+    pub skin: Option<crate::skin::SkinReport>,
+    /// The eigen-solve's figures (GPS method): residuals, Lanczos counters, factor size.
+    pub eigen: Option<crate::spectral::EigenInfo>,
+    /// Seconds per step.
+    pub timings_s: RigTimings,
+    /// The process's peak resident memory in bytes when the report was written (Linux:
+    /// `VmHWM` of /proc/self/status; absent elsewhere).
+    pub peak_memory_bytes: Option<u64>,
+    /// What cleaning found and repaired (welds, dropped faces, reversed windings, components).
+    pub clean: crate::mesh::clean::CleanReport,
+    /// The simplified copy the rig was made on, when the mesh was large enough for one.
+    pub proxy: Option<crate::mesh::proxy::ProxyReport>,
+    /// What the user should know although the rig was written (an eigen-solve that stopped
+    /// short of its tolerance, say).
+    pub warnings: Vec<String>,
+}
+
+/// Seconds per step of [`rig`] (and, filled in by the caller, of loading and export).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct RigTimings {
+    /// Reading and parsing the file (set by the caller; [`rig`] leaves it 0).
+    pub load: f64,
+    /// Cleaning and main-body extraction.
+    pub clean: f64,
+    /// Simplifying a large mesh to its proxy (0 when there is none).
+    pub proxy: f64,
+    /// L and M.
+    pub operators: f64,
+    /// Eigen-solve.
+    pub eigs: f64,
+    /// Segmentation and joints.
+    pub skeleton: f64,
+    /// Skinning weights (operators of the whole mesh, heat, solve).
+    pub skin: f64,
+    /// Building and writing the output file (set by the caller).
+    pub export: f64,
+    /// Wall time of the whole command, start to report (set by the caller).
+    pub total: f64,
+}
+
+/// Told as each stage of [`rig`] starts, with a short human name ("eigen-solve"); the CLI
+/// shows it as a spinner. `()` ignores it.
+pub trait Progress {
+    /// A stage begins.
+    fn stage(&self, name: &str);
+}
+
+impl Progress for () {
+    fn stage(&self, _: &str) {}
+}
+
+/// Fewer vertices than this in the main body cannot carry a skeleton: refused before any stage.
+pub const MIN_BODY_VERTICES: usize = 50;
+
+/// A finished rig: the cleaned mesh, its skeleton, its skinning weights and the report — what
+/// [`rig`] returns and [`Rig::glb`] writes.
+pub struct Rig {
+    /// Joints in the mesh's space, parents first.
+    pub skeleton: Skeleton,
+    /// The skinning: per vertex of `cleaned`, up to `max_influences` (joint index into
+    /// `skeleton.joints`, weight) pairs summing to 1, its figures, and the system solved when
+    /// [`SkinParams::keep_system`] asked for it; `None` when [`RigParams::skin`] was `None`.
+    pub skinning: Option<Skinning>,
+    /// Checks, confidence, counts and seconds per stage (what `rig --report` writes).
+    pub report: RigReport,
+    /// The main body's stage-1 segment per vertex (for previews and tests; with a proxy, each
+    /// vertex takes its seed's segment, [`Proxy::labels`]; `u32::MAX` where it has none).
+    pub segment: Vec<u32>,
+    /// The whole cleaned mesh (what the export writes; the main body is its component 0).
+    pub cleaned: Cleaned,
+    /// The simplified copy the skeleton was made on and the weights solved on, if any.
+    pub proxy: Option<Proxy>,
+    /// The eigensolver's Cholesky analysis of the main body's L, which the skinning reuses when
+    /// the body is the whole mesh it weights (the same pattern).
+    symbolic: Option<Symbolic>,
+}
+
+/// Rigs `mesh`: cleaning, the working copy of a large mesh, the main body's operators, the
+/// joints and, when `p.skin` asks for them, the weights of every vertex. Compute stages run on
+/// `gpu` when one is given ([`select_backend`] chooses it; each stage falls back to its CPU twin
+/// on a GPU fault, see [`crate::gpu::with_fallback`]); `progress` is told as each stage starts. Errors name
+/// `mesh.source.path`; a mesh that does not look like a standing humanoid is refused unless
+/// `p.force`.
+///
+/// ```no_run
+/// let mesh = autorig::Mesh::load("tests/data/CesiumMan.glb")?;
+/// let rig = autorig::rig(&mesh, &autorig::RigParams::default(), None, &())?;
+/// for j in &rig.skeleton.joints {
+///     println!("{} at {:?}", j.name, j.position);
+/// }
+/// std::fs::write("rigged.glb", rig.glb(autorig::export::Names::Vrm))?;
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn rig(
+    mesh: &Mesh,
+    p: &RigParams,
+    gpu: Option<&GpuContext>,
+    progress: &dyn Progress,
+) -> Result<Rig> {
+    let path = mesh.source.path.as_path();
+    let (cleaned, clean_s) = clean(path, mesh, progress)?;
+    let proxy = working_copy(&cleaned, p.proxy.as_ref(), progress);
+    let body = main_body(&cleaned, proxy.as_ref(), progress);
+    let joints = joints(path, mesh, &body, p, gpu, progress)?;
+    let mut rig = assemble(path, cleaned, clean_s, proxy, body, joints);
+    if let Some(sp) = &p.skin {
+        progress.stage("skinning (bone heat)");
+        rig.skin(sp, gpu)?;
+    }
+    Ok(rig)
+}
+
+/// Cleans `mesh`; fails when nothing is left. Returns the seconds it took.
+fn clean(path: &Path, mesh: &Mesh, progress: &dyn Progress) -> Result<(Cleaned, f64)> {
+    progress.stage("cleaning");
+    let t = Instant::now();
+    let cleaned = clean_checked(path, mesh)?;
+    Ok((cleaned, t.elapsed().as_secs_f64()))
+}
+
+/// The simplified copy of a mesh large enough for `p` to apply to ([`proxy::build`]).
+fn working_copy(
+    cleaned: &Cleaned,
+    p: Option<&ProxyParams>,
+    progress: &dyn Progress,
+) -> Option<Proxy> {
+    p.filter(|pp| pp.applies(cleaned.positions.len()))
+        .and_then(|pp| {
+            progress.stage(&format!(
+                "simplifying {} vertices to about {}",
+                cleaned.positions.len(),
+                pp.vertices
+            ));
+            proxy::build(cleaned, pp)
+        })
+}
+
+/// The main body of the working mesh with its cotangent Laplacian and lumped mass.
+struct Body {
+    /// The body as its own mesh, with its vertices' ids in the working mesh.
+    mesh: Submesh,
+    laplacian: Csr,
+    mass: Vec<f64>,
+    /// Seconds to extract the body and assemble L and M.
+    seconds: f64,
+}
+
+/// The working mesh's main body (the proxy's component that holds the full main body's seeds,
+/// or the cleaned mesh's component 0) and its L and M.
+fn main_body(cleaned: &Cleaned, proxy: Option<&Proxy>, progress: &dyn Progress) -> Body {
+    progress.stage("main body, L and M");
+    let t = Instant::now();
+    let work = proxy.map_or(cleaned, |x| &x.cleaned);
+    let mesh = component(work, proxy.map_or(0, |x| x.body_component));
+    let (laplacian, mass, _) =
+        crate::geometry::laplacian::laplacian_and_mass(&mesh.positions, &mesh.triangles);
+    Body {
+        mesh,
+        laplacian,
+        mass,
+        seconds: t.elapsed().as_secs_f64(),
+    }
+}
+
+/// What the joint stage found, whichever method found it.
+struct Joints {
+    skeleton: Skeleton,
+    /// The report's method line.
+    method: String,
+    /// Stage-1 segment per body vertex (all 0 without a segmentation).
+    segment: Vec<u32>,
+    humanoid: Option<HumanoidReport>,
+    ncv: Option<crate::skeleton::ncv_method::NcvReport>,
+    eigen: Option<EigenInfo>,
+    symbolic: Option<Symbolic>,
+    eigs_s: f64,
+    skeleton_s: f64,
+}
+
+/// The joints: the given skeleton, the NCV baseline's, or the GPS method's.
+fn joints(
+    path: &Path,
+    mesh: &Mesh,
+    body: &Body,
+    p: &RigParams,
+    gpu: Option<&GpuContext>,
+    progress: &dyn Progress,
+) -> Result<Joints> {
+    let n = body.mesh.positions.len();
+    let unsegmented = |skeleton, method, ncv, skeleton_s| Joints {
+        skeleton,
+        method,
+        segment: vec![0; n],
+        humanoid: None,
+        ncv,
+        eigen: None,
+        symbolic: None,
+        eigs_s: 0.0,
+        skeleton_s,
+    };
+    if let Some((skeleton, source)) = &p.skeleton {
+        let method = format!("given skeleton ({source})");
+        return Ok(unsegmented(skeleton.clone(), method, None, 0.0));
+    }
+    if n < MIN_BODY_VERTICES {
+        return Err(Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: format!(
+                "the main body has {n} vertices: too small to rig (at least {MIN_BODY_VERTICES} \
+                 are needed to place {} joints)",
+                crate::skeleton::ncv_method::JOINTS
+            ),
+        });
+    }
+    if p.method == Method::Ncv {
+        progress.stage("NCV joints");
+        let t = Instant::now();
+        let m = &body.mesh;
+        let (skeleton, ncv) =
+            crate::skeleton::ncv_method::rig(&m.positions, &m.triangles, &body.laplacian);
+        let method = format!(
+            "ncv ({} joints, k-means on vertices above the mean NCV)",
+            crate::skeleton::ncv_method::JOINTS
+        );
+        return Ok(unsegmented(
+            skeleton,
+            method,
+            Some(ncv),
+            t.elapsed().as_secs_f64(),
+        ));
+    }
+    gps_joints(path, mesh, body, p, gpu, progress)
+}
+
+/// The GPS method: the smallest eigenpairs, the embedding, the humanoid skeleton; refused when
+/// its confidence is below 0.5 unless `p.force`.
+fn gps_joints(
+    path: &Path,
+    mesh: &Mesh,
+    body: &Body,
+    p: &RigParams,
+    gpu: Option<&GpuContext>,
+    progress: &dyn Progress,
+) -> Result<Joints> {
+    let d = p.humanoid.d.max(1);
+    progress.stage(&format!(
+        "eigen-solve ({d} pairs, {} vertices)",
+        body.mesh.positions.len()
+    ));
+    let t = Instant::now();
+    let e = eigs(
+        &body.laplacian,
+        &body.mass,
+        &EigenParams {
+            k: d,
+            ..Default::default()
+        },
+    )
+    .map_err(|e| Error::InvalidMesh {
+        path: path.to_path_buf(),
+        message: format!("the eigen-solve failed: {e}"),
+    })?;
+    let eigs_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let g = gps(&e, d);
+    let declared_up = match mesh.source.up_axis {
+        crate::mesh::UpAxis::PlusY => Some([0.0, 1.0, 0.0]),
+        crate::mesh::UpAxis::Unspecified => None,
+    };
+    progress.stage("segmentation and joints");
+    let h = humanoid::rig(
+        &body.mesh.positions,
+        &body.mesh.triangles,
+        &g,
+        d,
+        declared_up,
+        &p.humanoid,
+        gpu,
+    )?;
+    let skeleton_s = t.elapsed().as_secs_f64();
+    if h.report.confidence < 0.5 && !p.force {
+        return Err(Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: format!(
+                "not a humanoid (confidence {:.2}: {}); --force writes the rig anyway",
+                h.report.confidence,
+                h.report.reasons.join("; ")
+            ),
+        });
+    }
+    let method = format!(
+        "gps (d = {d}, hierarchical seeded k-means on {})",
+        gpu.filter(|g| g.healthy())
+            .map_or("the CPU".to_string(), |g| g.info.name.clone())
+    );
+    Ok(Joints {
+        skeleton: h.skeleton,
+        method,
+        segment: h.segment,
+        humanoid: Some(h.report),
+        ncv: None,
+        eigen: Some(e.info),
+        symbolic: e.symbolic,
+        eigs_s,
+        skeleton_s,
+    })
+}
+
+/// The rig without weights: the report, and what the body's results are on the full mesh
+/// (stage-1 segments, the extremities' vertex ids).
+fn assemble(
+    path: &Path,
+    cleaned: Cleaned,
+    clean_s: f64,
+    proxy: Option<Proxy>,
+    body: Body,
+    mut joints: Joints,
+) -> Rig {
+    let mut warnings = Vec::new();
+    if let Some(e) = joints.eigen.as_ref().filter(|e| !e.lanczos.converged) {
+        let worst = e.residuals.iter().copied().fold(0.0, f64::max);
+        warnings.push(format!(
+            "the eigen-solve stopped short of its tolerance after {} restarts (largest \
+             relative residual {worst:.1e}); the joints may be off",
+            e.lanczos.restarts
+        ));
+    }
+    if let (Some(x), Some(h)) = (&proxy, joints.humanoid.as_mut()) {
+        // The report's extremities are main-body vertex ids: the full mesh's.
+        for e in h.extremities.iter_mut() {
+            let v = x.full_vertex[body.mesh.vertices[*e] as usize] as usize;
+            *e = if cleaned.component.get(v) == Some(&0) {
+                cleaned.component[..v].iter().filter(|&&c| c == 0).count()
+            } else {
+                usize::MAX
+            };
+        }
+    }
+    let segment = full_segments(&cleaned, proxy.as_ref(), &body.mesh, &joints.segment);
+    let report = RigReport {
+        path: path.display().to_string(),
+        method: joints.method,
+        body_vertices: body.mesh.positions.len(),
+        vertices: cleaned.positions.len(),
+        humanoid: joints.humanoid,
+        ncv: joints.ncv,
+        skin: None,
+        eigen: joints.eigen,
+        timings_s: RigTimings {
+            clean: clean_s,
+            proxy: proxy.as_ref().map_or(0.0, |x| x.report.seconds),
+            operators: body.seconds,
+            eigs: joints.eigs_s,
+            skeleton: joints.skeleton_s,
+            ..Default::default()
+        },
+        peak_memory_bytes: None,
+        clean: cleaned.report.clone(),
+        proxy: proxy.as_ref().map(|x| x.report.clone()),
+        warnings,
+    };
+    Rig {
+        skeleton: joints.skeleton,
+        skinning: None,
+        report,
+        segment,
+        cleaned,
+        proxy,
+        symbolic: joints.symbolic,
+    }
+}
+
+/// The stage-1 segments of the full main body, from the rigged body's.
+fn full_segments(
+    cleaned: &Cleaned,
+    proxy: Option<&Proxy>,
+    body: &Submesh,
+    segment: &[u32],
+) -> Vec<u32> {
+    match proxy {
+        None => segment.to_vec(),
+        Some(x) => {
+            let mut of_work = vec![u32::MAX; x.cleaned.positions.len()];
+            for (i, &v) in body.vertices.iter().enumerate() {
+                of_work[v as usize] = segment[i];
+            }
+            let all = x.labels(&of_work, u32::MAX);
+            (0..cleaned.positions.len())
+                .filter(|&v| cleaned.component[v] == 0)
+                .map(|v| all[v])
+                .collect()
+        }
+    }
+}
+
+impl Rig {
+    /// Bone-heat weights for the rig's skeleton on the whole cleaned mesh (every component, not
+    /// only the main body): solved there, or on the proxy (every component of it) and
+    /// interpolated onto every vertex ([`crate::skin::transfer`]). Sets [`Rig::skinning`] and
+    /// the report's skinning figures; [`rig`] calls it when [`RigParams::skin`] is set, and it
+    /// can be called again with other parameters or another backend.
+    pub fn skin(&mut self, p: &SkinParams, gpu: Option<&GpuContext>) -> Result<&Skinning> {
+        let t = Instant::now();
+        let c = self.proxy.as_ref().map_or(&self.cleaned, |x| &x.cleaned);
+        let (l, mass, _) =
+            crate::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
+        let mesh = crate::skin::SkinMesh {
+            positions: &c.positions,
+            triangles: &c.triangles,
+            laplacian: &l,
+            mass: &mass,
+            component: &c.component,
+            symbolic: self.symbolic.as_ref(),
+        };
+        let mut s: Skinning = crate::skin::bone_heat(&mesh, &self.skeleton, p, gpu)?;
+        if let Some(x) = &self.proxy {
+            let t = Instant::now();
+            s.weights =
+                crate::skin::transfer::weights(x, &self.cleaned, &s.weights, p.max_influences);
+            s.report.proxy_vertices = Some(s.report.vertices);
+            s.report.vertices = s.weights.len();
+            s.report.timings_s.transfer = t.elapsed().as_secs_f64();
+        }
+        self.report.timings_s.skin = t.elapsed().as_secs_f64();
+        self.report.skin = Some(s.report.clone());
+        Ok(self.skinning.insert(s))
+    }
+
+    /// The skinning weights, per vertex of [`Rig::cleaned`], when the rig has them.
+    pub fn weights(&self) -> Option<&VertexWeights> {
+        self.skinning.as_ref().map(|s| &s.weights)
+    }
+
+    /// #V × 3 positions of the cleaned mesh (the file's units and axes).
+    pub fn positions(&self) -> &[[f32; 3]] {
+        &self.cleaned.positions
+    }
+
+    /// #F × 3 vertex indices into [`Rig::positions`], counter-clockwise seen from outside.
+    pub fn triangles(&self) -> &[[u32; 3]] {
+        &self.cleaned.triangles
+    }
+
+    /// The rig as a binary glTF 2.0 (`.glb`) of the cleaned mesh, skinned to a node tree of the
+    /// joints named by `names` (VRM's by default in the CLI); unskinned when the rig has no
+    /// weights.
+    pub fn glb(&self, names: crate::export::Names) -> Vec<u8> {
+        crate::export::glb(
+            self.positions(),
+            self.triangles(),
+            &self.skeleton,
+            self.weights().map(Vec::as_slice),
+            names,
+        )
+    }
+
+    /// The rig written into the file it was made from: a glTF input keeps its own asset
+    /// (materials, textures, UVs) with the skin added ([`crate::export::rewrite_gltf`]); other
+    /// formats give [`Rig::glb`]. `mesh` is the loaded mesh [`rig`] was given.
+    pub fn glb_of(&self, mesh: &Mesh, names: crate::export::Names) -> Result<Vec<u8>> {
+        match (mesh.source.format, self.weights()) {
+            (crate::mesh::Format::Gltf | crate::mesh::Format::Glb, Some(w)) => {
+                crate::export::rewrite_gltf(
+                    mesh,
+                    &self.cleaned.raw_to_clean,
+                    &self.skeleton,
+                    w,
+                    names,
+                )
+            }
+            _ => Ok(self.glb(names)),
+        }
+    }
+
+    /// A preview picture of the rig (see [`crate::preview`]), drawn on `gpu` or the CPU.
+    pub fn preview(
+        &self,
+        p: &crate::preview::PreviewParams,
+        gpu: Option<&GpuContext>,
+    ) -> Result<crate::preview::Image> {
+        crate::preview::render(
+            self.positions(),
+            self.triangles(),
+            &self.skeleton,
+            self.weights().map(Vec::as_slice),
+            p,
+            gpu,
+        )
+    }
+}
+
+/// The process's peak resident memory (bytes), where the OS tells it (Linux `VmHWM`).
+pub fn peak_memory_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
