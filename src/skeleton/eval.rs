@@ -121,6 +121,9 @@ pub fn load_rig(path: &Path) -> Result<Rig> {
     Ok(rig)
 }
 
+/// Reads a skinned glTF/GLB: the first skin's joints (world positions, parents before
+/// children, a single root), the mesh and its bounding box, and the skin's weights where its
+/// primitives carry them.
 fn load_gltf_rig(path: &Path) -> Result<Rig> {
     let parse = |m: String| Error::Parse {
         path: path.to_path_buf(),
@@ -131,7 +134,34 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
         .skins()
         .next()
         .ok_or_else(|| parse("the file has no skin (no skeleton to evaluate)".into()))?;
-    // World transforms of every node reachable from the scenes.
+    let tree = node_tree(&doc);
+    let joint_nodes: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+    let joints = skin_joints(&doc, &tree, &joint_nodes);
+    let (joints, remap) =
+        parents_first(&joints).ok_or_else(|| parse("the skin's joints form a cycle".into()))?;
+    let mesh = crate::mesh::Mesh::load(path)?;
+    let (lo, hi) = mesh.bounding_box();
+    let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
+    let weights = skin_weights(&doc, &buffers, &skin, &mesh, &remap, joint_nodes.len());
+    Ok(Rig {
+        skeleton: Skeleton { joints },
+        mesh: Some((mesh.positions, mesh.triangles)),
+        bbox_max_dim: Some(dim),
+        weights,
+    })
+}
+
+/// The node hierarchy of a glTF document, as far as the scenes reach.
+struct NodeTree {
+    /// World transform of each node (`None` for one no scene reaches).
+    world: Vec<Option<glam::Mat4>>,
+    /// Parent of each node.
+    parent: Vec<Option<usize>>,
+}
+
+/// World transforms and parents of every node reachable from the scenes (depth-first; a node
+/// reached twice keeps its first transform).
+fn node_tree(doc: &gltf::Document) -> NodeTree {
     let n = doc.nodes().len();
     let mut world = vec![None::<glam::Mat4>; n];
     let mut parent = vec![None::<usize>; n];
@@ -151,25 +181,31 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
             stack.push((c, m));
         }
     }
-    let joint_nodes: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+    NodeTree { world, parent }
+}
+
+/// The skin's joints, in the skin's order: node name, canonical name, world position (the
+/// node's local transform where no scene reaches it), and as parent the nearest ancestor node
+/// that is a joint too.
+fn skin_joints(doc: &gltf::Document, tree: &NodeTree, joint_nodes: &[usize]) -> Vec<Joint> {
     let slot: std::collections::HashMap<usize, usize> = joint_nodes
         .iter()
         .enumerate()
         .map(|(i, &nd)| (nd, i))
         .collect();
-    let mut joints: Vec<Joint> = joint_nodes
+    joint_nodes
         .iter()
         .map(|&nd| {
             let node = doc.nodes().nth(nd).expect("joint node exists");
             let name = node.name().unwrap_or("").to_string();
-            let m = world[nd]
+            let m = tree.world[nd]
                 .unwrap_or_else(|| glam::Mat4::from_cols_array_2d(&node.transform().matrix()));
-            let mut up = parent[nd];
+            let mut up = tree.parent[nd];
             while let Some(p) = up {
                 if slot.contains_key(&p) {
                     break;
                 }
-                up = parent[p];
+                up = tree.parent[p];
             }
             Joint {
                 canonical: canonical_name(&name).map(str::to_string),
@@ -178,10 +214,14 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
                 position: m.w_axis.truncate().to_array(),
             }
         })
-        .collect();
-    // Order parents before children (glTF does not require it).
-    let order =
-        topological(&joints).ok_or_else(|| parse("the skin's joints form a cycle".into()))?;
+        .collect()
+}
+
+/// Orders `joints` parents before children (glTF does not require it) and, where there are
+/// several roots (a skin without a common parent), keeps the first and hangs the others on it.
+/// Returns the reordered joints and `remap` (old index → new), or `None` for a cycle.
+fn parents_first(joints: &[Joint]) -> Option<(Vec<Joint>, Vec<usize>)> {
+    let order = topological(joints)?;
     let remap: Vec<usize> = {
         let mut r = vec![0; order.len()];
         for (new, &old) in order.iter().enumerate() {
@@ -189,7 +229,7 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
         }
         r
     };
-    joints = order
+    let mut joints: Vec<Joint> = order
         .iter()
         .map(|&old| {
             let mut j = joints[old].clone();
@@ -197,7 +237,6 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
             j
         })
         .collect();
-    // Several roots (a skin without a common parent): keep the first, hang the others on it.
     let mut seen_root = false;
     for j in joints.iter_mut() {
         if j.parent.is_none() {
@@ -207,37 +246,27 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
             seen_root = true;
         }
     }
-    let mesh = crate::mesh::Mesh::load(path)?;
-    let (lo, hi) = mesh.bounding_box();
-    let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
-    // JOINTS_0 / WEIGHTS_0 of the primitives skinned by this skin, in the loader's vertex order.
-    let mut per_part: Vec<Option<Weights>> = Vec::new();
-    for part in &mesh.source.parts {
-        let prim = part
-            .node
-            .and_then(|nd| doc.nodes().nth(nd))
-            .filter(|nd| nd.skin().is_some_and(|s| s.index() == skin.index()))
-            .zip(part.mesh.zip(part.primitive))
-            .and_then(|(_, (m, p))| doc.meshes().nth(m)?.primitives().nth(p));
-        let w = prim.and_then(|prim| {
-            let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-            let js: Vec<[u16; 4]> = reader.read_joints(0)?.into_u16().collect();
-            let ws: Vec<[f32; 4]> = reader.read_weights(0)?.into_f32().collect();
-            (js.len() == part.vertices && ws.len() == part.vertices).then(|| {
-                js.iter()
-                    .zip(&ws)
-                    .map(|(j, w)| {
-                        (0..4)
-                            .filter(|&k| w[k] > 0.0 && (j[k] as usize) < joint_nodes.len())
-                            .map(|k| (remap[j[k] as usize] as u32, w[k]))
-                            .collect()
-                    })
-                    .collect()
-            })
-        });
-        per_part.push(w);
-    }
-    let weights = per_part.iter().any(Option::is_some).then(|| {
+    Some((joints, remap))
+}
+
+/// Per vertex of `mesh` (the loader's order), the weights of the primitives skinned by `skin`
+/// (JOINTS_0 / WEIGHTS_0, joint indices through `remap`; a vertex of another part gets none),
+/// or `None` when no part has them. `joint_count` is the skin's joint count.
+fn skin_weights(
+    doc: &gltf::Document,
+    buffers: &[gltf::buffer::Data],
+    skin: &gltf::Skin,
+    mesh: &crate::mesh::Mesh,
+    remap: &[usize],
+    joint_count: usize,
+) -> Option<Weights> {
+    let per_part: Vec<Option<Weights>> = mesh
+        .source
+        .parts
+        .iter()
+        .map(|part| part_weights(doc, buffers, skin, part, remap, joint_count))
+        .collect();
+    per_part.iter().any(Option::is_some).then(|| {
         mesh.origins
             .iter()
             .map(|o| {
@@ -247,12 +276,41 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
                     .unwrap_or_default()
             })
             .collect()
-    });
-    Ok(Rig {
-        skeleton: Skeleton { joints },
-        mesh: Some((mesh.positions, mesh.triangles)),
-        bbox_max_dim: Some(dim),
-        weights,
+    })
+}
+
+/// One part's weights, in its own vertex order: `None` unless its node is skinned by `skin`
+/// and its primitive has JOINTS_0 and WEIGHTS_0 for every vertex. Keeps the positive weights
+/// of joints inside the skin (`joint_count`), their indices mapped through `remap`.
+fn part_weights(
+    doc: &gltf::Document,
+    buffers: &[gltf::buffer::Data],
+    skin: &gltf::Skin,
+    part: &crate::mesh::Part,
+    remap: &[usize],
+    joint_count: usize,
+) -> Option<Weights> {
+    let prim = part
+        .node
+        .and_then(|nd| doc.nodes().nth(nd))
+        .filter(|nd| nd.skin().is_some_and(|s| s.index() == skin.index()))
+        .zip(part.mesh.zip(part.primitive))
+        .and_then(|(_, (m, p))| doc.meshes().nth(m)?.primitives().nth(p));
+    prim.and_then(|prim| {
+        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+        let js: Vec<[u16; 4]> = reader.read_joints(0)?.into_u16().collect();
+        let ws: Vec<[f32; 4]> = reader.read_weights(0)?.into_f32().collect();
+        (js.len() == part.vertices && ws.len() == part.vertices).then(|| {
+            js.iter()
+                .zip(&ws)
+                .map(|(j, w)| {
+                    (0..4)
+                        .filter(|&k| w[k] > 0.0 && (j[k] as usize) < joint_count)
+                        .map(|k| (remap[j[k] as usize] as u32, w[k]))
+                        .collect()
+                })
+                .collect()
+        })
     })
 }
 

@@ -234,6 +234,156 @@ fn cut_centre(g: &Graph, pos: &[[f32; 3]], labels: &[u32], a: u32, b: u32) -> Op
     (w > 0.0).then(|| sum / w)
 }
 
+/// The main body as every stage reads it: its geometry, edge graph, vertex areas and GPS
+/// coordinates (#V × d, row-major).
+struct Body<'a> {
+    positions: &'a [[f32; 3]],
+    triangles: &'a [[u32; 3]],
+    gps: &'a [f32],
+    d: usize,
+    g: Graph,
+    area: Vec<f64>,
+}
+
+impl<'a> Body<'a> {
+    /// Builds the edge graph and the vertex areas of the mesh.
+    fn new(positions: &'a [[f32; 3]], triangles: &'a [[u32; 3]], gps: &'a [f32], d: usize) -> Self {
+        let g = Graph::new(positions, triangles);
+        let area = vertex_areas(positions, triangles);
+        Body {
+            positions,
+            triangles,
+            gps,
+            d,
+            g,
+            area,
+        }
+    }
+
+    /// Vertex count.
+    fn n(&self) -> usize {
+        self.positions.len()
+    }
+}
+
+/// The running verdict of the humanoid checks: the confidence (from 1, each failed check takes
+/// its share off) and the reasons, in the order the stages found them.
+struct Verdict {
+    confidence: f64,
+    reasons: Vec<String>,
+}
+
+/// The output of step 1 (module docs): the five extremities and which is which.
+struct Extremities {
+    /// Vertex ids of the five points, in sampling order.
+    ext: Vec<usize>,
+    /// The surface (edge-graph) distance field from each of them.
+    fields: Vec<Vec<f64>>,
+    /// Index (into `ext`) of the head.
+    head: usize,
+    /// Indices of the feet (the two farthest from the head), not yet left/right.
+    feet: [usize; 2],
+    /// Indices of the hands, not yet left/right.
+    hands: [usize; 2],
+}
+
+impl Extremities {
+    /// Surface distance from extremity `i` to extremity `j`.
+    fn pair(&self, i: usize, j: usize) -> f64 {
+        self.fields[i][self.ext[j]]
+    }
+}
+
+/// The output of step 2: the body's frame and the extremities told left from right.
+struct Frame {
+    /// Midpoint of the feet.
+    mid_feet: DVec3,
+    /// Unit vector from the feet to the head.
+    up: DVec3,
+    /// Feet-to-head distance.
+    height: f64,
+    /// Unit forward vector (where the toes point).
+    fwd: DVec3,
+    /// Length of the summed toe directions before normalising.
+    fwd_len: f64,
+    /// up × forward.
+    left: DVec3,
+    /// Indices into [`Extremities::ext`] of head, left hand, right hand, left foot, right foot.
+    order: [usize; 5],
+    /// Their vertex ids.
+    extremities: [usize; 5],
+}
+
+/// The geodesic limb lengths and the file's up axis as the humanoid checks measured them.
+struct Checks {
+    /// Head to left and right hand.
+    arm: [f64; 2],
+    /// Head to left and right foot.
+    leg: [f64; 2],
+    /// cos of the angle between the found up and the declared one, if any.
+    up_alignment: Option<f64>,
+}
+
+/// The output of step 3, the stage-1 segmentation.
+struct Stage1 {
+    /// #V segment ids ([`SEGMENTS`]).
+    segment: Vec<u32>,
+    /// Surface area of each segment.
+    segment_area: [f64; 6],
+    /// The geodesic centre (the vertex whose farthest extremity is nearest).
+    centre: usize,
+}
+
+/// A limb's root (shoulder/hip), middle (elbow/knee) and end (wrist/ankle) joints, where found.
+type LimbJoints = [Option<DVec3>; 3];
+
+/// The output of step 4, the stage-2 split of the limbs.
+struct Stage2 {
+    /// #V part ids along the limbs (0..3 from the torso; 0 elsewhere).
+    part: Vec<u32>,
+    /// Joints of left arm, right arm, left leg, right leg.
+    limb_joints: Vec<LimbJoints>,
+}
+
+/// One stage-1 limb's vertices.
+struct Limb {
+    /// Its vertex ids, ascending.
+    verts: Vec<usize>,
+    /// #V membership mask.
+    in_limb: Vec<bool>,
+    /// Its vertices with a torso neighbour (the cut to the torso).
+    roots: Vec<usize>,
+}
+
+/// The torso's frame and the joints placed in it by proportions.
+struct Torso {
+    /// Centre of the head's cut to the torso.
+    neck: DVec3,
+    /// The pelvis joint.
+    hips: DVec3,
+    /// The spine joint.
+    spine: DVec3,
+    /// Unit pelvis-to-neck axis.
+    axis: DVec3,
+    /// Facing direction, orthogonal to the axis.
+    front: DVec3,
+    /// Pelvis-to-neck length.
+    torso_len: f64,
+    /// The head segment's vertex farthest from the neck.
+    crown: DVec3,
+    /// Left arm's root (upper arm joint).
+    l_sh: DVec3,
+    /// Right arm's root.
+    r_sh: DVec3,
+    /// Left hip joint.
+    l_hip: DVec3,
+    /// Right hip joint.
+    r_hip: DVec3,
+}
+
+/// A joint to create: name, parent's name, position.
+type NamedJoint = (&'static str, Option<&'static str>, DVec3);
+
 /// Rigs the main body (`positions`, `triangles`, its eigenpairs' GPS coordinates `gps`, #V × d
 /// row-major). The k-means steps run on `gpu` when given (else their CPU twins). `declared_up`
 /// is the file's up axis where the format states one (glTF: +Y): a
@@ -247,14 +397,59 @@ pub fn rig(
     p: &HumanoidParams,
     gpu: Option<&GpuContext>,
 ) -> Result<Humanoid> {
-    let n = positions.len();
-    let g = Graph::new(positions, triangles);
-    let area = vertex_areas(positions, triangles);
-    let mut reasons = Vec::new();
+    let body = Body::new(positions, triangles, gps, d);
+    let mut verdict = Verdict {
+        confidence: 1.0,
+        reasons: Vec::new(),
+    };
+    let x = find_extremities(&body);
+    let frame = orient(&body, &x, &mut verdict);
+    let checks = humanoid_checks(&x, &frame, declared_up, &mut verdict);
+    let s1 = segment_body(&body, &x, &frame, p.max_iter, gpu)?;
+    let s2 = split_limbs(&body, &x, &frame, &s1, p, gpu, &mut verdict)?;
+    let tips = frame.extremities.map(|v| v3(positions[v]));
+    let torso = torso_joints(
+        &body,
+        &s1.segment,
+        &frame,
+        &s2.limb_joints,
+        &tips,
+        &mut verdict,
+    );
+    let mut joints = joint_tree(&named_joints(&torso, &s2.limb_joints, &tips));
+    let moved_inside = move_inside(&mut joints, positions, triangles);
+    let Frame {
+        up,
+        fwd,
+        left,
+        extremities,
+        ..
+    } = frame;
+    Ok(Humanoid {
+        skeleton: Skeleton { joints },
+        segment: s1.segment,
+        part: s2.part,
+        report: HumanoidReport {
+            confidence: verdict.confidence.clamp(0.0, 1.0),
+            reasons: verdict.reasons,
+            extremities,
+            extremity_positions: extremities.map(|v| positions[v]),
+            frame: [up.to_array(), fwd.to_array(), left.to_array()],
+            up_alignment: checks.up_alignment,
+            limb_lengths: [checks.arm[0], checks.arm[1], checks.leg[0], checks.leg[1]],
+            segment_area: s1.segment_area,
+            moved_inside,
+        },
+    })
+}
 
-    // 1. Extremities by farthest-point sampling in GPS space, where Euclidean distance is the
-    //    (truncated) commute-time distance: global, so a few stretched triangles of a skinned
-    //    pose do not make a point "far" as they do for edge-graph distances.
+/// Step 1 (module docs), extremities: farthest-point sampling in GPS space, where Euclidean
+/// distance is the (truncated) commute-time distance: global, so a few stretched triangles of a
+/// skinned pose do not make a point "far" as they do for edge-graph distances. The head is the
+/// one with the smallest summed surface distance to the others, the feet the two farthest from
+/// it.
+fn find_extremities(b: &Body) -> Extremities {
+    let (n, d, gps) = (b.n(), b.d, b.gps);
     let gdist = |a: usize, b: usize| -> f64 {
         (0..d)
             .map(|j| (gps[a * d + j] as f64 - gps[b * d + j] as f64).powi(2))
@@ -270,42 +465,42 @@ pub fn rig(
             *m = m.min(gdist(e, v));
         }
     }
-    let fields: Vec<Vec<f64>> = ext.par_iter().map(|&e| g.dijkstra(&[e], None)).collect();
-    let pair = |i: usize, j: usize| fields[i][ext[j]];
+    let fields: Vec<Vec<f64>> = ext.par_iter().map(|&e| b.g.dijkstra(&[e], None)).collect();
+    let mut x = Extremities {
+        ext,
+        fields,
+        head: 0,
+        feet: [0; 2],
+        hands: [0; 2],
+    };
     let head_i = (0..5)
         .min_by(|&a, &b| {
-            let sa: f64 = (0..5).map(|j| pair(a, j)).sum();
-            let sb: f64 = (0..5).map(|j| pair(b, j)).sum();
+            let sa: f64 = (0..5).map(|j| x.pair(a, j)).sum();
+            let sb: f64 = (0..5).map(|j| x.pair(b, j)).sum();
             sa.total_cmp(&sb)
         })
         .expect("five extremities");
     let mut others: Vec<usize> = (0..5).filter(|&i| i != head_i).collect();
-    others.sort_by(|&a, &b| pair(head_i, b).total_cmp(&pair(head_i, a)));
-    let (feet, hands) = ([others[0], others[1]], [others[2], others[3]]);
+    others.sort_by(|&a, &b| x.pair(head_i, b).total_cmp(&x.pair(head_i, a)));
+    x.head = head_i;
+    (x.feet, x.hands) = ([others[0], others[1]], [others[2], others[3]]);
+    x
+}
 
-    // 2. Orientation.
-    let pe = |i: usize| v3(positions[ext[i]]);
-    let mid_feet = 0.5 * (pe(feet[0]) + pe(feet[1]));
-    let up = (pe(head_i) - mid_feet).normalize_or_zero();
-    let height = (pe(head_i) - mid_feet).length();
-    let mut fwd = DVec3::ZERO;
-    for &f in &feet {
-        let r = 0.1 * height;
-        let (mut c, mut w) = (DVec3::ZERO, 0.0);
-        for v in 0..n {
-            if fields[f][v] < r {
-                c += area[v] * v3(positions[v]);
-                w += area[v];
-            }
-        }
-        if w > 0.0 {
-            let dir = pe(f) - c / w;
-            fwd += dir - dir.dot(up) * up;
-        }
-    }
+/// Step 2, orientation: up from the feet to the head, forward where the toes point (see
+/// [`toe_direction`]), left = up × forward; the hands and feet sorted into left and right. A
+/// body without a toe direction is noted in `verdict`'s reasons.
+fn orient(b: &Body, x: &Extremities, verdict: &mut Verdict) -> Frame {
+    let pe = |i: usize| v3(b.positions[x.ext[i]]);
+    let mid_feet = 0.5 * (pe(x.feet[0]) + pe(x.feet[1]));
+    let up = (pe(x.head) - mid_feet).normalize_or_zero();
+    let height = (pe(x.head) - mid_feet).length();
+    let fwd = toe_direction(b, x, up, height);
     let fwd_len = fwd.length();
     if fwd_len < 0.01 * height {
-        reasons.push("the feet show no forward direction (toes)".into());
+        verdict
+            .reasons
+            .push("the feet show no forward direction (toes)".into());
     }
     let fwd = if fwd_len > 0.0 {
         fwd / fwd_len
@@ -314,6 +509,7 @@ pub fn rig(
     };
     let left = up.cross(fwd).normalize_or_zero();
     let side = |i: usize| (pe(i) - mid_feet).dot(left);
+    let (hands, feet) = (x.hands, x.feet);
     let (lh, rh) = if side(hands[0]) >= side(hands[1]) {
         (hands[0], hands[1])
     } else {
@@ -324,263 +520,435 @@ pub fn rig(
     } else {
         (feet[1], feet[0])
     };
-    let order = [head_i, lh, rh, lf, rf];
-    let extremities = order.map(|i| ext[i]);
+    let order = [x.head, lh, rh, lf, rf];
+    Frame {
+        mid_feet,
+        up,
+        height,
+        fwd,
+        fwd_len,
+        left,
+        order,
+        extremities: order.map(|i| x.ext[i]),
+    }
+}
 
-    // Humanoid checks.
-    let arm = [pair(head_i, lh), pair(head_i, rh)];
-    let leg = [pair(head_i, lf), pair(head_i, rf)];
+/// The summed toe directions (not normalised): for each foot, its tip against the area-weighted
+/// centroid of the surface within a tenth of the `height` of it, made orthogonal to `up`.
+fn toe_direction(b: &Body, x: &Extremities, up: DVec3, height: f64) -> DVec3 {
+    let (positions, area) = (b.positions, &b.area);
+    let mut fwd = DVec3::ZERO;
+    for &f in &x.feet {
+        let r = 0.1 * height;
+        let (mut c, mut w) = (DVec3::ZERO, 0.0);
+        for v in 0..b.n() {
+            if x.fields[f][v] < r {
+                c += area[v] * v3(positions[v]);
+                w += area[v];
+            }
+        }
+        if w > 0.0 {
+            let dir = v3(positions[x.ext[f]]) - c / w;
+            fwd += dir - dir.dot(up) * up;
+        }
+    }
+    fwd
+}
+
+/// Step 6's checks on the extremities (the rest are the segmentation's): left and right limbs
+/// of similar length, hands farther apart than half the feet, a toe direction, and the found up
+/// near the file's `declared_up`. Each failure lowers `verdict`'s confidence.
+fn humanoid_checks(
+    x: &Extremities,
+    f: &Frame,
+    declared_up: Option<[f64; 3]>,
+    verdict: &mut Verdict,
+) -> Checks {
+    let [head_i, lh, rh, lf, rf] = f.order;
+    let arm = [x.pair(head_i, lh), x.pair(head_i, rh)];
+    let leg = [x.pair(head_i, lf), x.pair(head_i, rf)];
     let asym = |x: [f64; 2]| (x[0] - x[1]).abs() / (0.5 * (x[0] + x[1])).max(1e-30);
-    let mut confidence: f64 = 1.0;
+    let Verdict {
+        confidence,
+        reasons,
+    } = verdict;
     if asym(arm) > 0.15 {
-        confidence -= 0.35;
+        *confidence -= 0.35;
         reasons.push(format!(
             "the two arms differ in length by {:.0}%",
             100.0 * asym(arm)
         ));
     }
     if asym(leg) > 0.15 {
-        confidence -= 0.35;
+        *confidence -= 0.35;
         reasons.push(format!(
             "the two legs differ in length by {:.0}%",
             100.0 * asym(leg)
         ));
     }
-    let hand_gap = pair(order[1], order[2]);
-    let foot_gap = pair(order[3], order[4]);
+    let hand_gap = x.pair(f.order[1], f.order[2]);
+    let foot_gap = x.pair(f.order[3], f.order[4]);
     if hand_gap < 0.5 * foot_gap {
-        confidence -= 0.35;
+        *confidence -= 0.35;
         reasons.push(format!(
             "hand to hand ({hand_gap:.3}) is much shorter than foot to foot ({foot_gap:.3})"
         ));
     }
-    if fwd_len < 0.01 * height {
-        confidence -= 0.2;
+    if f.fwd_len < 0.01 * f.height {
+        *confidence -= 0.2;
     }
-    let up_alignment = declared_up.map(|u| up.dot(DVec3::from(u).normalize_or_zero()));
+    let up_alignment = declared_up.map(|u| f.up.dot(DVec3::from(u).normalize_or_zero()));
     if let Some(c) = up_alignment {
         if c < 0.5 {
-            confidence -= 0.6;
+            *confidence -= 0.6;
             reasons.push(format!(
                 "the head-to-feet axis is {:.0}° from the file's up axis: not standing upright",
                 c.clamp(-1.0, 1.0).acos().to_degrees()
             ));
         }
     }
+    Checks {
+        arm,
+        leg,
+        up_alignment,
+    }
+}
 
-    // 3. Stage 1: six segments by seeded k-means in GPS space.
-    let centre = (0..n)
-        .min_by(|&a, &b| {
-            let fa = fields.iter().map(|f| f[a]).fold(0.0, f64::max);
-            let fb = fields.iter().map(|f| f[b]).fold(0.0, f64::max);
-            fa.total_cmp(&fb)
-        })
-        .expect("non-empty mesh");
-    // The torso gets three centres (chest: midway between the hands; pelvis: midway between
-    // the feet; the geodesic centre), merged afterwards: with one, the head's and the limbs'
-    // cells take the shoulders and the upper chest.
-    let midway = |a: usize, b: usize| {
-        (0..n)
-            .min_by(|&u, &v| {
-                let cost =
-                    |x: usize| (fields[a][x] - fields[b][x]).abs() + fields[a][x] + fields[b][x];
-                cost(u).total_cmp(&cost(v))
-            })
-            .expect("non-empty mesh")
-    };
-    let chest = midway(lh, rh);
-    let pelvis = midway(lf, rf);
-    let seeds = [
-        extremities[0],
-        centre,
-        extremities[1],
-        extremities[2],
-        extremities[3],
-        extremities[4],
-        chest,
-        pelvis,
-    ];
+/// Step 3, stage-1 segmentation: six segments by seeded k-means in GPS space (head, torso,
+/// arms, legs), each made connected. The torso gets three centres (chest: midway between the
+/// hands; pelvis: midway between the feet; the geodesic centre), merged afterwards: with one,
+/// the head's and the limbs' cells take the shoulders and the upper chest.
+fn segment_body(
+    b: &Body,
+    x: &Extremities,
+    f: &Frame,
+    max_iter: usize,
+    gpu: Option<&GpuContext>,
+) -> Result<Stage1> {
+    let n = b.n();
+    let centre = geodesic_centre(&x.fields, n);
+    let chest = midway(&x.fields, n, f.order[1], f.order[2]);
+    let pelvis = midway(&x.fields, n, f.order[3], f.order[4]);
+    let e = f.extremities;
+    let seeds = [e[0], centre, e[1], e[2], e[3], e[4], chest, pelvis];
     let all: Vec<usize> = (0..n).collect();
-    let mut segment = seeded_kmeans(gpu, gps, d, &area, &all, &seeds, p.max_iter)?;
+    let mut segment = seeded_kmeans(gpu, b.gps, b.d, &b.area, &all, &seeds, max_iter)?;
     for l in segment.iter_mut() {
         if *l >= 6 {
             *l = TORSO;
         }
     }
     let seeds = &seeds[..6];
-    make_connected(&g, &mut segment, seeds, None);
+    make_connected(&b.g, &mut segment, seeds, None);
     let mut segment_area = [0f64; 6];
     for v in 0..n {
-        segment_area[segment[v] as usize] += area[v];
+        segment_area[segment[v] as usize] += b.area[v];
     }
+    Ok(Stage1 {
+        segment,
+        segment_area,
+        centre,
+    })
+}
 
-    // 4. Stage 2: each limb into three along its length.
-    let mut part = vec![0u32; n];
-    let mut limb_joints: Vec<[Option<DVec3>; 3]> = Vec::new();
+/// The vertex (of `0..n`) whose farthest extremity, by the distance `fields`, is nearest.
+fn geodesic_centre(fields: &[Vec<f64>], n: usize) -> usize {
+    (0..n)
+        .min_by(|&a, &b| {
+            let fa = fields.iter().map(|f| f[a]).fold(0.0, f64::max);
+            let fb = fields.iter().map(|f| f[b]).fold(0.0, f64::max);
+            fa.total_cmp(&fb)
+        })
+        .expect("non-empty mesh")
+}
+
+/// The vertex (of `0..n`) midway between extremities `a` and `b` (indices into `fields`):
+/// equally far from both, and near both.
+fn midway(fields: &[Vec<f64>], n: usize, a: usize, b: usize) -> usize {
+    (0..n)
+        .min_by(|&u, &v| {
+            let cost = |x: usize| (fields[a][x] - fields[b][x]).abs() + fields[a][x] + fields[b][x];
+            cost(u).total_cmp(&cost(v))
+        })
+        .expect("non-empty mesh")
+}
+
+/// Step 4, stage 2: each limb into three along its length ([`limb_parts`]), and its joints
+/// from the parts ([`limb_joints_from_parts`]). A limb that does not meet the torso is reported
+/// in `verdict` and keeps only the centre of its cut to the torso, if any.
+fn split_limbs(
+    b: &Body,
+    x: &Extremities,
+    f: &Frame,
+    s1: &Stage1,
+    p: &HumanoidParams,
+    gpu: Option<&GpuContext>,
+    verdict: &mut Verdict,
+) -> Result<Stage2> {
+    let segment = &s1.segment;
+    let mut part = vec![0u32; b.n()];
+    let mut limb_joints: Vec<LimbJoints> = Vec::new();
     for limb in 2..6u32 {
-        let verts: Vec<usize> = (0..n).filter(|&v| segment[v] == limb).collect();
-        let mut in_limb = vec![false; n];
-        for &v in &verts {
-            in_limb[v] = true;
-        }
-        // Geodesic distance from the torso cut, inside the limb.
-        let roots: Vec<usize> = verts
-            .iter()
-            .copied()
-            .filter(|&v| g.edges(v).any(|(u, _)| segment[u] == TORSO))
-            .collect();
-        let root_joint = cut_centre(&g, positions, &segment, limb, TORSO);
-        if roots.is_empty() || verts.len() < 3 {
-            reasons.push(format!(
+        let l = limb_vertices(b, segment, limb);
+        let root_joint = cut_centre(&b.g, b.positions, segment, limb, TORSO);
+        if l.roots.is_empty() || l.verts.len() < 3 {
+            verdict.reasons.push(format!(
                 "the {} does not meet the torso",
                 SEGMENTS[limb as usize]
             ));
-            confidence -= 0.5;
+            verdict.confidence -= 0.5;
             limb_joints.push([root_joint, None, None]);
             continue;
         }
-        let t = g.dijkstra(&roots, Some(&in_limb));
-        let tmax = verts
-            .iter()
-            .map(|&v| t[v])
-            .filter(|x| x.is_finite())
-            .fold(0.0, f64::max);
-        let seed_at = |frac: f64| {
-            *verts
-                .iter()
-                .min_by(|&&a, &&b| {
-                    (t[a] - frac * tmax)
-                        .abs()
-                        .total_cmp(&(t[b] - frac * tmax).abs())
-                })
-                .expect("non-empty limb")
-        };
-        let sub_seeds = [seed_at(1.0 / 6.0), seed_at(0.5), seed_at(5.0 / 6.0)];
-        let sub = seeded_kmeans(gpu, gps, d, &area, &verts, &sub_seeds, p.max_iter)?;
-        let mut lab = vec![u32::MAX; n];
-        for (i, &v) in verts.iter().enumerate() {
-            lab[v] = sub[i];
-        }
-        // Connectivity inside the limb: strays go to a neighbouring part.
-        {
-            let mut local = lab.clone();
-            for v in 0..n {
-                if !in_limb[v] {
-                    local[v] = u32::MAX - 1;
-                }
-            }
-            make_connected(&g, &mut local, &sub_seeds, Some(&in_limb));
-            for &v in &verts {
-                lab[v] = local[v];
-            }
-        }
-        for &v in &verts {
+        let lab = limb_parts(b, &l, p.max_iter, gpu)?;
+        for &v in &l.verts {
             part[v] = lab[v];
         }
-        // The wrist/ankle from the stage-2 cut; the limb's root (shoulder/hip) where the
-        // cross-sections stop being the limb's; elbow/knee between them.
-        let end = cut_centre(&g, positions, &lab, 1, 2);
-        let field = &fields[order[limb as usize - 1]];
-        let level_at = |q: DVec3| {
-            let v = (0..n)
-                .min_by(|&a, &b| {
-                    (v3(positions[a]) - q)
-                        .length_squared()
-                        .total_cmp(&(v3(positions[b]) - q).length_squared())
-                })
-                .expect("non-empty mesh");
-            field[v]
-        };
-        let (root, mid) = match end {
-            Some(e) => {
-                let t_end = level_at(e);
-                match limb_root(
-                    positions,
-                    triangles,
-                    field,
-                    t_end,
-                    field[centre],
-                    p.root_jump,
-                ) {
-                    Some((t_root, c)) => {
-                        let f = if limb >= 4 { p.knee_at } else { p.elbow_at };
-                        let t_mid = t_end + f * (t_root - t_end);
-                        let (l, m) = contour(positions, triangles, field, t_mid);
-                        (Some(c), (l > 0.0).then_some(m))
-                    }
-                    None => (root_joint, cut_centre(&g, positions, &lab, 0, 1)),
-                }
-            }
-            None => (root_joint, cut_centre(&g, positions, &lab, 0, 1)),
-        };
-        limb_joints.push([root, mid, end]);
+        let field = &x.fields[f.order[limb as usize - 1]];
+        limb_joints.push(limb_joints_from_parts(
+            b, &lab, field, root_joint, s1.centre, limb, p,
+        ));
     }
+    Ok(Stage2 { part, limb_joints })
+}
 
-    // 5. Joints.
-    let neck = cut_centre(&g, positions, &segment, HEAD, TORSO).unwrap_or_else(|| {
-        reasons.push("the head does not meet the torso".into());
-        confidence -= 0.5;
+/// The vertices of stage-1 segment `limb`, and those of them on its cut to the torso.
+fn limb_vertices(b: &Body, segment: &[u32], limb: u32) -> Limb {
+    let verts: Vec<usize> = (0..b.n()).filter(|&v| segment[v] == limb).collect();
+    let mut in_limb = vec![false; b.n()];
+    for &v in &verts {
+        in_limb[v] = true;
+    }
+    let roots: Vec<usize> = verts
+        .iter()
+        .copied()
+        .filter(|&v| b.g.edges(v).any(|(u, _)| segment[u] == TORSO))
+        .collect();
+    Limb {
+        verts,
+        in_limb,
+        roots,
+    }
+}
+
+/// Splits a limb into three parts by k-means in GPS space, seeded at 1/6, 1/2 and 5/6 of its
+/// geodesic length from the torso cut (measured inside the limb); strays join a neighbouring
+/// part. Returns #V part ids (0..3 from the torso; `u32::MAX` outside the limb).
+fn limb_parts(
+    b: &Body,
+    limb: &Limb,
+    max_iter: usize,
+    gpu: Option<&GpuContext>,
+) -> Result<Vec<u32>> {
+    let (n, verts, in_limb) = (b.n(), &limb.verts, &limb.in_limb);
+    let t = b.g.dijkstra(&limb.roots, Some(in_limb));
+    let tmax = verts
+        .iter()
+        .map(|&v| t[v])
+        .filter(|x| x.is_finite())
+        .fold(0.0, f64::max);
+    let seed_at = |frac: f64| {
+        *verts
+            .iter()
+            .min_by(|&&a, &&b| {
+                (t[a] - frac * tmax)
+                    .abs()
+                    .total_cmp(&(t[b] - frac * tmax).abs())
+            })
+            .expect("non-empty limb")
+    };
+    let sub_seeds = [seed_at(1.0 / 6.0), seed_at(0.5), seed_at(5.0 / 6.0)];
+    let sub = seeded_kmeans(gpu, b.gps, b.d, &b.area, verts, &sub_seeds, max_iter)?;
+    let mut lab = vec![u32::MAX; n];
+    for (i, &v) in verts.iter().enumerate() {
+        lab[v] = sub[i];
+    }
+    // Connectivity inside the limb: strays go to a neighbouring part.
+    let mut local = lab.clone();
+    for v in 0..n {
+        if !in_limb[v] {
+            local[v] = u32::MAX - 1;
+        }
+    }
+    make_connected(&b.g, &mut local, &sub_seeds, Some(in_limb));
+    for &v in verts {
+        lab[v] = local[v];
+    }
+    Ok(lab)
+}
+
+/// A limb's joints from its parts `lab`: the wrist/ankle from the stage-2 cut; the limb's root
+/// (shoulder/hip) where the cross-sections of the extremity's distance `field` stop being the
+/// limb's ([`limb_root`], searched up to the level of the geodesic `centre`); elbow/knee between
+/// them. Where that fails, the cut to the torso (`root_joint`) and the first stage-2 cut.
+fn limb_joints_from_parts(
+    b: &Body,
+    lab: &[u32],
+    field: &[f64],
+    root_joint: Option<DVec3>,
+    centre: usize,
+    limb: u32,
+    p: &HumanoidParams,
+) -> LimbJoints {
+    let (positions, triangles) = (b.positions, b.triangles);
+    let end = cut_centre(&b.g, positions, lab, 1, 2);
+    let level_at = |q: DVec3| field[nearest_vertex(positions, q)];
+    let (root, mid) = match end {
+        Some(e) => {
+            let t_end = level_at(e);
+            match limb_root(
+                positions,
+                triangles,
+                field,
+                t_end,
+                field[centre],
+                p.root_jump,
+            ) {
+                Some((t_root, c)) => {
+                    let f = if limb >= 4 { p.knee_at } else { p.elbow_at };
+                    let t_mid = t_end + f * (t_root - t_end);
+                    let (l, m) = contour(positions, triangles, field, t_mid);
+                    (Some(c), (l > 0.0).then_some(m))
+                }
+                None => (root_joint, cut_centre(&b.g, positions, lab, 0, 1)),
+            }
+        }
+        None => (root_joint, cut_centre(&b.g, positions, lab, 0, 1)),
+    };
+    [root, mid, end]
+}
+
+/// The vertex nearest to `q` (the first of equals).
+fn nearest_vertex(positions: &[[f32; 3]], q: DVec3) -> usize {
+    (0..positions.len())
+        .min_by(|&a, &b| {
+            (v3(positions[a]) - q)
+                .length_squared()
+                .total_cmp(&(v3(positions[b]) - q).length_squared())
+        })
+        .expect("non-empty mesh")
+}
+
+/// `a + t (b − a)`.
+fn lerp(a: DVec3, b: DVec3, t: f64) -> DVec3 {
+    a + t * (b - a)
+}
+
+/// Step 5, joints of the torso: the neck at the head's cut (a head that does not meet the torso is
+/// reported in `verdict`), the arm roots and hip cuts from the limbs' joints, and from them the
+/// torso's own frame and the joints placed by proportions. Lengths are in units of the
+/// pelvis-to-neck length, directions in the torso's frame (its axis and the facing direction),
+/// so they bend with the body in any pose. `tips` are the extremities' positions.
+fn torso_joints(
+    b: &Body,
+    segment: &[u32],
+    f: &Frame,
+    limb_joints: &[LimbJoints],
+    tips: &[DVec3; 5],
+    verdict: &mut Verdict,
+) -> Torso {
+    let (mid_feet, height, up) = (f.mid_feet, f.height, f.up);
+    let neck = cut_centre(&b.g, b.positions, segment, HEAD, TORSO).unwrap_or_else(|| {
+        verdict
+            .reasons
+            .push("the head does not meet the torso".into());
+        verdict.confidence -= 0.5;
         mid_feet + 0.85 * height * up
     });
     let get = |limb: usize, j: usize, fallback: DVec3| limb_joints[limb][j].unwrap_or(fallback);
-    let tip = |i: usize| v3(positions[extremities[i]]);
     let l_sh = get(0, 0, neck);
     let r_sh = get(1, 0, neck);
     let l_hip_cut = get(2, 0, mid_feet + 0.5 * height * up);
     let r_hip_cut = get(3, 0, mid_feet + 0.5 * height * up);
-    let lerp = |a: DVec3, b: DVec3, t: f64| a + t * (b - a);
-    // Torso proportions: the consensus of three artist conventions measured on the reference
-    // rigs (CesiumMan's, MakeHuman's CMU and Mixamo skeletons; ARCHITECTURE.md has the table).
-    // Lengths are in units of the pelvis-to-neck length, directions in the torso's own frame
-    // (its axis and the facing direction), so they bend with the body in any pose.
     let pelvis = 0.5 * (l_hip_cut + r_hip_cut);
     let torso_len = (neck - pelvis).length();
     let axis = (neck - pelvis).normalize_or(up);
-    let front = (fwd - fwd.dot(axis) * axis).normalize_or(fwd);
+    let front = (f.fwd - f.fwd.dot(axis) * axis).normalize_or(f.fwd);
     // The hip joints sit lateral of the thigh's cross-section centre where it leaves the
     // torso (artists: 1.5-1.7x the spread); the pelvis joint a tenth of the torso above them.
     let l_hip = pelvis + HIP_SPREAD * (l_hip_cut - pelvis);
     let r_hip = pelvis + HIP_SPREAD * (r_hip_cut - pelvis);
     let hips = pelvis + PELVIS_RISE * torso_len * axis;
-    let l_ankle = get(2, 2, lerp(l_hip, tip(3), 0.9));
-    let r_ankle = get(3, 2, lerp(r_hip, tip(4), 0.9));
-    // The head joint: a quarter of the way from the neck to the crown (the head segment's
-    // vertex farthest from the neck; the GPS extremity can be the chin or the face).
-    let crown = (0..n)
+    let spine = torso_medial(b, segment, hips, neck, axis, torso_len, SPINE_AT);
+    Torso {
+        neck,
+        hips,
+        spine,
+        axis,
+        front,
+        torso_len,
+        crown: crown(b, segment, neck).unwrap_or_else(|| tips[0]),
+        l_sh,
+        r_sh,
+        l_hip,
+        r_hip,
+    }
+}
+
+/// The head segment's vertex farthest from the `neck` (the crown: the GPS extremity can be the
+/// chin or the face), if the head has vertices.
+fn crown(b: &Body, segment: &[u32], neck: DVec3) -> Option<DVec3> {
+    (0..b.n())
         .filter(|&v| segment[v] == HEAD)
-        .map(|v| v3(positions[v]))
+        .map(|v| v3(b.positions[v]))
         .max_by(|a, b| {
             (*a - neck)
                 .length_squared()
                 .total_cmp(&(*b - neck).length_squared())
         })
-        .unwrap_or_else(|| tip(0));
-    let torso_field: Vec<f64> = (0..n)
+}
+
+/// The centre of the torso's cross-section at height `t` (in torso lengths from `hips` along
+/// `axis`), on the hips-to-neck line when there is none.
+fn torso_medial(
+    b: &Body,
+    segment: &[u32],
+    hips: DVec3,
+    neck: DVec3,
+    axis: DVec3,
+    torso_len: f64,
+    t: f64,
+) -> DVec3 {
+    let torso_field: Vec<f64> = (0..b.n())
         .map(|v| {
             if segment[v] == TORSO {
-                (v3(positions[v]) - hips).dot(axis) / torso_len
+                (v3(b.positions[v]) - hips).dot(axis) / torso_len
             } else {
                 f64::INFINITY
             }
         })
         .collect();
-    // The centre of the torso's cross-section at a height, on the line when there is none.
-    let medial = |t: f64| match contour(positions, triangles, &torso_field, t) {
+    match contour(b.positions, b.triangles, &torso_field, t) {
         (l, c) if l > 0.0 => c,
         _ => lerp(hips, neck, t),
-    };
-    // Clavicles start beside the neck, a little below and in front of it.
-    let clavicle = |arm_root: DVec3| {
-        lerp(neck, arm_root, CLAVICLE_ALONG) - CLAVICLE_DROP * torso_len * axis
-            + CLAVICLE_FRONT * torso_len * front
-    };
-    let named: Vec<(&str, Option<&str>, DVec3)> = vec![
+    }
+}
+
+impl Torso {
+    /// A clavicle (shoulder) joint for the arm rooted at `arm_root`: beside the neck, a little
+    /// below and in front of it.
+    fn clavicle(&self, arm_root: DVec3) -> DVec3 {
+        lerp(self.neck, arm_root, CLAVICLE_ALONG) - CLAVICLE_DROP * self.torso_len * self.axis
+            + CLAVICLE_FRONT * self.torso_len * self.front
+    }
+}
+
+/// Step 5, the named skeleton: the torso's joints, the limbs' joints where found (else by
+/// proportion between the limb's root and its extremity's position in `tips`), and the toes.
+/// Parents are listed before their children.
+fn named_joints(t: &Torso, limb_joints: &[LimbJoints], tips: &[DVec3; 5]) -> Vec<NamedJoint> {
+    let get = |limb: usize, j: usize, fallback: DVec3| limb_joints[limb][j].unwrap_or(fallback);
+    let tip = |i: usize| tips[i];
+    let (neck, hips, l_sh, r_sh, l_hip, r_hip) = (t.neck, t.hips, t.l_sh, t.r_sh, t.l_hip, t.r_hip);
+    let l_ankle = get(2, 2, lerp(l_hip, tip(3), 0.9));
+    let r_ankle = get(3, 2, lerp(r_hip, tip(4), 0.9));
+    vec![
         ("hips", None, hips),
-        ("spine", Some("hips"), medial(SPINE_AT)),
+        ("spine", Some("hips"), t.spine),
         ("chest", Some("spine"), lerp(hips, neck, CHEST_AT)),
         ("neck", Some("chest"), neck),
-        ("head", Some("neck"), lerp(neck, crown, HEAD_AT)),
-        ("left_shoulder", Some("chest"), clavicle(l_sh)),
+        ("head", Some("neck"), lerp(neck, t.crown, HEAD_AT)),
+        ("left_shoulder", Some("chest"), t.clavicle(l_sh)),
         ("left_upper_arm", Some("left_shoulder"), l_sh),
         (
             "left_lower_arm",
@@ -592,7 +960,7 @@ pub fn rig(
             Some("left_lower_arm"),
             get(0, 2, lerp(l_sh, tip(1), 0.8)),
         ),
-        ("right_shoulder", Some("chest"), clavicle(r_sh)),
+        ("right_shoulder", Some("chest"), t.clavicle(r_sh)),
         ("right_upper_arm", Some("right_shoulder"), r_sh),
         (
             "right_lower_arm",
@@ -624,9 +992,13 @@ pub fn rig(
             Some("right_foot"),
             lerp(r_ankle, tip(4), 0.65),
         ),
-    ];
+    ]
+}
+
+/// The joint list of `named` (parents listed first), with canonical names and f32 positions.
+fn joint_tree(named: &[NamedJoint]) -> Vec<Joint> {
     let mut joints: Vec<Joint> = Vec::with_capacity(named.len());
-    for (name, parent, at) in &named {
+    for (name, parent, at) in named {
         let parent = parent.map(|pn| {
             joints
                 .iter()
@@ -640,9 +1012,18 @@ pub fn rig(
             position: at.as_vec3().to_array(),
         });
     }
+    joints
+}
+
+/// Moves every joint outside the mesh to the middle of the body ([`push_inside`]); returns the
+/// names of those moved, in joint order. Each joint's test reads the whole mesh (a winding
+/// number over every triangle): joints in parallel, applied in order.
+fn move_inside(
+    joints: &mut [Joint],
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+) -> Vec<String> {
     let mut moved_inside = Vec::new();
-    // Each joint's test reads the whole mesh (a winding number over every triangle): joints in
-    // parallel, applied in order.
     let inside: Vec<Option<[f32; 3]>> = joints
         .par_iter()
         .map(|j| push_inside(j.position, positions, triangles))
@@ -653,22 +1034,7 @@ pub fn rig(
             moved_inside.push(j.name.clone());
         }
     }
-    Ok(Humanoid {
-        skeleton: Skeleton { joints },
-        segment,
-        part,
-        report: HumanoidReport {
-            confidence: confidence.clamp(0.0, 1.0),
-            reasons,
-            extremities,
-            extremity_positions: extremities.map(|v| positions[v]),
-            frame: [up.to_array(), fwd.to_array(), left.to_array()],
-            up_alignment,
-            limb_lengths: [arm[0], arm[1], leg[0], leg[1]],
-            segment_area,
-            moved_inside,
-        },
-    })
+    moved_inside
 }
 
 /// The level set {field = t} on the mesh (piecewise linear): its length and length-weighted
