@@ -235,9 +235,46 @@ pub fn rewrite_gltf(
     weights: &[Vec<(u32, f32)>],
     names: Names,
 ) -> crate::Result<Vec<u8>> {
-    use crate::error::Error;
-    use serde_json::Value;
     let path = &mesh.source.path;
+    let SourceGltf {
+        document,
+        buffers,
+        mut doc,
+    } = read_source_gltf(path)?;
+    let mut bin = merge_buffers(&mut doc, &buffers);
+    embed_images(&mut doc, &mut bin, path)?;
+    let tree = node_tree(&document);
+    let joints = add_joint_tree(&mut doc, skeleton, document.nodes().len(), names);
+    let rig = RigWeights {
+        skeleton,
+        weights,
+        raw_to_clean,
+        joints,
+    };
+    let node_skin = skin_parts(&mut doc, &mut bin, &mesh.source.parts, &rig, &tree.world);
+    reroot_skinned_nodes(&mut doc, &node_skin, &tree.parent, joints.scene);
+    if doc["skins"].as_array().is_some_and(Vec::is_empty) {
+        doc.as_object_mut().expect("root").remove("skins");
+    }
+    doc["buffers"] = json!([{"byteLength": bin.len().next_multiple_of(4)}]);
+    doc["asset"]["generator"] = json!(concat!("autorig ", env!("CARGO_PKG_VERSION")));
+    Ok(pack_glb(&doc, bin))
+}
+
+/// A glTF/GLB file as [`rewrite_gltf`] starts from it.
+struct SourceGltf {
+    /// The file as the `gltf` crate reads it (for the node tree).
+    document: gltf::Document,
+    /// Its buffers, loaded.
+    buffers: Vec<gltf::buffer::Data>,
+    /// The file's own JSON text as a tree, so extensions and extras this crate does not model
+    /// survive.
+    doc: serde_json::Value,
+}
+
+/// Reads the glTF/GLB file at `path`: its document, its buffers and its JSON.
+fn read_source_gltf(path: &Path) -> crate::Result<SourceGltf> {
+    use crate::error::Error;
     let err = |m: String| Error::parse(path, m);
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
     let gltf::Gltf { document, blob } =
@@ -253,13 +290,21 @@ pub fn rewrite_gltf(
     } else {
         &bytes
     };
-    let mut doc: Value =
+    let doc: serde_json::Value =
         serde_json::from_slice(text).map_err(|e| err(format!("cannot read the glTF JSON: {e}")))?;
+    Ok(SourceGltf {
+        document,
+        buffers,
+        doc,
+    })
+}
 
-    // One binary chunk: the file's buffers back to back (8-aligned), views re-pointed.
+/// One binary chunk: the file's `buffers` back to back (8-aligned), `doc`'s views re-pointed
+/// into it (buffer 0); `doc` gets empty `bufferViews` and `accessors` arrays where it had none.
+fn merge_buffers(doc: &mut serde_json::Value, buffers: &[gltf::buffer::Data]) -> Vec<u8> {
     let mut bin: Vec<u8> = Vec::new();
     let mut base = Vec::new();
-    for b in &buffers {
+    for b in buffers {
         while bin.len() % 8 != 0 {
             bin.push(0);
         }
@@ -274,28 +319,42 @@ pub fn rewrite_gltf(
             v["byteOffset"] = json!(base.get(b).copied().unwrap_or(0) + off);
         }
     }
-    let push_view = |doc: &mut Value, bin: &mut Vec<u8>, data: &[u8], target: Option<u32>| {
-        while bin.len() % 8 != 0 {
-            bin.push(0);
-        }
-        let mut v = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()});
-        if let Some(t) = target {
-            v["target"] = json!(t);
-        }
-        bin.extend_from_slice(data);
-        let views = doc["bufferViews"]
-            .as_array_mut()
-            .expect("bufferViews exists");
-        views.push(v);
-        views.len() - 1
-    };
     if !doc["bufferViews"].is_array() {
         doc["bufferViews"] = json!([]);
     }
     if !doc["accessors"].is_array() {
         doc["accessors"] = json!([]);
     }
-    // External images are embedded (a .glb has no folder next to it).
+    bin
+}
+
+/// Appends `data` to `bin` (8-aligned) and a view of it (with `target`, if any) to `doc`'s
+/// `bufferViews`; returns the new view's index.
+fn push_view(
+    doc: &mut serde_json::Value,
+    bin: &mut Vec<u8>,
+    data: &[u8],
+    target: Option<u32>,
+) -> usize {
+    while bin.len() % 8 != 0 {
+        bin.push(0);
+    }
+    let mut v = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()});
+    if let Some(t) = target {
+        v["target"] = json!(t);
+    }
+    bin.extend_from_slice(data);
+    let views = doc["bufferViews"]
+        .as_array_mut()
+        .expect("bufferViews exists");
+    views.push(v);
+    views.len() - 1
+}
+
+/// Embeds `doc`'s external images (files beside `path`, the glTF file) into `bin`: a .glb has
+/// no folder next to it.
+fn embed_images(doc: &mut serde_json::Value, bin: &mut Vec<u8>, path: &Path) -> crate::Result<()> {
+    use crate::error::Error;
     let n_images = doc["images"].as_array().map_or(0, Vec::len);
     for i in 0..n_images {
         let uri = doc["images"][i]["uri"].as_str().map(str::to_string);
@@ -307,15 +366,26 @@ pub fn rewrite_gltf(
             } else {
                 "image/jpeg"
             };
-            let view = push_view(&mut doc, &mut bin, &data, None);
+            let view = push_view(doc, bin, &data, None);
             let img = &mut doc["images"][i];
             img.as_object_mut().expect("image object").remove("uri");
             img["bufferView"] = json!(view);
             img["mimeType"] = json!(mime);
         }
     }
+    Ok(())
+}
 
-    // World transforms of the default scene's nodes, as the loader computed them.
+/// The node hierarchy of a glTF file's default scene, as the loader computed it.
+struct NodeTree {
+    /// World transform of every node (identity for nodes outside the scene).
+    world: Vec<glam::Mat4>,
+    /// Parent of every node (`None` for roots and nodes outside the scene).
+    parent: Vec<Option<usize>>,
+}
+
+/// World transforms and parents of `document`'s nodes (its default scene, else its first).
+fn node_tree(document: &gltf::Document) -> NodeTree {
     let n_nodes = document.nodes().len();
     let mut world = vec![glam::Mat4::IDENTITY; n_nodes];
     let mut parent = vec![None::<usize>; n_nodes];
@@ -335,8 +405,28 @@ pub fn rewrite_gltf(
             stack.push((c, m));
         }
     }
+    NodeTree { world, parent }
+}
 
-    // Joint nodes.
+/// Where our joint tree went in the output document.
+#[derive(Clone, Copy, Debug)]
+struct JointPlacement {
+    /// Node index of the first joint (joint `i` is node `first_joint + i`).
+    first_joint: usize,
+    /// Index of the skeleton's root joint.
+    root: usize,
+    /// The scene the joint tree (and the skinned nodes) are roots of.
+    scene: usize,
+}
+
+/// Appends `skeleton`'s joint nodes to `doc`'s `n_nodes` nodes and makes its root joint a root
+/// of the document's scene (creating a scene if there is none).
+fn add_joint_tree(
+    doc: &mut serde_json::Value,
+    skeleton: &Skeleton,
+    n_nodes: usize,
+    names: Names,
+) -> JointPlacement {
     let js = &skeleton.joints;
     let first_joint = n_nodes;
     doc["nodes"]
@@ -348,20 +438,50 @@ pub fn rewrite_gltf(
     if !doc["scenes"].is_array() || doc["scenes"].as_array().is_some_and(Vec::is_empty) {
         doc["scenes"] = json!([{"nodes": []}]);
     }
-    let add_root = |doc: &mut Value, node: usize| {
-        let s = &mut doc["scenes"][scene_index];
-        if !s["nodes"].is_array() {
-            s["nodes"] = json!([]);
-        }
-        let list = s["nodes"].as_array_mut().expect("scene nodes");
-        if !list.iter().any(|x| x.as_u64() == Some(node as u64)) {
-            list.push(json!(node));
-        }
-    };
-    add_root(&mut doc, first_joint + root);
+    add_root(doc, scene_index, first_joint + root);
+    JointPlacement {
+        first_joint,
+        root,
+        scene: scene_index,
+    }
+}
 
-    // Per loaded part: JOINTS_0/WEIGHTS_0; per mesh node: a skin; a mesh shared by several
-    // nodes is copied so each instance has its own weights.
+/// Makes `node` a root node of `doc`'s scene `scene_index` (once).
+fn add_root(doc: &mut serde_json::Value, scene_index: usize, node: usize) {
+    let s = &mut doc["scenes"][scene_index];
+    if !s["nodes"].is_array() {
+        s["nodes"] = json!([]);
+    }
+    let list = s["nodes"].as_array_mut().expect("scene nodes");
+    if !list.iter().any(|x| x.as_u64() == Some(node as u64)) {
+        list.push(json!(node));
+    }
+}
+
+/// The rig written into the file: the skeleton, the cleaned mesh's weights, the map from the
+/// loaded vertices to the cleaned ones, and where the joints went.
+struct RigWeights<'a> {
+    /// The skeleton.
+    skeleton: &'a Skeleton,
+    /// Per cleaned vertex, up to 4 (joint, weight) pairs.
+    weights: &'a [Vec<(u32, f32)>],
+    /// Loaded vertex → cleaned vertex (`u32::MAX` for dropped ones).
+    raw_to_clean: &'a [u32],
+    /// The joint nodes in the output.
+    joints: JointPlacement,
+}
+
+/// Drops `doc`'s own skins and animations, then per loaded part writes JOINTS_0/WEIGHTS_0 and
+/// per mesh node a skin (its inverse binds after the node's placement, from `world`); a mesh
+/// shared by several nodes is copied so each instance has its own weights. Returns each
+/// skinned node's skin index.
+fn skin_parts(
+    doc: &mut serde_json::Value,
+    bin: &mut Vec<u8>,
+    parts: &[crate::mesh::Part],
+    rig: &RigWeights,
+    world: &[glam::Mat4],
+) -> std::collections::HashMap<usize, usize> {
     let obj = doc.as_object_mut().expect("root object");
     obj.remove("skins");
     obj.remove("animations");
@@ -369,81 +489,136 @@ pub fn rewrite_gltf(
     let mut offset = 0usize;
     let mut mesh_owner: std::collections::HashMap<usize, usize> = Default::default();
     let mut node_skin: std::collections::HashMap<usize, usize> = Default::default();
-    for part in &mesh.source.parts {
+    for part in parts {
         let range = offset..offset + part.vertices;
         offset += part.vertices;
         let (Some(nd), Some(mi), Some(pi)) = (part.node, part.mesh, part.primitive) else {
             continue;
         };
-        // The mesh this node draws in the output (a copy for a second instance).
-        let mi = match mesh_owner.get(&mi) {
-            Some(&owner) if owner != nd => {
-                let current = doc["nodes"][nd]["mesh"].as_u64().unwrap_or(mi as u64) as usize;
-                if current == mi {
-                    let copy = doc["meshes"][mi].clone();
-                    let meshes = doc["meshes"].as_array_mut().expect("meshes");
-                    meshes.push(copy);
-                    let new = meshes.len() - 1;
-                    doc["nodes"][nd]["mesh"] = json!(new);
-                    new
-                } else {
-                    current
-                }
-            }
-            _ => {
-                mesh_owner.insert(mi, nd);
-                mi
-            }
-        };
-        let mut jb = Vec::with_capacity(8 * part.vertices);
-        let mut wb = Vec::with_capacity(16 * part.vertices);
-        for v in range {
-            let c = raw_to_clean.get(v).copied().unwrap_or(u32::MAX);
-            let fallback = [(root as u32, 1.0f32)];
-            let list: &[(u32, f32)] = match weights.get(c as usize) {
-                Some(l) if c != u32::MAX && !l.is_empty() => l,
-                _ => &fallback,
-            };
-            for k in 0..4 {
-                let (j, w) = list.get(k).copied().unwrap_or((0, 0.0));
-                jb.extend_from_slice(&(j as u16).to_le_bytes());
-                wb.extend_from_slice(&w.to_le_bytes());
-            }
-        }
-        let jv = push_view(&mut doc, &mut bin, &jb, Some(34962));
-        let wv = push_view(&mut doc, &mut bin, &wb, Some(34962));
-        let accessors = doc["accessors"].as_array_mut().expect("accessors");
-        accessors.push(json!({"bufferView": jv, "componentType": 5123, "count": part.vertices, "type": "VEC4"}));
-        accessors.push(json!({"bufferView": wv, "componentType": 5126, "count": part.vertices, "type": "VEC4"}));
-        let (ja, wa) = (accessors.len() - 2, accessors.len() - 1);
-        let attrs = &mut doc["meshes"][mi]["primitives"][pi]["attributes"];
-        if let Some(a) = attrs.as_object_mut() {
-            a.retain(|k, _| !(k.starts_with("JOINTS_") || k.starts_with("WEIGHTS_")));
-        }
-        attrs["JOINTS_0"] = json!(ja);
-        attrs["WEIGHTS_0"] = json!(wa);
+        let mi = output_mesh(doc, &mut mesh_owner, nd, mi);
+        let (jb, wb) = weight_bytes(range, rig);
+        set_weight_attributes(doc, bin, (mi, pi), &jb, &wb, part.vertices);
         if let std::collections::hash_map::Entry::Vacant(e) = node_skin.entry(nd) {
             let placed = part
                 .placement
                 .map_or(world[nd], |m| glam::Mat4::from_cols_array(&m));
-            let ib = inverse_binds(skeleton, placed);
-            let iv = push_view(&mut doc, &mut bin, &ib, None);
-            let accessors = doc["accessors"].as_array_mut().expect("accessors");
-            accessors.push(
-                json!({"bufferView": iv, "componentType": 5126, "count": js.len(), "type": "MAT4"}),
-            );
-            let ia = accessors.len() - 1;
-            let skins = doc["skins"].as_array_mut().expect("skins");
-            skins.push(json!({
-                "inverseBindMatrices": ia,
-                "joints": (0..js.len()).map(|i| first_joint + i).collect::<Vec<_>>(),
-                "skeleton": first_joint + root,
-            }));
-            e.insert(skins.len() - 1);
+            e.insert(add_skin(doc, bin, rig.skeleton, placed, rig.joints));
         }
     }
-    // Skinned nodes: roots with identity transforms, their own skin.
-    for (&nd, &skin) in &node_skin {
+    node_skin
+}
+
+/// The mesh node `nd` draws in the output in place of mesh `mi`: `mi` itself for its first
+/// node (recorded in `mesh_owner`), else a copy (made once, the node re-pointed to it).
+fn output_mesh(
+    doc: &mut serde_json::Value,
+    mesh_owner: &mut std::collections::HashMap<usize, usize>,
+    nd: usize,
+    mi: usize,
+) -> usize {
+    match mesh_owner.get(&mi) {
+        Some(&owner) if owner != nd => {
+            let current = doc["nodes"][nd]["mesh"].as_u64().unwrap_or(mi as u64) as usize;
+            if current == mi {
+                let copy = doc["meshes"][mi].clone();
+                let meshes = doc["meshes"].as_array_mut().expect("meshes");
+                meshes.push(copy);
+                let new = meshes.len() - 1;
+                doc["nodes"][nd]["mesh"] = json!(new);
+                new
+            } else {
+                current
+            }
+        }
+        _ => {
+            mesh_owner.insert(mi, nd);
+            mi
+        }
+    }
+}
+
+/// JOINTS_0 (VEC4 u16) and WEIGHTS_0 (VEC4 f32) bytes for the loaded vertices `range`: each
+/// vertex's cleaned row of weights, or the root joint alone for a dropped vertex.
+fn weight_bytes(range: std::ops::Range<usize>, rig: &RigWeights) -> (Vec<u8>, Vec<u8>) {
+    let root = rig.joints.root;
+    let mut jb = Vec::with_capacity(8 * range.len());
+    let mut wb = Vec::with_capacity(16 * range.len());
+    for v in range {
+        let c = rig.raw_to_clean.get(v).copied().unwrap_or(u32::MAX);
+        let fallback = [(root as u32, 1.0f32)];
+        let list: &[(u32, f32)] = match rig.weights.get(c as usize) {
+            Some(l) if c != u32::MAX && !l.is_empty() => l,
+            _ => &fallback,
+        };
+        for k in 0..4 {
+            let (j, w) = list.get(k).copied().unwrap_or((0, 0.0));
+            jb.extend_from_slice(&(j as u16).to_le_bytes());
+            wb.extend_from_slice(&w.to_le_bytes());
+        }
+    }
+    (jb, wb)
+}
+
+/// Writes `jb`/`wb` (for `count` vertices) as views and accessors and makes them primitive
+/// `(mesh, primitive)`'s JOINTS_0/WEIGHTS_0, dropping any JOINTS_n/WEIGHTS_n it had.
+fn set_weight_attributes(
+    doc: &mut serde_json::Value,
+    bin: &mut Vec<u8>,
+    (mesh, primitive): (usize, usize),
+    jb: &[u8],
+    wb: &[u8],
+    count: usize,
+) {
+    let jv = push_view(doc, bin, jb, Some(34962));
+    let wv = push_view(doc, bin, wb, Some(34962));
+    let accessors = doc["accessors"].as_array_mut().expect("accessors");
+    accessors
+        .push(json!({"bufferView": jv, "componentType": 5123, "count": count, "type": "VEC4"}));
+    accessors
+        .push(json!({"bufferView": wv, "componentType": 5126, "count": count, "type": "VEC4"}));
+    let (ja, wa) = (accessors.len() - 2, accessors.len() - 1);
+    let attrs = &mut doc["meshes"][mesh]["primitives"][primitive]["attributes"];
+    if let Some(a) = attrs.as_object_mut() {
+        a.retain(|k, _| !(k.starts_with("JOINTS_") || k.starts_with("WEIGHTS_")));
+    }
+    attrs["JOINTS_0"] = json!(ja);
+    attrs["WEIGHTS_0"] = json!(wa);
+}
+
+/// Adds a skin over the joint nodes whose inverse bind matrices follow `placed` (the mesh
+/// node's former world transform); returns its index in `doc`'s `skins`.
+fn add_skin(
+    doc: &mut serde_json::Value,
+    bin: &mut Vec<u8>,
+    skeleton: &Skeleton,
+    placed: glam::Mat4,
+    joints: JointPlacement,
+) -> usize {
+    let js = &skeleton.joints;
+    let ib = inverse_binds(skeleton, placed);
+    let iv = push_view(doc, bin, &ib, None);
+    let accessors = doc["accessors"].as_array_mut().expect("accessors");
+    accessors
+        .push(json!({"bufferView": iv, "componentType": 5126, "count": js.len(), "type": "MAT4"}));
+    let ia = accessors.len() - 1;
+    let skins = doc["skins"].as_array_mut().expect("skins");
+    skins.push(json!({
+        "inverseBindMatrices": ia,
+        "joints": (0..js.len()).map(|i| joints.first_joint + i).collect::<Vec<_>>(),
+        "skeleton": joints.first_joint + joints.root,
+    }));
+    skins.len() - 1
+}
+
+/// Skinned nodes (`node_skin`: node → skin) become roots of scene `scene_index` with identity
+/// transforms and their own skin, taken out of their `parent`'s children.
+fn reroot_skinned_nodes(
+    doc: &mut serde_json::Value,
+    node_skin: &std::collections::HashMap<usize, usize>,
+    parent: &[Option<usize>],
+    scene_index: usize,
+) {
+    for (&nd, &skin) in node_skin {
         let node = doc["nodes"][nd].as_object_mut().expect("node object");
         for k in ["matrix", "translation", "rotation", "scale"] {
             node.remove(k);
@@ -460,14 +635,8 @@ pub fn rewrite_gltf(
                 }
             }
         }
-        add_root(&mut doc, nd);
+        add_root(doc, scene_index, nd);
     }
-    if doc["skins"].as_array().is_some_and(Vec::is_empty) {
-        doc.as_object_mut().expect("root").remove("skins");
-    }
-    doc["buffers"] = json!([{"byteLength": bin.len().next_multiple_of(4)}]);
-    doc["asset"]["generator"] = json!(concat!("autorig ", env!("CARGO_PKG_VERSION")));
-    Ok(pack_glb(&doc, bin))
 }
 
 /// A GLB container around `doc` and `bin`.

@@ -142,21 +142,88 @@ pub fn retarget(
     frames: &[usize],
     in_place: bool,
 ) -> Result<Motion> {
-    let n = skeleton.joints.len();
     let bind = skeleton.positions_f64();
     let rest = bvh_rest(bvh);
-    let canon = |c: &str| {
-        skeleton
-            .canonical(c)
-            .map(|j| DVec3::from(j.position.map(f64::from)))
+    let facing = facing_alignment(skeleton, bvh, &rest);
+    let align = facing.align;
+    let corr = rest_corrections(skeleton, bvh, map, &bind, align);
+    let scale = leg_scale(skeleton, bvh, &rest);
+    let root_b = map[0].expect("map_joints checked the root");
+    let (_, p0) = bvh.pose(*frames.first().unwrap_or(&0));
+    let start = p0[root_b];
+    let mut out = Motion {
+        times: Vec::with_capacity(frames.len()),
+        local: Vec::with_capacity(frames.len()),
+        positions: Vec::with_capacity(frames.len()),
+        root: Vec::with_capacity(frames.len()),
+        mapped: map.iter().filter(|m| m.is_some()).count(),
+        scale,
+        align,
     };
-    let bvh_at = |c: &str| {
-        bvh.joints
-            .iter()
-            .position(|b| canonical_of(&b.name) == Some(c))
-            .map(|i| rest[i])
+    let setup = Setup {
+        map,
+        bind: &bind,
+        corr: &corr,
+        align,
+        scale,
+        root_b,
+        start,
+        in_place,
     };
-    // Facing: the clip's body frame onto the rig's.
+    let first = *frames.first().unwrap_or(&0);
+    for &f in frames {
+        if f >= bvh.frames.len() {
+            return Err(Error::argument(format!(
+                "frame {f}: the clip has {} frames",
+                bvh.frames.len()
+            )));
+        }
+        let (rot, pos) = bvh.pose(f);
+        let heading = if in_place {
+            undo_heading(rot[root_b], &facing)
+        } else {
+            DMat3::IDENTITY
+        };
+        let (local, at) = pose_frame(skeleton, &setup, heading, &rot, &pos);
+        out.times.push((f - first) as f64 * bvh.frame_time);
+        out.root.push(at[0]);
+        out.local.push(local);
+        out.positions.push(at);
+    }
+    Ok(out)
+}
+
+/// The rig joint with canonical name `c`'s bind position.
+fn rig_at(skeleton: &Skeleton, c: &str) -> Option<DVec3> {
+    skeleton
+        .canonical(c)
+        .map(|j| DVec3::from(j.position.map(f64::from)))
+}
+
+/// The rest position (from `rest`) of the clip joint standing for canonical joint `c`.
+fn clip_at(bvh: &Bvh, rest: &[DVec3], c: &str) -> Option<DVec3> {
+    bvh.joints
+        .iter()
+        .position(|b| canonical_of(&b.name) == Some(c))
+        .map(|i| rest[i])
+}
+
+/// The clip's body frame turned onto the rig's.
+struct Facing {
+    /// The rotation taking the clip's axes onto the rig's (identity when either body frame is
+    /// unknown).
+    align: DMat3,
+    /// The clip's up axis (+Y without a clip body frame).
+    clip_up: DVec3,
+    /// The clip's forward axis (+Z without a clip body frame).
+    clip_fwd: DVec3,
+}
+
+/// The facing alignment from the body frames (up: hips → head; left: right → left upper leg)
+/// of the rig and of the clip at rest (`rest`).
+fn facing_alignment(skeleton: &Skeleton, bvh: &Bvh, rest: &[DVec3]) -> Facing {
+    let canon = |c: &str| rig_at(skeleton, c);
+    let bvh_at = |c: &str| clip_at(bvh, rest, c);
     let rig_frame = match (
         canon("hips"),
         canon("head"),
@@ -180,7 +247,24 @@ pub fn retarget(
         _ => DMat3::IDENTITY,
     };
     let (clip_up, clip_fwd) = clip_frame.map_or((DVec3::Y, DVec3::Z), |b| (b.y_axis, b.z_axis));
-    // Rest corrections, in the rig's axes.
+    Facing {
+        align,
+        clip_up,
+        clip_fwd,
+    }
+}
+
+/// Per rig joint, in the rig's axes, the rotation taking its rest bone direction (mean
+/// direction to its children, from `bind`) onto its clip joint's (its children's offsets,
+/// turned by `align`); identity for unmapped joints and where either direction is zero.
+fn rest_corrections(
+    skeleton: &Skeleton,
+    bvh: &Bvh,
+    map: &[Option<usize>],
+    bind: &[DVec3],
+    align: DMat3,
+) -> Vec<DMat3> {
+    let n = skeleton.joints.len();
     let kids: Vec<Vec<usize>> = (0..n)
         .map(|j| {
             (0..n)
@@ -188,7 +272,7 @@ pub fn retarget(
                 .collect()
         })
         .collect();
-    let corr: Vec<DMat3> = (0..n)
+    (0..n)
         .map(|j| {
             let Some(b) = map[j] else {
                 return DMat3::IDENTITY;
@@ -208,7 +292,14 @@ pub fn retarget(
                 _ => DMat3::IDENTITY,
             }
         })
-        .collect();
+        .collect()
+}
+
+/// The clip-to-rig length scale: the rig's leg length (hip → knee → ankle) over the clip's at
+/// rest (`rest`); 1 when either is unknown.
+fn leg_scale(skeleton: &Skeleton, bvh: &Bvh, rest: &[DVec3]) -> f64 {
+    let canon = |c: &str| rig_at(skeleton, c);
+    let bvh_at = |c: &str| clip_at(bvh, rest, c);
     // Leg length: hip → knee → ankle, on both.
     let leg = |p: &dyn Fn(&str) -> Option<DVec3>| -> Option<f64> {
         Some(
@@ -216,66 +307,75 @@ pub fn retarget(
                 + (p("left_foot")? - p("left_lower_leg")?).length(),
         )
     };
-    let scale = match (leg(&canon), leg(&bvh_at)) {
+    match (leg(&canon), leg(&bvh_at)) {
         (Some(a), Some(b)) if b > 0.0 => a / b,
         _ => 1.0,
-    };
-    let root_b = map[0].expect("map_joints checked the root");
-    let (_, p0) = bvh.pose(*frames.first().unwrap_or(&0));
-    let start = p0[root_b];
-    let mut out = Motion {
-        times: Vec::with_capacity(frames.len()),
-        local: Vec::with_capacity(frames.len()),
-        positions: Vec::with_capacity(frames.len()),
-        root: Vec::with_capacity(frames.len()),
-        mapped: map.iter().filter(|m| m.is_some()).count(),
-        scale,
-        align,
-    };
-    let first = *frames.first().unwrap_or(&0);
-    for &f in frames {
-        if f >= bvh.frames.len() {
-            return Err(Error::argument(format!(
-                "frame {f}: the clip has {} frames",
-                bvh.frames.len()
-            )));
-        }
-        let (rot, pos) = bvh.pose(f);
-        // In place: undo the root's heading (its turn about the clip's up axis).
-        let heading = if in_place {
-            let fwd = rot[root_b] * clip_fwd;
-            let flat = fwd - clip_up * fwd.dot(clip_up);
-            match flat.try_normalize() {
-                Some(d) => {
-                    let yaw = clip_fwd.cross(d).dot(clip_up).atan2(clip_fwd.dot(d));
-                    DMat3::from_axis_angle(clip_up, -yaw)
-                }
-                None => DMat3::IDENTITY,
-            }
-        } else {
-            DMat3::IDENTITY
-        };
-        let mut world = vec![DMat3::IDENTITY; n];
-        let mut local = vec![DQuat::IDENTITY; n];
-        let mut at = vec![DVec3::ZERO; n];
-        for j in 0..n {
-            let parent = skeleton.joints[j].parent;
-            let pw = parent.map_or(DMat3::IDENTITY, |p| world[p]);
-            world[j] = match map[j] {
-                Some(b) => align * heading * rot[b] * align.transpose() * corr[j],
-                None => pw,
-            };
-            local[j] = DQuat::from_mat3(&(pw.transpose() * world[j])).normalize();
-            at[j] = match parent {
-                None if in_place => bind[j],
-                None => bind[j] + align * (pos[root_b] - start) * scale,
-                Some(p) => at[p] + pw * (bind[j] - bind[p]),
-            };
-        }
-        out.times.push((f - first) as f64 * bvh.frame_time);
-        out.root.push(at[0]);
-        out.local.push(local);
-        out.positions.push(at);
     }
-    Ok(out)
+}
+
+/// The rotation undoing the clip root's heading (`root_rot`'s turn of the clip's forward axis
+/// about its up axis); identity when the forward axis points straight up or down.
+fn undo_heading(root_rot: DMat3, facing: &Facing) -> DMat3 {
+    let (clip_up, clip_fwd) = (facing.clip_up, facing.clip_fwd);
+    let fwd = root_rot * clip_fwd;
+    let flat = fwd - clip_up * fwd.dot(clip_up);
+    match flat.try_normalize() {
+        Some(d) => {
+            let yaw = clip_fwd.cross(d).dot(clip_up).atan2(clip_fwd.dot(d));
+            DMat3::from_axis_angle(clip_up, -yaw)
+        }
+        None => DMat3::IDENTITY,
+    }
+}
+
+/// What every frame's pose is computed from.
+struct Setup<'a> {
+    /// Rig joint → clip joint.
+    map: &'a [Option<usize>],
+    /// The rig's bind positions.
+    bind: &'a [DVec3],
+    /// Per rig joint, the rest correction ([`rest_corrections`]).
+    corr: &'a [DMat3],
+    /// The facing alignment.
+    align: DMat3,
+    /// The clip-to-rig length scale of the root translation.
+    scale: f64,
+    /// The clip joint driving the rig's root.
+    root_b: usize,
+    /// That clip joint's position in the first frame.
+    start: DVec3,
+    /// Drop the root's translation.
+    in_place: bool,
+}
+
+/// One frame: every rig joint's local rotation and world position, from the clip's world
+/// rotations `rot` and positions `pos` at that frame (`heading` undoing the root's turn, or
+/// identity).
+fn pose_frame(
+    skeleton: &Skeleton,
+    s: &Setup,
+    heading: DMat3,
+    rot: &[DMat3],
+    pos: &[DVec3],
+) -> (Vec<DQuat>, Vec<DVec3>) {
+    let n = skeleton.joints.len();
+    let (align, bind, root_b) = (s.align, s.bind, s.root_b);
+    let mut world = vec![DMat3::IDENTITY; n];
+    let mut local = vec![DQuat::IDENTITY; n];
+    let mut at = vec![DVec3::ZERO; n];
+    for j in 0..n {
+        let parent = skeleton.joints[j].parent;
+        let pw = parent.map_or(DMat3::IDENTITY, |p| world[p]);
+        world[j] = match s.map[j] {
+            Some(b) => align * heading * rot[b] * align.transpose() * s.corr[j],
+            None => pw,
+        };
+        local[j] = DQuat::from_mat3(&(pw.transpose() * world[j])).normalize();
+        at[j] = match parent {
+            None if s.in_place => bind[j],
+            None => bind[j] + align * (pos[root_b] - s.start) * s.scale,
+            Some(p) => at[p] + pw * (bind[j] - bind[p]),
+        };
+    }
+    (local, at)
 }

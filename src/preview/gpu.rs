@@ -29,6 +29,9 @@ struct Vertex {
     colour: [f32; 4],
 }
 
+/// The colour target's format.
+const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
+
 /// Rasterizes `tris` into a `width × height` RGBA8 image on `g`.
 pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) -> Result<Vec<u8>> {
     let device = &g.device;
@@ -38,13 +41,7 @@ pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) 
             "preview of {width}×{height} exceeds this adapter's {max}-pixel textures"
         )));
     }
-    let vertices: Vec<Vertex> = tris
-        .iter()
-        .flat_map(|t| {
-            let c = t.colour.map(|x| x as f32 / 255.0);
-            t.corners.map(|p| Vertex { pos: p, colour: c })
-        })
-        .collect();
+    let vertices = screen_vertices(tris);
     let vbytes = (vertices.len() * std::mem::size_of::<Vertex>()) as u64;
     if vbytes > g.limits.max_buffer_size {
         return Err(Error::gpu(format!(
@@ -54,6 +51,48 @@ pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) 
     g.check()?;
     let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
     let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let inputs = upload(g, &vertices, vbytes, width, height);
+    let flat = flat_pipeline(device, &inputs.params);
+    let targets = Targets::new(device, width, height);
+    draw(g, &flat, &inputs.vertices, vertices.len() as u32, &targets);
+    targets
+        .readback
+        .slice(..)
+        .map_async(wgpu::MapMode::Read, |_| {});
+    device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .map_err(|e| Error::gpu(format!("preview: device poll failed: {e}")))?;
+    if let Some(e) = pollster::block_on(scope.pop()) {
+        return Err(Error::gpu(format!("preview: {e}")));
+    }
+    if let Some(e) = pollster::block_on(oom.pop()) {
+        return Err(Error::gpu(format!("preview: {e}")));
+    }
+    g.check()?;
+    read_rows(&targets, width, height)
+}
+
+/// The triangles' corners as vertices, each with its triangle's colour in 0..=1.
+fn screen_vertices(tris: &[ScreenTriangle]) -> Vec<Vertex> {
+    tris.iter()
+        .flat_map(|t| {
+            let c = t.colour.map(|x| x as f32 / 255.0);
+            t.corners.map(|p| Vertex { pos: p, colour: c })
+        })
+        .collect()
+}
+
+/// The draw's input buffers on the device.
+struct Inputs {
+    /// The vertices (at least 4 bytes).
+    vertices: wgpu::Buffer,
+    /// The [`Params`] uniform.
+    params: wgpu::Buffer,
+}
+
+/// Uploads `vertices` (`vbytes` bytes) and the image size as a uniform.
+fn upload(g: &GpuContext, vertices: &[Vertex], vbytes: u64, width: u32, height: u32) -> Inputs {
+    let device = &g.device;
     let vbuf = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("preview.vertices"),
         size: vbytes.max(4).next_multiple_of(4),
@@ -62,7 +101,7 @@ pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) 
     });
     if !vertices.is_empty() {
         g.queue
-            .write_buffer(&vbuf, 0, bytemuck::cast_slice(&vertices));
+            .write_buffer(&vbuf, 0, bytemuck::cast_slice(vertices));
     }
     let params = Params {
         width: width as f32,
@@ -76,6 +115,22 @@ pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) 
         mapped_at_creation: false,
     });
     g.queue.write_buffer(&ubuf, 0, bytemuck::bytes_of(&params));
+    Inputs {
+        vertices: vbuf,
+        params: ubuf,
+    }
+}
+
+/// The flat-colour render pipeline and its bind group (the `params` uniform).
+struct Flat {
+    /// The pipeline.
+    pipeline: wgpu::RenderPipeline,
+    /// Group 0: the uniform.
+    bind: wgpu::BindGroup,
+}
+
+/// Builds the flat-colour pipeline from [`SHADER`] and binds `params` to it.
+fn flat_pipeline(device: &wgpu::Device, params: &wgpu::Buffer) -> Flat {
     let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some("preview.flat"),
         source: wgpu::ShaderSource::Wgsl(SHADER.into()),
@@ -98,12 +153,30 @@ pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) 
         bind_group_layouts: &[Some(&bgl)],
         immediate_size: 0,
     });
-    let format = wgpu::TextureFormat::Rgba8Unorm;
-    let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+    let pipeline = render_pipeline(device, &module, &layout);
+    let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("preview"),
+        layout: &bgl,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: params.as_entire_binding(),
+        }],
+    });
+    Flat { pipeline, bind }
+}
+
+/// The render pipeline: `module`'s `vs_main`/`fs_main`, triangle lists without culling, a
+/// less-than depth test writing Depth32Float, no blending into [`FORMAT`].
+fn render_pipeline(
+    device: &wgpu::Device,
+    module: &wgpu::ShaderModule,
+    layout: &wgpu::PipelineLayout,
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("preview.flat"),
-        layout: Some(&layout),
+        layout: Some(layout),
         vertex: wgpu::VertexState {
-            module: &module,
+            module,
             entry_point: Some("vs_main"),
             compilation_options: Default::default(),
             buffers: &[Some(wgpu::VertexBufferLayout {
@@ -126,67 +199,98 @@ pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) 
         }),
         multisample: Default::default(),
         fragment: Some(wgpu::FragmentState {
-            module: &module,
+            module,
             entry_point: Some("fs_main"),
             compilation_options: Default::default(),
             targets: &[Some(wgpu::ColorTargetState {
-                format,
+                format: FORMAT,
                 blend: None,
                 write_mask: wgpu::ColorWrites::ALL,
             })],
         }),
         multiview_mask: None,
         cache: None,
-    });
-    let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("preview"),
-        layout: &bgl,
-        entries: &[wgpu::BindGroupEntry {
-            binding: 0,
-            resource: ubuf.as_entire_binding(),
-        }],
-    });
-    let size = wgpu::Extent3d {
-        width,
-        height,
-        depth_or_array_layers: 1,
-    };
-    let target = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("preview.target"),
-        size,
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-    });
-    let depth = device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("preview.depth"),
-        size,
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Depth32Float,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-        view_formats: &[],
-    });
-    let tview = target.create_view(&Default::default());
-    let dview = depth.create_view(&Default::default());
-    let row = (width * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
-    let readback = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("preview.readback"),
-        size: row as u64 * height as u64,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
+    })
+}
+
+/// What the draw writes: the colour and depth targets and the buffer the image is read back
+/// through.
+struct Targets {
+    /// The image's extent.
+    size: wgpu::Extent3d,
+    /// The colour target ([`FORMAT`]).
+    target: wgpu::Texture,
+    /// The depth buffer, kept alive with its view.
+    _depth: wgpu::Texture,
+    /// View of `target`.
+    tview: wgpu::TextureView,
+    /// View of the depth buffer.
+    dview: wgpu::TextureView,
+    /// Mappable copy of the target, `row` bytes per row.
+    readback: wgpu::Buffer,
+    /// Bytes per readback row (aligned).
+    row: u32,
+}
+
+impl Targets {
+    /// Targets for a `width × height` image.
+    fn new(device: &wgpu::Device, width: u32, height: u32) -> Targets {
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let target = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("preview.target"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let depth = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("preview.depth"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: wgpu::TextureFormat::Depth32Float,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+        });
+        let tview = target.create_view(&Default::default());
+        let dview = depth.create_view(&Default::default());
+        let row = (width * 4).next_multiple_of(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT);
+        let readback = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("preview.readback"),
+            size: row as u64 * height as u64,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        Targets {
+            size,
+            target,
+            _depth: depth,
+            tview,
+            dview,
+            readback,
+            row,
+        }
+    }
+}
+
+/// Records and submits the draw of `count` vertices from `vbuf` (cleared to [`BACKGROUND`]
+/// and depth 1) and the copy of the target into the readback buffer.
+fn draw(g: &GpuContext, flat: &Flat, vbuf: &wgpu::Buffer, count: u32, t: &Targets) {
     let mut enc = g.encoder("preview");
     {
         let bg = BACKGROUND.map(|x| x as f64 / 255.0);
         let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("preview"),
             color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: &tview,
+                view: &t.tview,
                 depth_slice: None,
                 resolve_target: None,
                 ops: wgpu::Operations {
@@ -200,7 +304,7 @@ pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) 
                 },
             })],
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: &dview,
+                view: &t.dview,
                 depth_ops: Some(wgpu::Operations {
                     load: wgpu::LoadOp::Clear(1.0),
                     store: wgpu::StoreOp::Discard,
@@ -211,41 +315,36 @@ pub fn raster(g: &GpuContext, tris: &[ScreenTriangle], width: u32, height: u32) 
             occlusion_query_set: None,
             multiview_mask: None,
         });
-        pass.set_pipeline(&pipeline);
-        pass.set_bind_group(0, &bind, &[]);
+        pass.set_pipeline(&flat.pipeline);
+        pass.set_bind_group(0, &flat.bind, &[]);
         pass.set_vertex_buffer(0, vbuf.slice(..));
-        pass.draw(0..vertices.len() as u32, 0..1);
+        pass.draw(0..count, 0..1);
     }
     enc.copy_texture_to_buffer(
         wgpu::TexelCopyTextureInfo {
-            texture: &target,
+            texture: &t.target,
             mip_level: 0,
             origin: wgpu::Origin3d::ZERO,
             aspect: wgpu::TextureAspect::All,
         },
         wgpu::TexelCopyBufferInfo {
-            buffer: &readback,
+            buffer: &t.readback,
             layout: wgpu::TexelCopyBufferLayout {
                 offset: 0,
-                bytes_per_row: Some(row),
-                rows_per_image: Some(height),
+                bytes_per_row: Some(t.row),
+                rows_per_image: Some(t.size.height),
             },
         },
-        size,
+        t.size,
     );
     g.queue.submit([enc.finish()]);
-    readback.slice(..).map_async(wgpu::MapMode::Read, |_| {});
-    device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .map_err(|e| Error::gpu(format!("preview: device poll failed: {e}")))?;
-    if let Some(e) = pollster::block_on(scope.pop()) {
-        return Err(Error::gpu(format!("preview: {e}")));
-    }
-    if let Some(e) = pollster::block_on(oom.pop()) {
-        return Err(Error::gpu(format!("preview: {e}")));
-    }
-    g.check()?;
-    let view = readback
+}
+
+/// The mapped readback buffer's `width × height` RGBA8 pixels, its row padding dropped.
+fn read_rows(t: &Targets, width: u32, height: u32) -> Result<Vec<u8>> {
+    let row = t.row;
+    let view = t
+        .readback
         .get_mapped_range(..)
         .map_err(|e| Error::gpu(format!("preview: readback failed: {e}")))?;
     let mut out = Vec::with_capacity((width * height * 4) as usize);

@@ -253,6 +253,45 @@ pub fn scene(
     weights: Option<&[Vec<(u32, f32)>]>,
     p: &PreviewParams,
 ) -> Result<Scene> {
+    check_scene_input(positions, triangles, skeleton, weights, p)?;
+    let pos: Vec<DVec3> = positions
+        .iter()
+        .map(|v| DVec3::from(v.map(f64::from)))
+        .collect();
+    let colours = vertex_colours(&pos, skeleton, weights, p)?;
+    let layout = fit_views(positions, &pos, skeleton, p);
+    let tris = project_triangles(&layout, triangles, &pos, &colours);
+    let joints = [0, 1].map(|k| {
+        skeleton
+            .joints
+            .iter()
+            .map(|j| {
+                let s = layout.views[k].project(DVec3::from(j.position.map(f64::from)));
+                [s[0], s[1]]
+            })
+            .collect()
+    });
+    let legend = legend_entries(p, triangles, &colours);
+    Ok(Scene {
+        triangles: tris,
+        joints,
+        legend,
+        captions: [
+            ("front".into(), 0.0),
+            ("side (character's left)".into(), layout.view_w),
+        ],
+    })
+}
+
+/// Refuses what [`scene`] cannot draw: no triangles, a triangle past the vertices, weights not
+/// one list per vertex, a non-finite position, an image size outside 320×240 to 8192×8192.
+fn check_scene_input(
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    skeleton: &Skeleton,
+    weights: Option<&[Vec<(u32, f32)>]>,
+    p: &PreviewParams,
+) -> Result<()> {
     if positions.is_empty() || triangles.is_empty() {
         return Err(Error::argument(
             "nothing to draw: the rig's mesh has no triangles",
@@ -289,63 +328,105 @@ pub fn scene(
             p.width, p.height
         )));
     }
-    let pos: Vec<DVec3> = positions
+    Ok(())
+}
+
+/// Every vertex's colour: with `p.weights`, the heat of that joint's weight; else its body
+/// part's colour.
+fn vertex_colours(
+    pos: &[DVec3],
+    skeleton: &Skeleton,
+    weights: Option<&[Vec<(u32, f32)>]>,
+    p: &PreviewParams,
+) -> Result<Vec<[u8; 3]>> {
+    match &p.weights {
+        Some(name) => weight_colours(name, skeleton, weights),
+        None => Ok(part_colours(pos, skeleton, weights)),
+    }
+}
+
+/// The heat-map colour of every vertex's weight for the joint called (or canonically named)
+/// `name`.
+fn weight_colours(
+    name: &str,
+    skeleton: &Skeleton,
+    weights: Option<&[Vec<(u32, f32)>]>,
+) -> Result<Vec<[u8; 3]>> {
+    let Some(j) = skeleton
+        .joints
         .iter()
-        .map(|v| DVec3::from(v.map(f64::from)))
-        .collect();
-    let nj = skeleton.joints.len();
-    // Per-vertex colour.
-    let colours: Vec<[u8; 3]> = match &p.weights {
-        Some(name) => {
-            let Some(j) = skeleton
-                .joints
-                .iter()
-                .position(|j| &j.name == name || j.canonical.as_deref() == Some(name))
-            else {
-                let names: Vec<&str> = skeleton.joints.iter().map(|j| j.name.as_str()).collect();
-                return Err(Error::argument(format!(
-                    "--weights {name}: no such joint (the rig has {})",
-                    names.join(", ")
-                )));
-            };
-            let Some(w) = weights else {
-                return Err(Error::argument(
-                    "--weights needs a rig with skinning weights (a .glb)",
-                ));
-            };
-            w.iter()
-                .map(|vw| {
-                    heat(
-                        vw.iter()
-                            .find(|(k, _)| *k as usize == j)
-                            .map_or(0.0, |(_, x)| *x),
-                    )
-                })
-                .collect()
-        }
-        None => {
-            let parts = joint_parts(skeleton);
-            let jp = skeleton.positions_f64();
-            (0..pos.len())
-                .map(|v| {
-                    let strongest = weights.and_then(|w| {
-                        w.get(v)?
-                            .iter()
-                            .max_by(|a, b| a.1.total_cmp(&b.1))
-                            .map(|(j, _)| *j as usize)
-                    });
-                    let j = strongest.filter(|&j| j < nj).or_else(|| {
-                        (0..nj).min_by(|&a, &b| {
-                            jp[a]
-                                .distance_squared(pos[v])
-                                .total_cmp(&jp[b].distance_squared(pos[v]))
-                        })
-                    });
-                    PARTS[j.map_or(6, |j| parts[j])].1
-                })
-                .collect()
-        }
+        .position(|j| j.name == name || j.canonical.as_deref() == Some(name))
+    else {
+        let names: Vec<&str> = skeleton.joints.iter().map(|j| j.name.as_str()).collect();
+        return Err(Error::argument(format!(
+            "--weights {name}: no such joint (the rig has {})",
+            names.join(", ")
+        )));
     };
+    let Some(w) = weights else {
+        return Err(Error::argument(
+            "--weights needs a rig with skinning weights (a .glb)",
+        ));
+    };
+    Ok(w.iter()
+        .map(|vw| {
+            heat(
+                vw.iter()
+                    .find(|(k, _)| *k as usize == j)
+                    .map_or(0.0, |(_, x)| *x),
+            )
+        })
+        .collect())
+}
+
+/// The body-part colour of every vertex: the part of its strongest joint (with `weights`), else
+/// of its nearest joint.
+fn part_colours(
+    pos: &[DVec3],
+    skeleton: &Skeleton,
+    weights: Option<&[Vec<(u32, f32)>]>,
+) -> Vec<[u8; 3]> {
+    let nj = skeleton.joints.len();
+    let parts = joint_parts(skeleton);
+    let jp = skeleton.positions_f64();
+    (0..pos.len())
+        .map(|v| {
+            let strongest = weights.and_then(|w| {
+                w.get(v)?
+                    .iter()
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                    .map(|(j, _)| *j as usize)
+            });
+            let j = strongest.filter(|&j| j < nj).or_else(|| {
+                (0..nj).min_by(|&a, &b| {
+                    jp[a]
+                        .distance_squared(pos[v])
+                        .total_cmp(&jp[b].distance_squared(pos[v]))
+                })
+            });
+            PARTS[j.map_or(6, |j| parts[j])].1
+        })
+        .collect()
+}
+
+/// The two views laid out in the image, and the depth range they share.
+struct Layout {
+    /// Front, then side.
+    views: Vec<View>,
+    /// The body's (nearest, farthest) extent along the views' `toward` axes.
+    depth: (f64, f64),
+    /// Width of one view (half the image).
+    view_w: f64,
+}
+
+/// Lays out the front and side views: one scale for both, fitting the larger extent of the
+/// body (`pos`, `positions` as f64) into its half of the image, each view centred on the body.
+fn fit_views(
+    positions: &[[f32; 3]],
+    pos: &[DVec3],
+    skeleton: &Skeleton,
+    p: &PreviewParams,
+) -> Layout {
     let (up, lateral, forward) = body_axes(skeleton);
     // Front: the camera in front, looking back; screen right = the character's left. Side: the
     // camera at the character's left, screen right = its back.
@@ -372,7 +453,7 @@ pub fn scene(
             (f64::INFINITY, f64::NEG_INFINITY),
             (f64::INFINITY, f64::NEG_INFINITY),
         );
-        for q in &pos {
+        for q in pos {
             let d = *q - mid;
             let (a, b, c) = (d.dot(r), d.dot(u), d.dot(t));
             x = (x.0.min(a), x.1.max(a));
@@ -397,9 +478,25 @@ pub fn scene(
             scale,
         })
         .collect();
+    Layout {
+        views,
+        depth,
+        view_w,
+    }
+}
+
+/// Every triangle projected into each view of `layout` (all of the first view's, then the
+/// second's), flat-shaded by its normal against the view direction.
+fn project_triangles(
+    layout: &Layout,
+    triangles: &[[u32; 3]],
+    pos: &[DVec3],
+    colours: &[[u8; 3]],
+) -> Vec<ScreenTriangle> {
+    let depth = layout.depth;
     let span = (depth.1 - depth.0).max(1e-30);
     let mut tris = Vec::with_capacity(triangles.len() * 2);
-    for view in &views {
+    for view in &layout.views {
         for t in triangles {
             let c = t.map(|i| pos[i as usize]);
             let n = (c[1] - c[0]).cross(c[2] - c[0]);
@@ -427,17 +524,16 @@ pub fn scene(
             tris.push(ScreenTriangle { corners, colour });
         }
     }
-    let joints = [0, 1].map(|k| {
-        skeleton
-            .joints
-            .iter()
-            .map(|j| {
-                let s = views[k].project(DVec3::from(j.position.map(f64::from)));
-                [s[0], s[1]]
-            })
-            .collect()
-    });
-    let legend = match &p.weights {
+    tris
+}
+
+/// The legend: with `p.weights`, the heat map's ends; else the body parts the triangles show.
+fn legend_entries(
+    p: &PreviewParams,
+    triangles: &[[u32; 3]],
+    colours: &[[u8; 3]],
+) -> Vec<(String, [u8; 3])> {
+    match &p.weights {
         Some(name) => vec![
             (format!("{name}: weight 0"), heat(0.0)),
             ("0.5".to_string(), heat(0.5)),
@@ -458,16 +554,7 @@ pub fn scene(
                 .map(|((n, c), _)| (n.to_string(), *c))
                 .collect()
         }
-    };
-    Ok(Scene {
-        triangles: tris,
-        joints,
-        legend,
-        captions: [
-            ("front".into(), 0.0),
-            ("side (character's left)".into(), view_w),
-        ],
-    })
+    }
 }
 
 /// The CPU rasterizer, twin of [`gpu::raster`]: a pixel is covered when its centre is inside the
