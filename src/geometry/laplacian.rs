@@ -93,11 +93,29 @@ pub fn laplacian_and_mass(
         .par_iter()
         .map(|&t| face_weights(positions, t))
         .collect();
+    let (mass, start) = mass_and_row_starts(n, triangles, &faces);
+    let mut buckets = scatter_edges(triangles, &faces, start);
+    let unique = merge_rows(n, &mut buckets);
+    let (csr, negative_weights) = assemble(n, &buckets, &unique);
+    let info = LaplacianInfo {
+        floored_faces: faces.iter().filter(|f| f.floored).count(),
+        negative_weights,
+        area: mass.iter().sum(),
+    };
+    (csr, mass, info)
+}
 
+/// The lumped masses (a third of each face's area per corner) and the row starts of the edge
+/// buckets (#V + 1 prefix sums, 2 entries per corner).
+fn mass_and_row_starts(
+    n: usize,
+    triangles: &[[u32; 3]],
+    faces: &[FaceWeights],
+) -> (Vec<f64>, Vec<usize>) {
     // Mass and per-row entry counts (2 per corner).
     let mut mass = vec![0f64; n];
     let mut start = vec![0usize; n + 1];
-    for (t, f) in triangles.iter().zip(&faces) {
+    for (t, f) in triangles.iter().zip(faces) {
         for &v in t {
             mass[v as usize] += f.area / 3.0;
             start[v as usize + 1] += 2;
@@ -106,52 +124,75 @@ pub fn laplacian_and_mass(
     for i in 0..n {
         start[i + 1] += start[i];
     }
+    (mass, start)
+}
+
+/// Every corner's two (column, half-cotangent) pairs, bucketed by row: row i's entries are
+/// `cols[start[i]..start[i + 1]]`, `vals[..]` alike, unsorted and with repeated columns.
+struct Buckets {
+    start: Vec<usize>,
+    cols: Vec<u32>,
+    vals: Vec<f64>,
+}
+
+/// Scatters the faces' (column, weight) pairs into each row's bucket, rows starting at `start`
+/// (from [`mass_and_row_starts`]).
+fn scatter_edges(triangles: &[[u32; 3]], faces: &[FaceWeights], start: Vec<usize>) -> Buckets {
     // Scatter (column, weight) pairs into each row's bucket.
-    let total = start[n];
+    let total = start[start.len() - 1];
     let mut cols = vec![0u32; total];
     let mut vals = vec![0f64; total];
-    {
-        let mut fill = start.clone();
-        for (t, f) in triangles.iter().zip(&faces) {
-            for c in 0..3 {
-                let (i, j, k) = (t[c], t[(c + 1) % 3], t[(c + 2) % 3]);
-                // Edge (i, j) is opposite corner k; edge (i, k) is opposite corner j.
-                let at = &mut fill[i as usize];
-                cols[*at] = j;
-                vals[*at] = f.half_cot[(c + 2) % 3];
-                cols[*at + 1] = k;
-                vals[*at + 1] = f.half_cot[(c + 1) % 3];
-                *at += 2;
-            }
+    let mut fill = start.clone();
+    for (t, f) in triangles.iter().zip(faces) {
+        for c in 0..3 {
+            let (i, j, k) = (t[c], t[(c + 1) % 3], t[(c + 2) % 3]);
+            // Edge (i, j) is opposite corner k; edge (i, k) is opposite corner j.
+            let at = &mut fill[i as usize];
+            cols[*at] = j;
+            vals[*at] = f.half_cot[(c + 2) % 3];
+            cols[*at + 1] = k;
+            vals[*at + 1] = f.half_cot[(c + 1) % 3];
+            *at += 2;
         }
     }
+    Buckets { start, cols, vals }
+}
 
+/// Sorts and merges each of the `n` buckets in place (blocks of [`BLOCK`] rows in parallel):
+/// the distinct columns per row, which then lead their buckets.
+fn merge_rows(n: usize, buckets: &mut Buckets) -> Vec<u32> {
+    let Buckets { start, cols, vals } = buckets;
+    let start = &start[..];
     // Sort and merge each bucket in place; record the distinct count per row.
     let mut unique = vec![0u32; n];
-    {
-        let mut jobs = Vec::new();
-        let (mut c_rest, mut v_rest, mut u_rest) = (&mut cols[..], &mut vals[..], &mut unique[..]);
-        let mut row = 0;
-        while row < n {
-            let end = (row + BLOCK).min(n);
-            let len = start[end] - start[row];
-            let (c, cr) = c_rest.split_at_mut(len);
-            let (v, vr) = v_rest.split_at_mut(len);
-            let (u, ur) = u_rest.split_at_mut(end - row);
-            jobs.push((row, c, v, u));
-            (c_rest, v_rest, u_rest) = (cr, vr, ur);
-            row = end;
-        }
-        jobs.into_par_iter().for_each(|(row0, c, v, u)| {
-            let base = start[row0];
-            for (r, ur) in u.iter_mut().enumerate() {
-                let lo = start[row0 + r] - base;
-                let hi = start[row0 + r + 1] - base;
-                *ur = merge_bucket(&mut c[lo..hi], &mut v[lo..hi]) as u32;
-            }
-        });
+    let mut jobs = Vec::new();
+    let (mut c_rest, mut v_rest, mut u_rest) = (&mut cols[..], &mut vals[..], &mut unique[..]);
+    let mut row = 0;
+    while row < n {
+        let end = (row + BLOCK).min(n);
+        let len = start[end] - start[row];
+        let (c, cr) = c_rest.split_at_mut(len);
+        let (v, vr) = v_rest.split_at_mut(len);
+        let (u, ur) = u_rest.split_at_mut(end - row);
+        jobs.push((row, c, v, u));
+        (c_rest, v_rest, u_rest) = (cr, vr, ur);
+        row = end;
     }
+    jobs.into_par_iter().for_each(|(row0, c, v, u)| {
+        let base = start[row0];
+        for (r, ur) in u.iter_mut().enumerate() {
+            let lo = start[row0 + r] - base;
+            let hi = start[row0 + r + 1] - base;
+            *ur = merge_bucket(&mut c[lo..hi], &mut v[lo..hi]) as u32;
+        }
+    });
+    unique
+}
 
+/// The final CSR L = D − W from the merged buckets (`unique` distinct entries leading each),
+/// the diagonal (the row's weight sum) inserted in column order; and the count of negative
+/// edge weights.
+fn assemble(n: usize, buckets: &Buckets, unique: &[u32]) -> (Csr, usize) {
     // Final CSR with the diagonal inserted in column order.
     let mut row_ptr = vec![0u32; n + 1];
     for i in 0..n {
@@ -174,51 +215,55 @@ pub fn laplacian_and_mass(
             row = end;
         }
         jobs.into_par_iter()
-            .map(|(r0, r1, c, v)| {
-                let mut negative = 0usize;
-                let mut at = 0;
-                for i in r0..r1 {
-                    let src = start[i]..start[i] + unique[i] as usize;
-                    let (bc, bv) = (&cols[src.clone()], &vals[src]);
-                    let diag: f64 = bv.iter().sum();
-                    let mut placed = false;
-                    for (&j, &w) in bc.iter().zip(bv) {
-                        if !placed && j as usize > i {
-                            c[at] = i as u32;
-                            v[at] = diag;
-                            at += 1;
-                            placed = true;
-                        }
-                        c[at] = j;
-                        v[at] = -w;
-                        negative += (w < 0.0) as usize;
-                        at += 1;
-                    }
-                    if !placed {
-                        c[at] = i as u32;
-                        v[at] = diag;
-                        at += 1;
-                    }
-                }
-                negative
-            })
+            .map(|(r0, r1, c, v)| fill_rows(buckets, unique, r0..r1, c, v))
             .sum()
     };
-    let info = LaplacianInfo {
-        floored_faces: faces.iter().filter(|f| f.floored).count(),
-        negative_weights,
-        area: mass.iter().sum(),
+    let csr = Csr {
+        n,
+        row_ptr,
+        col,
+        val,
     };
-    (
-        Csr {
-            n,
-            row_ptr,
-            col,
-            val,
-        },
-        mass,
-        info,
-    )
+    (csr, negative_weights)
+}
+
+/// Writes rows `rows` of L into `c`, `v` (their CSR entries, contiguous): each row's merged
+/// bucket negated, with the diagonal Σ w_ij placed before the first column past i. Returns the
+/// count of negative weights among them.
+fn fill_rows(
+    buckets: &Buckets,
+    unique: &[u32],
+    rows: std::ops::Range<usize>,
+    c: &mut [u32],
+    v: &mut [f64],
+) -> usize {
+    let Buckets { start, cols, vals } = buckets;
+    let mut negative = 0usize;
+    let mut at = 0;
+    for i in rows {
+        let src = start[i]..start[i] + unique[i] as usize;
+        let (bc, bv) = (&cols[src.clone()], &vals[src]);
+        let diag: f64 = bv.iter().sum();
+        let mut placed = false;
+        for (&j, &w) in bc.iter().zip(bv) {
+            if !placed && j as usize > i {
+                c[at] = i as u32;
+                v[at] = diag;
+                at += 1;
+                placed = true;
+            }
+            c[at] = j;
+            v[at] = -w;
+            negative += (w < 0.0) as usize;
+            at += 1;
+        }
+        if !placed {
+            c[at] = i as u32;
+            v[at] = diag;
+            at += 1;
+        }
+    }
+    negative
 }
 
 /// Sorts a row bucket by column and sums duplicate columns; the distinct entries end up at the

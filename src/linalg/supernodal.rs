@@ -25,6 +25,7 @@
 // The kernels' loops over the R interleaved right-hand sides index several arrays in step.
 #![allow(clippy::needless_range_loop)]
 
+use faer::sparse::linalg::cholesky::supernodal::SymbolicSupernodalCholesky;
 use faer::sparse::linalg::cholesky::{SymbolicCholesky, SymbolicCholeskyRaw};
 use std::sync::Arc;
 
@@ -65,159 +66,15 @@ impl Plan {
         let SymbolicCholeskyRaw::Supernodal(sym) = symbolic.raw() else {
             return None;
         };
-        let ns = sym.n_supernodes();
         let n = sym.nrows();
-        let begin = sym.supernode_begin();
-        let end = sym.supernode_end();
-        let cp_row = sym.col_ptr_for_row_idx();
-        let cp_val = sym.col_ptr_for_val();
-        let mut nodes = Vec::with_capacity(ns);
-        let mut owner = vec![0u32; n];
-        for s in 0..ns {
-            let (b, e) = (begin[s] as usize, end[s] as usize);
-            let pattern = sym.supernode(s).pattern();
-            if pattern.windows(2).any(|w| w[0] >= w[1])
-                || pattern.first().is_some_and(|&r| (r as usize) < e)
-            {
-                return None;
-            }
-            owner[b..e].fill(s as u32);
-            nodes.push(Node {
-                start: b as u32,
-                width: (e - b) as u32,
-                pat: cp_row[s],
-                pat_len: pattern.len() as u32,
-                val: cp_val[s] as u64,
-                own: 0,
-            });
-        }
-        // Supernodal elimination tree: the parent owns the first pattern row.
+        let (mut nodes, owner) = supernodes(sym)?;
         let row_idx = sym.row_idx();
-        let parent: Vec<usize> = nodes
-            .iter()
-            .map(|nd| {
-                if nd.pat_len == 0 {
-                    usize::MAX
-                } else {
-                    owner[row_idx[nd.pat as usize] as usize] as usize
-                }
-            })
-            .collect();
-        // Postorder check: every subtree is the contiguous range first[s]..=s.
-        let mut first: Vec<usize> = (0..ns).collect();
-        let mut size = vec![1usize; ns];
-        let mut work: Vec<f64> = nodes
-            .iter()
-            .map(|nd| ((nd.width + nd.pat_len) as f64) * nd.width as f64 + nd.pat_len as f64)
-            .collect();
-        for s in 0..ns {
-            let p = parent[s];
-            if p != usize::MAX {
-                if p <= s {
-                    return None;
-                }
-                first[p] = first[p].min(first[s]);
-                size[p] += size[s];
-                work[p] += work[s];
-            }
-        }
-        if (0..ns).any(|s| s + 1 - first[s] != size[s]) {
-            return None;
-        }
-        let mut children: Vec<Vec<usize>> = vec![Vec::new(); ns];
-        let mut roots = Vec::new();
-        for s in 0..ns {
-            match parent[s] {
-                usize::MAX => roots.push(s),
-                p => children[p].push(s),
-            }
-        }
-        let threads = threads.max(1);
-        let total: f64 = roots.iter().map(|&r| work[r]).sum();
-        // Move the heaviest subtree's root to the top until the subtrees pack into `threads`
-        // near-equal parts (largest first into the lightest part), or the top grows too big.
-        let mut frontier = roots;
-        let mut top = Vec::new();
-        let mut top_work = 0.0;
-        let assign = |frontier: &[usize]| -> (Vec<Vec<usize>>, f64) {
-            let mut order = frontier.to_vec();
-            order.sort_by(|&a, &b| work[b].total_cmp(&work[a]).then(a.cmp(&b)));
-            let mut bins = vec![(0.0f64, Vec::new()); threads];
-            for r in order {
-                let lightest = (0..threads)
-                    .min_by(|&a, &b| bins[a].0.total_cmp(&bins[b].0))
-                    .unwrap_or(0);
-                bins[lightest].0 += work[r];
-                bins[lightest].1.push(r);
-            }
-            let hi = bins.iter().map(|b| b.0).fold(0.0, f64::max);
-            let lo = bins.iter().map(|b| b.0).fold(f64::INFINITY, f64::min);
-            (bins.into_iter().map(|b| b.1).collect(), hi - lo)
-        };
-        let mut best = assign(&frontier);
-        while threads > 1 && best.1 > 0.02 * total && top_work < 0.2 * total {
-            let Some((i, _)) = frontier
-                .iter()
-                .enumerate()
-                .max_by(|a, b| work[*a.1].total_cmp(&work[*b.1]))
-            else {
-                break;
-            };
-            let r = frontier.swap_remove(i);
-            top.push(r);
-            top_work += work[r] - children[r].iter().map(|&c| work[c]).sum::<f64>();
-            frontier.extend(&children[r]);
-            best = assign(&frontier);
-        }
-        let parts: Vec<Vec<std::ops::Range<usize>>> = best
-            .0
-            .into_iter()
-            .map(|mut rs| {
-                rs.sort_unstable();
-                rs.into_iter().map(|r| first[r]..r + 1).collect()
-            })
-            .collect();
-        for part in &parts {
-            for range in part {
-                let root = range.end - 1;
-                let limit = end[root];
-                for s in range.clone() {
-                    let nd = &mut nodes[s];
-                    let pat = &row_idx[nd.pat as usize..(nd.pat + nd.pat_len) as usize];
-                    nd.own = pat.partition_point(|&r| r < limit) as u32;
-                }
-            }
-        }
+        let tree = Tree::new(&nodes, &owner, row_idx)?;
+        let (parts, mut top) = split_threads(&tree, threads);
+        mark_own_rows(&mut nodes, &parts, row_idx, sym.supernode_end());
         top.sort_unstable();
-        let mut top_index = vec![u32::MAX; n];
-        let mut top_rows = 0usize;
-        for &s in &top {
-            let nd = &nodes[s];
-            for c in nd.start..nd.start + nd.width {
-                top_index[c as usize] = top_rows as u32;
-                top_rows += 1;
-            }
-        }
-        // What rules out races, checked rather than assumed: a subtree's pattern rows past its
-        // own are top rows, and a top supernode's pattern rows are all top rows.
-        let pattern = |nd: &Node| &row_idx[nd.pat as usize..(nd.pat + nd.pat_len) as usize];
-        for part in &parts {
-            for range in part {
-                for nd in &nodes[range.clone()] {
-                    if pattern(nd)[nd.own as usize..]
-                        .iter()
-                        .any(|&r| top_index[r as usize] == u32::MAX)
-                    {
-                        return None;
-                    }
-                }
-            }
-        }
-        if top.iter().any(|&s| {
-            pattern(&nodes[s])
-                .iter()
-                .any(|&r| top_index[r as usize] == u32::MAX)
-        }) {
+        let (top_index, top_rows) = index_top_rows(&nodes, &top, n);
+        if !race_free(&nodes, &parts, &top, &top_index, row_idx) {
             return None;
         }
         Some(Plan {
@@ -448,6 +305,232 @@ impl Plan {
             }
         }
     }
+}
+
+/// The supernodes of `sym` in faer's order (`own` still 0) and the supernode owning each column;
+/// `None` when a pattern is not sorted or reaches into its own columns.
+fn supernodes(sym: &SymbolicSupernodalCholesky<u32>) -> Option<(Vec<Node>, Vec<u32>)> {
+    let ns = sym.n_supernodes();
+    let n = sym.nrows();
+    let begin = sym.supernode_begin();
+    let end = sym.supernode_end();
+    let cp_row = sym.col_ptr_for_row_idx();
+    let cp_val = sym.col_ptr_for_val();
+    let mut nodes = Vec::with_capacity(ns);
+    let mut owner = vec![0u32; n];
+    for s in 0..ns {
+        let (b, e) = (begin[s] as usize, end[s] as usize);
+        let pattern = sym.supernode(s).pattern();
+        if pattern.windows(2).any(|w| w[0] >= w[1])
+            || pattern.first().is_some_and(|&r| (r as usize) < e)
+        {
+            return None;
+        }
+        owner[b..e].fill(s as u32);
+        nodes.push(Node {
+            start: b as u32,
+            width: (e - b) as u32,
+            pat: cp_row[s],
+            pat_len: pattern.len() as u32,
+            val: cp_val[s] as u64,
+            own: 0,
+        });
+    }
+    Some((nodes, owner))
+}
+
+/// The supernodal elimination tree, postordered: each subtree is a contiguous range of
+/// supernodes.
+struct Tree {
+    /// First supernode of each subtree: the subtree of s is `first[s]..=s`.
+    first: Vec<usize>,
+    /// Work of each subtree (its supernodes' values plus pattern rows).
+    work: Vec<f64>,
+    /// Children of each supernode.
+    children: Vec<Vec<usize>>,
+    /// Supernodes without a parent.
+    roots: Vec<usize>,
+}
+
+impl Tree {
+    /// The tree of `nodes` (the parent owns the first pattern row; `owner` maps a column to its
+    /// supernode, `row_idx` is the factor's row indices); `None` when it is not postordered.
+    fn new(nodes: &[Node], owner: &[u32], row_idx: &[u32]) -> Option<Tree> {
+        let ns = nodes.len();
+        // Supernodal elimination tree: the parent owns the first pattern row.
+        let parent: Vec<usize> = nodes
+            .iter()
+            .map(|nd| {
+                if nd.pat_len == 0 {
+                    usize::MAX
+                } else {
+                    owner[row_idx[nd.pat as usize] as usize] as usize
+                }
+            })
+            .collect();
+        // Postorder check: every subtree is the contiguous range first[s]..=s.
+        let mut first: Vec<usize> = (0..ns).collect();
+        let mut size = vec![1usize; ns];
+        let mut work: Vec<f64> = nodes
+            .iter()
+            .map(|nd| ((nd.width + nd.pat_len) as f64) * nd.width as f64 + nd.pat_len as f64)
+            .collect();
+        for s in 0..ns {
+            let p = parent[s];
+            if p != usize::MAX {
+                if p <= s {
+                    return None;
+                }
+                first[p] = first[p].min(first[s]);
+                size[p] += size[s];
+                work[p] += work[s];
+            }
+        }
+        if (0..ns).any(|s| s + 1 - first[s] != size[s]) {
+            return None;
+        }
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); ns];
+        let mut roots = Vec::new();
+        for s in 0..ns {
+            match parent[s] {
+                usize::MAX => roots.push(s),
+                p => children[p].push(s),
+            }
+        }
+        Some(Tree {
+            first,
+            work,
+            children,
+            roots,
+        })
+    }
+}
+
+/// Splits `tree` into `threads` parts of whole subtrees (per part, ascending ranges of
+/// supernodes) and the top (the supernodes moved out of them, unsorted): the heaviest subtree's
+/// root moves to the top until the subtrees pack into near-equal parts, or the top grows too
+/// big.
+fn split_threads(tree: &Tree, threads: usize) -> (Vec<Vec<std::ops::Range<usize>>>, Vec<usize>) {
+    let Tree {
+        first,
+        work,
+        children,
+        roots,
+    } = tree;
+    let threads = threads.max(1);
+    let total: f64 = roots.iter().map(|&r| work[r]).sum();
+    // Move the heaviest subtree's root to the top until the subtrees pack into `threads`
+    // near-equal parts (largest first into the lightest part), or the top grows too big.
+    let mut frontier = roots.clone();
+    let mut top = Vec::new();
+    let mut top_work = 0.0;
+    let mut best = pack(&frontier, work, threads);
+    while threads > 1 && best.1 > 0.02 * total && top_work < 0.2 * total {
+        let Some((i, _)) = frontier
+            .iter()
+            .enumerate()
+            .max_by(|a, b| work[*a.1].total_cmp(&work[*b.1]))
+        else {
+            break;
+        };
+        let r = frontier.swap_remove(i);
+        top.push(r);
+        top_work += work[r] - children[r].iter().map(|&c| work[c]).sum::<f64>();
+        frontier.extend(&children[r]);
+        best = pack(&frontier, work, threads);
+    }
+    let parts: Vec<Vec<std::ops::Range<usize>>> = best
+        .0
+        .into_iter()
+        .map(|mut rs| {
+            rs.sort_unstable();
+            rs.into_iter().map(|r| first[r]..r + 1).collect()
+        })
+        .collect();
+    (parts, top)
+}
+
+/// Packs the subtrees rooted at `frontier` into `threads` bins, largest first into the lightest
+/// bin: the bins' roots and the spread between the heaviest and the lightest bin's work.
+fn pack(frontier: &[usize], work: &[f64], threads: usize) -> (Vec<Vec<usize>>, f64) {
+    let mut order = frontier.to_vec();
+    order.sort_by(|&a, &b| work[b].total_cmp(&work[a]).then(a.cmp(&b)));
+    let mut bins = vec![(0.0f64, Vec::new()); threads];
+    for r in order {
+        let lightest = (0..threads)
+            .min_by(|&a, &b| bins[a].0.total_cmp(&bins[b].0))
+            .unwrap_or(0);
+        bins[lightest].0 += work[r];
+        bins[lightest].1.push(r);
+    }
+    let hi = bins.iter().map(|b| b.0).fold(0.0, f64::max);
+    let lo = bins.iter().map(|b| b.0).fold(f64::INFINITY, f64::min);
+    (bins.into_iter().map(|b| b.1).collect(), hi - lo)
+}
+
+/// Sets `own` of every supernode in a part: the count of its pattern rows inside its subtree
+/// (below the subtree root's end column, `end` being faer's supernode ends).
+fn mark_own_rows(
+    nodes: &mut [Node],
+    parts: &[Vec<std::ops::Range<usize>>],
+    row_idx: &[u32],
+    end: &[u32],
+) {
+    for part in parts {
+        for range in part {
+            let root = range.end - 1;
+            let limit = end[root];
+            for s in range.clone() {
+                let nd = &mut nodes[s];
+                let pat = &row_idx[nd.pat as usize..(nd.pat + nd.pat_len) as usize];
+                nd.own = pat.partition_point(|&r| r < limit) as u32;
+            }
+        }
+    }
+}
+
+/// Row → index into the top buffers for the columns of the (sorted) `top` supernodes
+/// (u32::MAX elsewhere), and the number of top rows.
+fn index_top_rows(nodes: &[Node], top: &[usize], n: usize) -> (Vec<u32>, usize) {
+    let mut top_index = vec![u32::MAX; n];
+    let mut top_rows = 0usize;
+    for &s in top {
+        let nd = &nodes[s];
+        for c in nd.start..nd.start + nd.width {
+            top_index[c as usize] = top_rows as u32;
+            top_rows += 1;
+        }
+    }
+    (top_index, top_rows)
+}
+
+/// What rules out races, checked rather than assumed: a subtree's pattern rows past its own are
+/// top rows, and a top supernode's pattern rows are all top rows.
+fn race_free(
+    nodes: &[Node],
+    parts: &[Vec<std::ops::Range<usize>>],
+    top: &[usize],
+    top_index: &[u32],
+    row_idx: &[u32],
+) -> bool {
+    let pattern = |nd: &Node| &row_idx[nd.pat as usize..(nd.pat + nd.pat_len) as usize];
+    for part in parts {
+        for range in part {
+            for nd in &nodes[range.clone()] {
+                if pattern(nd)[nd.own as usize..]
+                    .iter()
+                    .any(|&r| top_index[r as usize] == u32::MAX)
+                {
+                    return false;
+                }
+            }
+        }
+    }
+    !top.iter().any(|&s| {
+        pattern(&nodes[s])
+            .iter()
+            .any(|&r| top_index[r as usize] == u32::MAX)
+    })
 }
 
 #[derive(Clone, Copy)]

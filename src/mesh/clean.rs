@@ -409,44 +409,7 @@ fn orient_half_edges(
     half: Vec<(u64, u32, bool)>,
 ) -> Orientation {
     let nf = triangles.len();
-    // Face adjacency across manifold edges: (neighbour, same direction ⇒ flip parity differs).
-    let mut degree = vec![0u32; nf + 1];
-    let mut open = vec![false; nf];
-    let mut pairs: Vec<(u32, u32, bool)> = Vec::with_capacity(half.len() / 2);
-    let mut i = 0;
-    while i < half.len() {
-        let mut j = i + 1;
-        while j < half.len() && half[j].0 == half[i].0 {
-            j += 1;
-        }
-        if j - i == 2 {
-            let ((_, f, df), (_, g, dg)) = (half[i], half[i + 1]);
-            if f != g {
-                pairs.push((f, g, df == dg));
-                degree[f as usize] += 1;
-                degree[g as usize] += 1;
-            }
-        } else {
-            for h in &half[i..j] {
-                open[h.1 as usize] = true;
-            }
-        }
-        i = j;
-    }
-    drop(half);
-    let mut start = vec![0u32; nf + 1];
-    for f in 0..nf {
-        start[f + 1] = start[f] + degree[f];
-    }
-    let mut fill = start.clone();
-    let mut adj = vec![(0u32, false); start[nf] as usize];
-    for &(f, g, same) in &pairs {
-        adj[fill[f as usize] as usize] = (g, same);
-        fill[f as usize] += 1;
-        adj[fill[g as usize] as usize] = (f, same);
-        fill[g as usize] += 1;
-    }
-    drop(pairs);
+    let (adjacency, open) = FaceAdjacency::new(nf, half);
     let mut out = Orientation::default();
     let mut flip: Vec<Option<bool>> = vec![None; nf];
     let mut queue = Vec::new();
@@ -455,79 +418,9 @@ fn orient_half_edges(
         if flip[root].is_some() {
             continue;
         }
-        flip[root] = Some(false);
-        queue.clear();
-        patch.clear();
-        queue.push(root as u32);
-        let mut conflicts2 = 0usize; // each conflicting edge is seen from both faces
-        while let Some(f) = queue.pop() {
-            patch.push(f);
-            let ff = flip[f as usize].unwrap();
-            for &(g, same) in &adj[start[f as usize] as usize..start[f as usize + 1] as usize] {
-                let want = ff ^ same;
-                match flip[g as usize] {
-                    None => {
-                        flip[g as usize] = Some(want);
-                        queue.push(g);
-                    }
-                    Some(w) if w != want => conflicts2 += 1,
-                    Some(_) => {}
-                }
-            }
-        }
+        let conflicts2 = grow_patch(root, &adjacency, &mut flip, &mut queue, &mut patch);
         out.conflicts += conflicts2 / 2;
-        let flipped = patch
-            .iter()
-            .filter(|&&f| flip[f as usize] == Some(true))
-            .count();
-        let closed = patch.iter().all(|&f| !open[f as usize]);
-        // Signed volume and area of the patch as it would be oriented, about its centroid:
-        // outward gives a positive volume for a closed patch; a flat closed one (a two-sided
-        // sheet) has none to speak of, and keeps its majority winding like an open one.
-        let corner = |f: u32, i: usize| positions[triangles[f as usize][i] as usize].map(f64::from);
-        let mut centre = [0f64; 3];
-        for &f in &patch {
-            for i in 0..3 {
-                let q = corner(f, i);
-                for k in 0..3 {
-                    centre[k] += q[k];
-                }
-            }
-        }
-        centre = centre.map(|c| c / (3 * patch.len()) as f64);
-        let (mut vol, mut area) = (0f64, 0f64);
-        for &f in &patch {
-            let p = |i: usize| {
-                let q = corner(f, i);
-                [q[0] - centre[0], q[1] - centre[1], q[2] - centre[2]]
-            };
-            let (a, b, c) = (p(0), p(1), p(2));
-            let cross = |u: [f64; 3], v: [f64; 3]| {
-                [
-                    u[1] * v[2] - u[2] * v[1],
-                    u[2] * v[0] - u[0] * v[2],
-                    u[0] * v[1] - u[1] * v[0],
-                ]
-            };
-            let bc = cross(b, c);
-            let det = a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2];
-            vol += if flip[f as usize] == Some(true) {
-                -det
-            } else {
-                det
-            } / 6.0;
-            let e = cross(
-                [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
-                [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
-            );
-            area += (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() / 2.0;
-        }
-        let encloses = closed && vol.abs() > 0.01 * area.powf(1.5);
-        let reverse_all = if encloses {
-            vol < 0.0
-        } else {
-            2 * flipped > patch.len()
-        };
+        let (reverse_all, encloses) = patch_winding(positions, triangles, &patch, &flip, &open);
         if reverse_all && encloses {
             out.inverted_patches += 1;
         }
@@ -541,6 +434,172 @@ fn orient_half_edges(
         }
     }
     out
+}
+
+/// Face adjacency across manifold edges, CSR: face f's neighbours are
+/// `adj[start[f]..start[f + 1]]`, each with whether the shared edge runs the same direction in
+/// both (then their flip parities differ).
+struct FaceAdjacency {
+    start: Vec<u32>,
+    adj: Vec<(u32, bool)>,
+}
+
+impl FaceAdjacency {
+    /// The adjacency of `nf` faces from their sorted [`half_edges`], and per face whether it
+    /// has an edge that is not shared by exactly two half-edges (a border or non-manifold edge).
+    fn new(nf: usize, half: Vec<(u64, u32, bool)>) -> (FaceAdjacency, Vec<bool>) {
+        // Face adjacency across manifold edges: (neighbour, same direction ⇒ flip parity differs).
+        let mut degree = vec![0u32; nf + 1];
+        let mut open = vec![false; nf];
+        let mut pairs: Vec<(u32, u32, bool)> = Vec::with_capacity(half.len() / 2);
+        let mut i = 0;
+        while i < half.len() {
+            let mut j = i + 1;
+            while j < half.len() && half[j].0 == half[i].0 {
+                j += 1;
+            }
+            if j - i == 2 {
+                let ((_, f, df), (_, g, dg)) = (half[i], half[i + 1]);
+                if f != g {
+                    pairs.push((f, g, df == dg));
+                    degree[f as usize] += 1;
+                    degree[g as usize] += 1;
+                }
+            } else {
+                for h in &half[i..j] {
+                    open[h.1 as usize] = true;
+                }
+            }
+            i = j;
+        }
+        drop(half);
+        let mut start = vec![0u32; nf + 1];
+        for f in 0..nf {
+            start[f + 1] = start[f] + degree[f];
+        }
+        let mut fill = start.clone();
+        let mut adj = vec![(0u32, false); start[nf] as usize];
+        for &(f, g, same) in &pairs {
+            adj[fill[f as usize] as usize] = (g, same);
+            fill[f as usize] += 1;
+            adj[fill[g as usize] as usize] = (f, same);
+            fill[g as usize] += 1;
+        }
+        (FaceAdjacency { start, adj }, open)
+    }
+
+    /// Face f's neighbours and whether each shared edge runs the same direction in both.
+    fn of(&self, f: u32) -> &[(u32, bool)] {
+        &self.adj[self.start[f as usize] as usize..self.start[f as usize + 1] as usize]
+    }
+}
+
+/// Collects the patch of the unvisited face `root` into `patch` (cleared first; `queue` is
+/// scratch), giving each of its faces the flip that agrees with `root` kept as it is. Returns
+/// the inconsistent manifold edges counted from both faces (twice each).
+fn grow_patch(
+    root: usize,
+    adjacency: &FaceAdjacency,
+    flip: &mut [Option<bool>],
+    queue: &mut Vec<u32>,
+    patch: &mut Vec<u32>,
+) -> usize {
+    flip[root] = Some(false);
+    queue.clear();
+    patch.clear();
+    queue.push(root as u32);
+    let mut conflicts2 = 0usize; // each conflicting edge is seen from both faces
+    while let Some(f) = queue.pop() {
+        patch.push(f);
+        let ff = flip[f as usize].unwrap();
+        for &(g, same) in adjacency.of(f) {
+            let want = ff ^ same;
+            match flip[g as usize] {
+                None => {
+                    flip[g as usize] = Some(want);
+                    queue.push(g);
+                }
+                Some(w) if w != want => conflicts2 += 1,
+                Some(_) => {}
+            }
+        }
+    }
+    conflicts2
+}
+
+/// Whether to reverse the whole `patch` as `flip` would orient it, and whether it encloses a
+/// volume (closed, none of its faces `open`, with a signed volume that is not negligible): an
+/// enclosing patch turns outward, any other keeps its majority winding.
+fn patch_winding(
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    patch: &[u32],
+    flip: &[Option<bool>],
+    open: &[bool],
+) -> (bool, bool) {
+    let flipped = patch
+        .iter()
+        .filter(|&&f| flip[f as usize] == Some(true))
+        .count();
+    let closed = patch.iter().all(|&f| !open[f as usize]);
+    let (vol, area) = signed_volume_and_area(positions, triangles, patch, flip);
+    let encloses = closed && vol.abs() > 0.01 * area.powf(1.5);
+    let reverse_all = if encloses {
+        vol < 0.0
+    } else {
+        2 * flipped > patch.len()
+    };
+    (reverse_all, encloses)
+}
+
+/// Signed volume and area of `patch` as `flip` would orient it, about its centroid: outward
+/// gives a positive volume for a closed patch; a flat closed one (a two-sided sheet) has none
+/// to speak of.
+fn signed_volume_and_area(
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    patch: &[u32],
+    flip: &[Option<bool>],
+) -> (f64, f64) {
+    let corner = |f: u32, i: usize| positions[triangles[f as usize][i] as usize].map(f64::from);
+    let mut centre = [0f64; 3];
+    for &f in patch {
+        for i in 0..3 {
+            let q = corner(f, i);
+            for k in 0..3 {
+                centre[k] += q[k];
+            }
+        }
+    }
+    centre = centre.map(|c| c / (3 * patch.len()) as f64);
+    let (mut vol, mut area) = (0f64, 0f64);
+    for &f in patch {
+        let p = |i: usize| {
+            let q = corner(f, i);
+            [q[0] - centre[0], q[1] - centre[1], q[2] - centre[2]]
+        };
+        let (a, b, c) = (p(0), p(1), p(2));
+        let cross = |u: [f64; 3], v: [f64; 3]| {
+            [
+                u[1] * v[2] - u[2] * v[1],
+                u[2] * v[0] - u[0] * v[2],
+                u[0] * v[1] - u[1] * v[0],
+            ]
+        };
+        let bc = cross(b, c);
+        let det = a[0] * bc[0] + a[1] * bc[1] + a[2] * bc[2];
+        vol += if flip[f as usize] == Some(true) {
+            -det
+        } else {
+            det
+        } / 6.0;
+        let e = cross(
+            [b[0] - a[0], b[1] - a[1], b[2] - a[2]],
+            [c[0] - a[0], c[1] - a[1], c[2] - a[2]],
+        );
+        area += (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt() / 2.0;
+    }
+    (vol, area)
 }
 
 fn zero_area(p: &[[f32; 3]], t: [u32; 3]) -> bool {

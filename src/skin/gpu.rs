@@ -24,7 +24,7 @@
 //! adapter's storage-binding limit (lavapipe: 128 MiB, i.e. 1M vertices × 32 joints).
 
 use crate::error::Result;
-use crate::gpu::{Binding, GpuContext, KernelDesc};
+use crate::gpu::{Binding, GpuContext, Kernel, KernelDesc};
 use crate::linalg::Csr;
 use rayon::prelude::*;
 
@@ -469,6 +469,11 @@ fn run_cpu(
     (x, p.max_iter, ok)
 }
 
+/// The device's iteration for one batch of `nc` columns from x and r = b − A x (host copies),
+/// returning X, the iterations run and whether every column converged. With `coarse`, each
+/// iteration sends r back for the host's coarse correction
+/// ([`DeviceCg::iterate_two_level`]); without it, [`CHECK_EVERY`] iterations go in one
+/// submission ([`DeviceCg::iterate_jacobi`]).
 #[allow(clippy::too_many_arguments)]
 fn run_gpu(
     g: &GpuContext,
@@ -488,120 +493,321 @@ fn run_gpu(
     if let Some(cl) = coarse {
         cl.correct(&r, &mut z0, nc);
     }
-    let r_host = r.clone();
-    let inv_host: &[f32] = inv;
-    let (k_spmm, k_dot, k_red, k_step, k_dir) = (
-        g.kernel(&HEAT_SPMM)?,
-        g.kernel(&HEAT_DOT)?,
-        g.kernel(&HEAT_REDUCE)?,
-        g.kernel(&PCG_STEP)?,
-        g.kernel(&PCG_DIR)?,
-    );
-    let row_ptr = g.storage_from("heat.row_ptr", &l.row_ptr)?;
-    let col = g.storage_from("heat.col", &l.col)?;
-    let val = g.storage_from("heat.val", val)?;
-    let diag = g.storage_from("heat.diag", diag)?;
-    let inv = g.storage_from("heat.inv_diag", inv)?;
-    let xb = g.storage_from("heat.x", &x)?;
-    let rb = g.storage_from("heat.r", &r)?;
-    let zb = g.storage_from("heat.z", &z0)?;
-    let pb = g.storage_from("heat.p", &z0)?;
-    let apb = g.storage_zeroed::<f32>("heat.ap", nc * n)?;
-    let (chunk, groups) = dot_grouping(n);
-    let partials = g.storage_zeroed::<f32>("heat.partials", groups * nc)?;
-    let rz = [
-        g.storage_zeroed::<f32>("heat.rz0", nc)?,
-        g.storage_zeroed::<f32>("heat.rz1", nc)?,
-    ];
-    let pap = g.storage_zeroed::<f32>("heat.pap", nc)?;
-    let rr = g.storage_zeroed::<f32>("heat.rr", nc)?;
-    let block = g.uniform(
-        "heat.block",
-        &BlockParams {
-            n_rows: n as u32,
-            n_cols: nc as u32,
-            ..Default::default()
+    let kernels = CgKernels::load(g)?;
+    let buffers = CgBuffers::upload(
+        g,
+        l,
+        CgStart {
+            val,
+            diag,
+            inv,
+            x: &x,
+            r: &r,
+            z: &z0,
         },
+        nc,
     )?;
-    let dotp = g.uniform(
-        "heat.dot",
-        &DotParams {
-            n_rows: n as u32,
-            n_cols: nc as u32,
-            chunk: chunk as u32,
-            n_groups: groups as u32,
-        },
-    )?;
-    let redp = g.uniform(
-        "heat.reduce",
-        &ReduceParams {
-            n_groups: groups as u32,
-            n_cols: nc as u32,
-            ..Default::default()
-        },
-    )?;
-    let elems = n * nc;
-    let dot_threads = groups * nc;
-    // Bind groups built once; rz ping-pongs between two buffers.
-    let bg = |k: &crate::gpu::Kernel, b: &[&wgpu::Buffer]| g.bind(k, b);
-    let red = |out: &wgpu::Buffer| bg(&k_red, &[&redp, &partials, out]);
-    let dot_rz = bg(&k_dot, &[&dotp, &rb, &zb, &partials]);
-    let dot_rr = bg(&k_dot, &[&dotp, &rb, &rb, &partials]);
-    let dot_pap = bg(&k_dot, &[&dotp, &pb, &apb, &partials]);
-    let red_rz = [red(&rz[0]), red(&rz[1])];
-    let red_rr = red(&rr);
-    let red_pap = red(&pap);
-    let spmm = bg(&k_spmm, &[&block, &row_ptr, &col, &val, &diag, &pb, &apb]);
-    let step = [
-        bg(
-            &k_step,
-            &[&block, &rz[0], &pap, &pb, &apb, &inv, &xb, &rb, &zb],
-        ),
-        bg(
-            &k_step,
-            &[&block, &rz[1], &pap, &pb, &apb, &inv, &xb, &rb, &zb],
-        ),
-    ];
-    let dir = [
-        bg(&k_dir, &[&block, &rz[1], &rz[0], &zb, &pb]),
-        bg(&k_dir, &[&block, &rz[0], &rz[1], &zb, &pb]),
-    ];
-    let mut enc = g.encoder("heat.init");
-    g.pass(
-        &mut enc,
-        "heat.init",
-        &[(&k_dot, &dot_rz, dot_threads), (&k_red, &red_rz[0], nc)],
-    );
-    g.submit_wait(enc)?;
-    let mut cur = 0;
-    let mut it = 0;
-    if let Some(cl) = coarse {
-        // Two-level: every iteration, r comes back, the host adds the coarse correction to
-        // z = D⁻¹r and sends z over; the rest stays on the device. The stopping rule is tested
-        // on the host's copy of r (the twins' r·r, so both paths stop alike).
-        let mut r = r_host;
+    let bindings = CgBindings::new(g, &kernels, &buffers);
+    let cg = DeviceCg {
+        g,
+        k: kernels,
+        b: buffers,
+        bind: bindings,
+        n,
+        nc,
+    };
+    cg.init()?;
+    match coarse {
+        Some(cl) => cg.iterate_two_level(cl, r, inv, bb, p),
+        None => cg.iterate_jacobi(bb, p),
+    }
+}
+
+/// The five kernels of the device iteration.
+struct CgKernels {
+    spmm: std::sync::Arc<Kernel>,
+    dot: std::sync::Arc<Kernel>,
+    reduce: std::sync::Arc<Kernel>,
+    step: std::sync::Arc<Kernel>,
+    dir: std::sync::Arc<Kernel>,
+}
+
+impl CgKernels {
+    /// [`HEAT_SPMM`], [`HEAT_DOT`], [`HEAT_REDUCE`], [`PCG_STEP`] and [`PCG_DIR`] on `g`.
+    fn load(g: &GpuContext) -> Result<CgKernels> {
+        Ok(CgKernels {
+            spmm: g.kernel(&HEAT_SPMM)?,
+            dot: g.kernel(&HEAT_DOT)?,
+            reduce: g.kernel(&HEAT_REDUCE)?,
+            step: g.kernel(&PCG_STEP)?,
+            dir: g.kernel(&PCG_DIR)?,
+        })
+    }
+}
+
+/// The host data a batch's device iteration starts from (f32, column-major blocks).
+struct CgStart<'a> {
+    /// L's values.
+    val: &'a [f32],
+    /// The diagonal d of A = L + diag(d).
+    diag: &'a [f32],
+    /// 1 / diag(A).
+    inv: &'a [f32],
+    /// The start x.
+    x: &'a [f32],
+    /// r = b − A x.
+    r: &'a [f32],
+    /// The preconditioned residual z, also the first direction p.
+    z: &'a [f32],
+}
+
+/// The device buffers of one batch.
+struct CgBuffers {
+    row_ptr: wgpu::Buffer,
+    col: wgpu::Buffer,
+    val: wgpu::Buffer,
+    diag: wgpu::Buffer,
+    inv: wgpu::Buffer,
+    x: wgpu::Buffer,
+    r: wgpu::Buffer,
+    z: wgpu::Buffer,
+    p: wgpu::Buffer,
+    ap: wgpu::Buffer,
+    /// `heat_dot`'s partial sums.
+    partials: wgpu::Buffer,
+    /// r·z of the current and of the next residual (they swap every iteration).
+    rz: [wgpu::Buffer; 2],
+    pap: wgpu::Buffer,
+    rr: wgpu::Buffer,
+    /// [`BlockParams`].
+    block: wgpu::Buffer,
+    /// [`DotParams`].
+    dot: wgpu::Buffer,
+    /// [`ReduceParams`].
+    reduce: wgpu::Buffer,
+}
+
+impl CgBuffers {
+    /// Uploads L's pattern and the `start` data, and makes the scratch buffers and the params
+    /// for `nc` columns.
+    fn upload(g: &GpuContext, l: &Csr, start: CgStart<'_>, nc: usize) -> Result<CgBuffers> {
+        let n = l.n;
+        let row_ptr = g.storage_from("heat.row_ptr", &l.row_ptr)?;
+        let col = g.storage_from("heat.col", &l.col)?;
+        let val = g.storage_from("heat.val", start.val)?;
+        let diag = g.storage_from("heat.diag", start.diag)?;
+        let inv = g.storage_from("heat.inv_diag", start.inv)?;
+        let x = g.storage_from("heat.x", start.x)?;
+        let r = g.storage_from("heat.r", start.r)?;
+        let z = g.storage_from("heat.z", start.z)?;
+        let p = g.storage_from("heat.p", start.z)?;
+        let ap = g.storage_zeroed::<f32>("heat.ap", nc * n)?;
+        let (chunk, groups) = dot_grouping(n);
+        let partials = g.storage_zeroed::<f32>("heat.partials", groups * nc)?;
+        let rz = [
+            g.storage_zeroed::<f32>("heat.rz0", nc)?,
+            g.storage_zeroed::<f32>("heat.rz1", nc)?,
+        ];
+        let pap = g.storage_zeroed::<f32>("heat.pap", nc)?;
+        let rr = g.storage_zeroed::<f32>("heat.rr", nc)?;
+        let block = g.uniform(
+            "heat.block",
+            &BlockParams {
+                n_rows: n as u32,
+                n_cols: nc as u32,
+                ..Default::default()
+            },
+        )?;
+        let dot = g.uniform(
+            "heat.dot",
+            &DotParams {
+                n_rows: n as u32,
+                n_cols: nc as u32,
+                chunk: chunk as u32,
+                n_groups: groups as u32,
+            },
+        )?;
+        let reduce = g.uniform(
+            "heat.reduce",
+            &ReduceParams {
+                n_groups: groups as u32,
+                n_cols: nc as u32,
+                ..Default::default()
+            },
+        )?;
+        Ok(CgBuffers {
+            row_ptr,
+            col,
+            val,
+            diag,
+            inv,
+            x,
+            r,
+            z,
+            p,
+            ap,
+            partials,
+            rz,
+            pap,
+            rr,
+            block,
+            dot,
+            reduce,
+        })
+    }
+}
+
+/// The bind groups of the iteration, built once. rz ping-pongs between two buffers: `step` and
+/// `dir` are indexed by the one holding the current residual's r·z (`cur`), `red_rz` by the one
+/// it writes.
+struct CgBindings {
+    dot_rz: wgpu::BindGroup,
+    dot_rr: wgpu::BindGroup,
+    dot_pap: wgpu::BindGroup,
+    /// The reduction of r·z into `rz[0]`, `rz[1]`.
+    red_rz: [wgpu::BindGroup; 2],
+    red_rr: wgpu::BindGroup,
+    red_pap: wgpu::BindGroup,
+    spmm: wgpu::BindGroup,
+    /// The step with α from `rz[0]`, `rz[1]`.
+    step: [wgpu::BindGroup; 2],
+    /// The direction update with β = `rz[1]` / `rz[0]`, then `rz[0]` / `rz[1]`.
+    dir: [wgpu::BindGroup; 2],
+}
+
+impl CgBindings {
+    /// Binds `b`'s buffers to the kernels `k`.
+    fn new(g: &GpuContext, k: &CgKernels, b: &CgBuffers) -> CgBindings {
+        let bg = |k: &Kernel, b: &[&wgpu::Buffer]| g.bind(k, b);
+        let red = |out: &wgpu::Buffer| bg(&k.reduce, &[&b.reduce, &b.partials, out]);
+        let dot_rz = bg(&k.dot, &[&b.dot, &b.r, &b.z, &b.partials]);
+        let dot_rr = bg(&k.dot, &[&b.dot, &b.r, &b.r, &b.partials]);
+        let dot_pap = bg(&k.dot, &[&b.dot, &b.p, &b.ap, &b.partials]);
+        let red_rz = [red(&b.rz[0]), red(&b.rz[1])];
+        let red_rr = red(&b.rr);
+        let red_pap = red(&b.pap);
+        let spmm = bg(
+            &k.spmm,
+            &[&b.block, &b.row_ptr, &b.col, &b.val, &b.diag, &b.p, &b.ap],
+        );
+        let step = [0, 1].map(|i| {
+            bg(
+                &k.step,
+                &[
+                    &b.block, &b.rz[i], &b.pap, &b.p, &b.ap, &b.inv, &b.x, &b.r, &b.z,
+                ],
+            )
+        });
+        let dir = [
+            bg(&k.dir, &[&b.block, &b.rz[1], &b.rz[0], &b.z, &b.p]),
+            bg(&k.dir, &[&b.block, &b.rz[0], &b.rz[1], &b.z, &b.p]),
+        ];
+        CgBindings {
+            dot_rz,
+            dot_rr,
+            dot_pap,
+            red_rz,
+            red_rr,
+            red_pap,
+            spmm,
+            step,
+            dir,
+        }
+    }
+}
+
+/// One batch's iteration on the device: `nc` columns of `n` rows.
+struct DeviceCg<'a> {
+    g: &'a GpuContext,
+    k: CgKernels,
+    b: CgBuffers,
+    bind: CgBindings,
+    n: usize,
+    nc: usize,
+}
+
+/// One dispatch: kernel, bind group, invocations.
+type Work<'a> = (&'a Kernel, &'a wgpu::BindGroup, usize);
+
+impl DeviceCg<'_> {
+    /// Invocations of `heat_dot`.
+    fn dot_threads(&self) -> usize {
+        dot_grouping(self.n).1 * self.nc
+    }
+
+    /// rz[0] = r·z of the start.
+    fn init(&self) -> Result<()> {
+        let (g, k, bind) = (self.g, &self.k, &self.bind);
+        let mut enc = g.encoder("heat.init");
+        g.pass(
+            &mut enc,
+            "heat.init",
+            &[
+                (&k.dot, &bind.dot_rz, self.dot_threads()),
+                (&k.reduce, &bind.red_rz[0], self.nc),
+            ],
+        );
+        g.submit_wait(enc)
+    }
+
+    /// x += αp, r −= αAp, z = D⁻¹r with rz[`cur`] holding the current r·z: A p, p·Ap, the step.
+    fn step_work(&self, cur: usize) -> [Work<'_>; 4] {
+        let (k, bind) = (&self.k, &self.bind);
+        [
+            (&*k.spmm, &bind.spmm, self.n),
+            (&*k.dot, &bind.dot_pap, self.dot_threads()),
+            (&*k.reduce, &bind.red_pap, self.nc),
+            (&*k.step, &bind.step[cur], self.n),
+        ]
+    }
+
+    /// The new r·z into rz[1 − `cur`] and p = z + βp.
+    fn dir_work(&self, cur: usize) -> [Work<'_>; 3] {
+        let (k, bind) = (&self.k, &self.bind);
+        [
+            (&*k.dot, &bind.dot_rz, self.dot_threads()),
+            (&*k.reduce, &bind.red_rz[1 - cur], self.nc),
+            (&*k.dir, &bind.dir[cur], self.n),
+        ]
+    }
+
+    /// X read back.
+    fn read_x(&self) -> Result<Vec<f32>> {
+        let g = self.g;
+        let out = g.submit_and_read::<f32>(
+            "bone-heat CG",
+            g.encoder("heat.x"),
+            &[(&self.b.x, self.n * self.nc)],
+        )?;
+        Ok(out.into_iter().next().unwrap_or_default())
+    }
+
+    /// Two-level: every iteration, r comes back, the host adds `cl`'s coarse correction to
+    /// z = D⁻¹r (`inv_host`) and sends z over; the rest stays on the device. The stopping rule
+    /// is tested on the host's copy of r (`r`, the start's; the twins' r·r, so both paths stop
+    /// alike).
+    fn iterate_two_level(
+        &self,
+        cl: &CoarseLevel,
+        mut r: Vec<f32>,
+        inv_host: &[f32],
+        bb: &[f64],
+        p: &PcgParams,
+    ) -> Result<(Vec<f32>, usize, bool)> {
+        let (g, n, nc) = (self.g, self.n, self.nc);
+        let mut cur = 0;
+        let mut it = 0;
         loop {
             if converged(&dot_cpu(&r, &r, n, nc), bb, p.tol) {
                 break;
             }
             if it >= p.max_iter {
-                let out =
-                    g.submit_and_read::<f32>("bone-heat CG", g.encoder("heat.x"), &[(&xb, elems)])?;
-                return Ok((out.into_iter().next().unwrap_or_default(), it, false));
+                return Ok((self.read_x()?, it, false));
             }
             let mut enc = g.encoder("heat.step");
-            g.pass(
-                &mut enc,
-                "heat.step",
-                &[
-                    (&*k_spmm, &spmm, n),
-                    (&*k_dot, &dot_pap, dot_threads),
-                    (&*k_red, &red_pap, nc),
-                    (&*k_step, &step[cur], n),
-                ],
-            );
+            g.pass(&mut enc, "heat.step", &self.step_work(cur));
             r = g
-                .submit_and_read::<f32>("bone-heat CG", enc, &[(&rb, elems)])?
+                .submit_and_read::<f32>("bone-heat CG", enc, &[(&self.b.r, n * nc)])?
                 .into_iter()
                 .next()
                 .unwrap_or_default();
@@ -611,60 +817,51 @@ fn run_gpu(
                 .map(|(t, &v)| v * inv_host[t % n])
                 .collect();
             cl.correct(&r, &mut z, nc);
-            g.queue.write_buffer(&zb, 0, bytemuck::cast_slice(&z));
+            g.queue.write_buffer(&self.b.z, 0, bytemuck::cast_slice(&z));
             let mut enc = g.encoder("heat.dir");
-            g.pass(
-                &mut enc,
-                "heat.dir",
-                &[
-                    (&*k_dot, &dot_rz, dot_threads),
-                    (&*k_red, &red_rz[1 - cur], nc),
-                    (&*k_dir, &dir[cur], n),
-                ],
-            );
+            g.pass(&mut enc, "heat.dir", &self.dir_work(cur));
             g.submit_wait(enc)?;
             cur = 1 - cur;
             it += 1;
         }
-        let out = g.submit_and_read::<f32>("bone-heat CG", g.encoder("heat.x"), &[(&xb, elems)])?;
-        return Ok((out.into_iter().next().unwrap_or_default(), it, true));
+        Ok((self.read_x()?, it, true))
     }
-    drop(r_host);
-    loop {
-        let mut enc = g.encoder("heat.check");
-        g.pass(
-            &mut enc,
-            "heat.check",
-            &[(&k_dot, &dot_rr, dot_threads), (&k_red, &red_rr, nc)],
-        );
-        let back = g.submit_and_read::<f32>("bone-heat CG", enc, &[(&rr, nc)])?;
-        if converged(&back[0], bb, p.tol) {
-            break;
+
+    /// Jacobi only: [`CHECK_EVERY`] iterations per submission, then r·r comes back for the
+    /// stopping rule.
+    fn iterate_jacobi(&self, bb: &[f64], p: &PcgParams) -> Result<(Vec<f32>, usize, bool)> {
+        let (g, k, bind, nc) = (self.g, &self.k, &self.bind, self.nc);
+        let mut cur = 0;
+        let mut it = 0;
+        loop {
+            let mut enc = g.encoder("heat.check");
+            g.pass(
+                &mut enc,
+                "heat.check",
+                &[
+                    (&k.dot, &bind.dot_rr, self.dot_threads()),
+                    (&k.reduce, &bind.red_rr, nc),
+                ],
+            );
+            let back = g.submit_and_read::<f32>("bone-heat CG", enc, &[(&self.b.rr, nc)])?;
+            if converged(&back[0], bb, p.tol) {
+                break;
+            }
+            if it >= p.max_iter {
+                return Ok((self.read_x()?, it, false));
+            }
+            let mut work = Vec::new();
+            for _ in 0..CHECK_EVERY.min(p.max_iter - it) {
+                // rz[cur] holds r·z of the current residual; the new one goes to rz[1 - cur].
+                work.extend_from_slice(&self.step_work(cur));
+                work.extend_from_slice(&self.dir_work(cur));
+                cur = 1 - cur;
+                it += 1;
+            }
+            let mut enc = g.encoder("heat.iterations");
+            g.pass(&mut enc, "heat.iterations", &work);
+            g.submit_wait(enc)?;
         }
-        if it >= p.max_iter {
-            let out =
-                g.submit_and_read::<f32>("bone-heat CG", g.encoder("heat.x"), &[(&xb, elems)])?;
-            return Ok((out.into_iter().next().unwrap_or_default(), it, false));
-        }
-        let mut work = Vec::new();
-        for _ in 0..CHECK_EVERY.min(p.max_iter - it) {
-            // rz[cur] holds r·z of the current residual; the new one goes to rz[1 - cur].
-            work.extend_from_slice(&[
-                (&*k_spmm, &spmm, n),
-                (&*k_dot, &dot_pap, dot_threads),
-                (&*k_red, &red_pap, nc),
-                (&*k_step, &step[cur], n),
-                (&*k_dot, &dot_rz, dot_threads),
-                (&*k_red, &red_rz[1 - cur], nc),
-                (&*k_dir, &dir[cur], n),
-            ]);
-            cur = 1 - cur;
-            it += 1;
-        }
-        let mut enc = g.encoder("heat.iterations");
-        g.pass(&mut enc, "heat.iterations", &work);
-        g.submit_wait(enc)?;
+        Ok((self.read_x()?, it, true))
     }
-    let out = g.submit_and_read::<f32>("bone-heat CG", g.encoder("heat.x"), &[(&xb, elems)])?;
-    Ok((out.into_iter().next().unwrap_or_default(), it, true))
 }

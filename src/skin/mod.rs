@@ -406,15 +406,83 @@ pub fn bone_heat(
 ) -> Result<Skinning> {
     let SkinMesh {
         positions,
-        triangles,
         laplacian: l,
         mass,
-        component,
         symbolic,
+        ..
     } = *mesh;
     let n = positions.len();
     let nj = skeleton.joints.len();
     let t = Instant::now();
+    let bones = bones_and_heat(mesh, skeleton);
+    let heat_s = t.elapsed().as_secs_f64();
+    let (mh, rhs) = heat_terms(n, nj, p.heat, mass, &bones.heat);
+    let solved = solve_heat(l, &mh, &rhs, nj, symbolic, p, gpu)?;
+    let relative_residual_max = max_relative_residual(l, &mh, &rhs, &solved.w, nj);
+    let t = Instant::now();
+    let finished = finish_weights(&solved.w, n, nj, p, |i| {
+        nearest_joint(positions[i], &bones.segs)
+    });
+    let finish_s = t.elapsed().as_secs_f64();
+    let system = p.keep_system.then(|| HeatSystem {
+        matrix: l.with_diagonal(&mh),
+        rhs,
+    });
+    Ok(Skinning {
+        system,
+        weights: finished.weights,
+        report: SkinReport {
+            joints: nj,
+            segments: bones.segs.len(),
+            vertices: n,
+            proxy_vertices: None,
+            components: bones.components,
+            unseen_vertices: bones.unseen_vertices,
+            unseen_components: bones.unseen_components,
+            zero_vertices: finished.zero_vertices,
+            relative_residual_max,
+            solver: solved.solver,
+            pcg: solved.pcg,
+            gpu_note: solved.gpu_note,
+            factor_nnz: solved.factor_nnz,
+            ordering_reused: solved.ordering_reused,
+            max_influences: finished.max_influences,
+            truncated_vertices: finished.truncated_vertices,
+            timings_s: SkinTimings {
+                heat: heat_s,
+                factor: solved.factor_s,
+                solve: solved.solve_s,
+                finish: finish_s,
+                transfer: 0.0,
+            },
+        },
+    })
+}
+
+/// A skeleton's bone segments on a mesh and the heat they give its vertices (see the module
+/// docs), with the visibility counts for the report.
+struct Bones {
+    /// The bone segments ([`segments`]).
+    segs: Vec<Segment>,
+    /// Per vertex: the nearest visible bone's heat and joints.
+    heat: Heat,
+    /// Connected components of the mesh.
+    components: usize,
+    /// Vertices that see no bone.
+    unseen_vertices: usize,
+    /// Components in which no vertex sees a bone.
+    unseen_components: usize,
+}
+
+/// The bones of `skeleton` (leaf bones cast to where they leave `mesh`) and each vertex's
+/// nearest visible bone, ray-cast through a BVH of the mesh's triangles.
+fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
+    let SkinMesh {
+        positions,
+        triangles,
+        component,
+        ..
+    } = *mesh;
     let (lo, hi) = crate::mesh::bounding_box(positions);
     let diag = (0..3)
         .map(|a| ((hi[a] - lo[a]) as f64).powi(2))
@@ -435,18 +503,30 @@ pub fn bone_heat(
         lit[c as usize] |= heat.seen[i];
     }
     let unseen_components = lit.iter().filter(|&&x| !x).count();
-    let nearest = |i: usize| -> u32 {
-        let q = DVec3::from(positions[i].map(f64::from));
-        segs.iter()
-            .map(|s| (closest_on_segment(q, s).0, s.joint as u32))
-            .min_by(|a, b| a.0.total_cmp(&b.0))
-            .expect("a skeleton has a joint")
-            .1
-    };
-    let mut zero_vertices = 0;
-    let heat_s = t.elapsed().as_secs_f64();
+    Bones {
+        segs,
+        heat,
+        components: ncomp,
+        unseen_vertices,
+        unseen_components,
+    }
+}
 
-    let mh: Vec<f64> = (0..n).map(|i| p.heat * mass[i] * heat.h[i]).collect();
+/// The joint of the bone segment nearest to the vertex at `position`, visible or not.
+fn nearest_joint(position: [f32; 3], segs: &[Segment]) -> u32 {
+    let q = DVec3::from(position.map(f64::from));
+    segs.iter()
+        .map(|s| (closest_on_segment(q, s).0, s.joint as u32))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .expect("a skeleton has a joint")
+        .1
+}
+
+/// The system's heat terms for `n` vertices and `nj` joints: the diagonal MH (c·M_ii·H_ii,
+/// c = `heat_c`) and the right-hand sides B, column-major (#V × #joints): joint j's heat where
+/// j's bone is the nearest, shared equally between the bones at the same distance.
+fn heat_terms(n: usize, nj: usize, heat_c: f64, mass: &[f64], heat: &Heat) -> (Vec<f64>, Vec<f64>) {
+    let mh: Vec<f64> = (0..n).map(|i| heat_c * mass[i] * heat.h[i]).collect();
     // B, column-major (#V × #joints): joint j's heat where j's bone is the nearest.
     let mut rhs = vec![0f64; n * nj];
     for i in 0..n {
@@ -455,81 +535,185 @@ pub fn bone_heat(
             rhs[j as usize * n + i] = mh[i] / js.len() as f64;
         }
     }
+    (mh, rhs)
+}
+
+/// The solved system (L + MH) W = B and how it was solved, for the report.
+struct Solved {
+    /// W, column-major (#V × #joints).
+    w: Vec<f64>,
+    /// Seconds of the factorisation (0 on the GPU).
+    factor_s: f64,
+    /// Seconds of the solves.
+    solve_s: f64,
+    /// Entries of the Cholesky factor (0 on the GPU).
+    factor_nnz: usize,
+    /// The solver, in words.
+    solver: String,
+    /// The GPU solve's figures, when it ran (also when it fell short and the CPU answered).
+    pcg: Option<gpu::PcgInfo>,
+    /// Why the GPU solve was not used although a GPU was given.
+    gpu_note: Option<String>,
+    /// Whether the factorisation reused the given symbolic analysis.
+    ordering_reused: bool,
+}
+
+/// Solves (L + diag(`mh`)) W = B (`rhs`, `nj` columns) on a healthy `gpu` when one is given and
+/// its solve converges, else with the CPU Cholesky (reusing `symbolic` when it fits).
+fn solve_heat(
+    l: &Csr,
+    mh: &[f64],
+    rhs: &[f64],
+    nj: usize,
+    symbolic: Option<&crate::linalg::cholesky::Symbolic>,
+    p: &SkinParams,
+    gpu: Option<&GpuContext>,
+) -> Result<Solved> {
     let mut gpu_note = None;
     let mut pcg = None;
-    let mut ordering_reused = false;
-    let (w, factor_s, solve_s, factor_nnz, solver) = 'solve: {
-        if let Some(g) = gpu.filter(|g| g.healthy()) {
-            let t = Instant::now();
-            // Start from the nearest-bone indicator (the solution where the heat dominates).
-            let x0: Vec<f64> = (0..n * nj)
-                .map(|t| {
-                    if mh[t % n] > 0.0 {
-                        rhs[t] / mh[t % n]
-                    } else {
-                        0.0
-                    }
+    if let Some(g) = gpu.filter(|g| g.healthy()) {
+        match solve_on_gpu(g, l, mh, rhs, p)? {
+            GpuOutcome::Solved(solved) => return Ok(solved),
+            GpuOutcome::Declined { note, pcg: info } => {
+                gpu_note = Some(note);
+                pcg = info;
+            }
+        }
+    }
+    let mut solved = solve_on_cpu(l, mh, rhs, nj, symbolic)?;
+    solved.gpu_note = gpu_note;
+    solved.pcg = pcg;
+    Ok(solved)
+}
+
+/// What the GPU solve gave.
+enum GpuOutcome {
+    /// Converged weights.
+    Solved(Solved),
+    /// The CPU must answer: why, and the CG's figures when it ran short of the tolerance.
+    Declined {
+        note: String,
+        pcg: Option<gpu::PcgInfo>,
+    },
+}
+
+/// [`gpu::solve`] of (L + diag(`mh`)) W = B on `g`, all joints at once, from the nearest-bone
+/// indicator. A device fault hands the GPU context back to the CPU ([`GpuContext::fall_back`],
+/// whose error is returned); other failures and a solve short of the tolerance are declined
+/// with a notice.
+fn solve_on_gpu(
+    g: &GpuContext,
+    l: &Csr,
+    mh: &[f64],
+    rhs: &[f64],
+    p: &SkinParams,
+) -> Result<GpuOutcome> {
+    let n = mh.len();
+    let t = Instant::now();
+    // Start from the nearest-bone indicator (the solution where the heat dominates).
+    let x0: Vec<f64> = (0..rhs.len())
+        .map(|t| {
+            if mh[t % n] > 0.0 {
+                rhs[t] / mh[t % n]
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    match gpu::solve(Some(g), l, mh, rhs, &x0, &p.pcg) {
+        Ok((w, mut info)) => {
+            info.seconds = t.elapsed().as_secs_f64();
+            if !info.converged {
+                // Weights short of the tolerance are not what was asked for.
+                let note = format!(
+                    "the GPU's CG stopped at {} iterations ({:.1} s) short of the \
+                     tolerance {:.0e}; solved on the CPU",
+                    info.iterations, info.seconds, p.pcg.tol
+                );
+                g.notice(note.clone());
+                Ok(GpuOutcome::Declined {
+                    note,
+                    pcg: Some(info),
                 })
-                .collect();
-            match gpu::solve(Some(g), l, &mh, &rhs, &x0, &p.pcg) {
-                Ok((w, mut info)) => {
-                    info.seconds = t.elapsed().as_secs_f64();
-                    if !info.converged {
-                        // Weights short of the tolerance are not what was asked for.
-                        let note = format!(
-                            "the GPU's CG stopped at {} iterations ({:.1} s) short of the \
-                             tolerance {:.0e}; solved on the CPU",
-                            info.iterations, info.seconds, p.pcg.tol
-                        );
-                        g.notice(note.clone());
-                        gpu_note = Some(note);
-                        pcg = Some(info);
-                    } else {
-                        let pre = match info.coarse_unknowns {
-                            0 => "Jacobi-preconditioned CG".to_string(),
-                            c => format!(
-                                "CG preconditioned by Jacobi + a {c}-unknown aggregation coarse space"
-                            ),
-                        };
-                        let s = format!(
-                            "gpu ({}): {pre}, {} iterations, all joints at once",
-                            info.device, info.iterations
-                        );
-                        pcg = Some(info);
-                        break 'solve (w, 0.0, t.elapsed().as_secs_f64(), 0, s);
-                    }
-                }
-                Err(e @ Error::Gpu(_)) => {
-                    gpu_note = Some(format!("GPU solve failed ({e}); solved on the CPU"));
-                    g.fall_back("the bone-heat solve", e)?;
-                }
-                // Not a device fault (the coarse level's factorisation, say): the CPU solve is
-                // the reference, so it answers instead, with a notice.
-                Err(e) => {
-                    let note = format!("the GPU solve could not run ({e}); solved on the CPU");
-                    g.notice(note.clone());
-                    gpu_note = Some(note);
-                }
+            } else {
+                let pre = match info.coarse_unknowns {
+                    0 => "Jacobi-preconditioned CG".to_string(),
+                    c => format!(
+                        "CG preconditioned by Jacobi + a {c}-unknown aggregation coarse space"
+                    ),
+                };
+                let solver = format!(
+                    "gpu ({}): {pre}, {} iterations, all joints at once",
+                    info.device, info.iterations
+                );
+                Ok(GpuOutcome::Solved(Solved {
+                    w,
+                    factor_s: 0.0,
+                    solve_s: t.elapsed().as_secs_f64(),
+                    factor_nnz: 0,
+                    solver,
+                    pcg: Some(info),
+                    gpu_note: None,
+                    ordering_reused: false,
+                }))
             }
         }
-        let t = Instant::now();
-        let chol = Cholesky::with_diagonal_reusing(l, &mh, symbolic, "L + MH (bone heat)")?;
-        ordering_reused = symbolic.is_some_and(|s| chol.shares(s));
-        let factor_s = t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let mut w = faer::Mat::<f64>::zeros(n, nj);
-        for j in 0..nj {
-            for i in 0..n {
-                w[(i, j)] = rhs[j * n + i];
-            }
+        Err(e @ Error::Gpu(_)) => {
+            let note = format!("GPU solve failed ({e}); solved on the CPU");
+            g.fall_back("the bone-heat solve", e)?;
+            Ok(GpuOutcome::Declined { note, pcg: None })
         }
-        chol.solve(w.as_mut());
-        let w: Vec<f64> = (0..nj)
-            .flat_map(|j| w.col(j).iter().copied().collect::<Vec<_>>())
-            .collect();
-        let s = "cpu: faer sparse Cholesky of L + MH, one solve per joint".to_string();
-        (w, factor_s, t.elapsed().as_secs_f64(), chol.nnz(), s)
-    };
+        // Not a device fault (the coarse level's factorisation, say): the CPU solve is
+        // the reference, so it answers instead, with a notice.
+        Err(e) => {
+            let note = format!("the GPU solve could not run ({e}); solved on the CPU");
+            g.notice(note.clone());
+            Ok(GpuOutcome::Declined { note, pcg: None })
+        }
+    }
+}
+
+/// (L + diag(`mh`)) W = B (`rhs`, `nj` columns) by one faer sparse Cholesky factorisation,
+/// reusing `symbolic` when it was made for L's pattern, then one solve per joint.
+fn solve_on_cpu(
+    l: &Csr,
+    mh: &[f64],
+    rhs: &[f64],
+    nj: usize,
+    symbolic: Option<&crate::linalg::cholesky::Symbolic>,
+) -> Result<Solved> {
+    let n = mh.len();
+    let t = Instant::now();
+    let chol = Cholesky::with_diagonal_reusing(l, mh, symbolic, "L + MH (bone heat)")?;
+    let ordering_reused = symbolic.is_some_and(|s| chol.shares(s));
+    let factor_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let mut w = faer::Mat::<f64>::zeros(n, nj);
+    for j in 0..nj {
+        for i in 0..n {
+            w[(i, j)] = rhs[j * n + i];
+        }
+    }
+    chol.solve(w.as_mut());
+    let w: Vec<f64> = (0..nj)
+        .flat_map(|j| w.col(j).iter().copied().collect::<Vec<_>>())
+        .collect();
+    Ok(Solved {
+        w,
+        factor_s,
+        solve_s: t.elapsed().as_secs_f64(),
+        factor_nnz: chol.nnz(),
+        solver: "cpu: faer sparse Cholesky of L + MH, one solve per joint".to_string(),
+        pcg: None,
+        gpu_note: None,
+        ordering_reused,
+    })
+}
+
+/// The largest relative residual ‖(L + diag(`mh`)) w − b‖ / ‖b‖ over the `nj` joints' columns,
+/// in f64 (columns with b = 0 skipped).
+fn max_relative_residual(l: &Csr, mh: &[f64], rhs: &[f64], w: &[f64], nj: usize) -> f64 {
+    let n = mh.len();
     // Residuals ‖(L + MH) w − b‖ / ‖b‖ per joint, in f64.
     let mut aw = vec![0f64; n];
     let mut relative_residual_max = 0f64;
@@ -545,10 +729,34 @@ pub fn bone_heat(
             relative_residual_max = relative_residual_max.max((r2 / b2).sqrt());
         }
     }
+    relative_residual_max
+}
 
-    let t = Instant::now();
+/// The weights kept per vertex, and the counts for the report.
+struct Finished {
+    /// Per vertex: the kept (joint, weight) pairs, normalised.
+    weights: VertexWeights,
+    /// Influences kept per vertex at most.
+    max_influences: usize,
+    /// Vertices that had more influences before truncation.
+    truncated_vertices: usize,
+    /// Vertices whose weights were all cut: weight 1 on `nearest`'s joint.
+    zero_vertices: usize,
+}
+
+/// Each vertex's weights from the solved `w` (column-major, `n` × `nj`): the cut and fade of
+/// `p`, the `p.max_influences` largest kept, renormalised; a vertex left with none gets weight 1
+/// on `nearest(vertex)`.
+fn finish_weights(
+    w: &[f64],
+    n: usize,
+    nj: usize,
+    p: &SkinParams,
+    nearest: impl Fn(usize) -> u32,
+) -> Finished {
     let k = p.max_influences.max(1);
     let mut truncated_vertices = 0;
+    let mut zero_vertices = 0;
     let mut weights: VertexWeights = Vec::with_capacity(n);
     for i in 0..n {
         let (lo, hi) = (p.drop_below, p.fade_below.max(p.drop_below));
@@ -570,40 +778,12 @@ pub fn bone_heat(
         }
         weights.push(normalised(&list));
     }
-    let finish_s = t.elapsed().as_secs_f64();
-    let system = p.keep_system.then(|| HeatSystem {
-        matrix: l.with_diagonal(&mh),
-        rhs,
-    });
-    Ok(Skinning {
-        system,
+    Finished {
         weights,
-        report: SkinReport {
-            joints: nj,
-            segments: segs.len(),
-            vertices: n,
-            proxy_vertices: None,
-            components: ncomp,
-            unseen_vertices,
-            unseen_components,
-            zero_vertices,
-            relative_residual_max,
-            solver,
-            pcg,
-            gpu_note,
-            factor_nnz,
-            ordering_reused,
-            max_influences: k,
-            truncated_vertices,
-            timings_s: SkinTimings {
-                heat: heat_s,
-                factor: factor_s,
-                solve: solve_s,
-                finish: finish_s,
-                transfer: 0.0,
-            },
-        },
-    })
+        max_influences: k,
+        truncated_vertices,
+        zero_vertices,
+    }
 }
 
 /// f32 weights summing to 1 in f32 arithmetic (the largest absorbs the rounding).
