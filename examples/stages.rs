@@ -75,7 +75,7 @@ fn main() -> Result<(), autorig::Error> {
     let embedding = gps(&e, d);
     println!("gps        {} × {d} embedding", embedding.len() / d);
 
-    let h = autorig::skeleton::humanoid::rig(
+    let h = autorig::skeleton::humanoid::skeleton(
         &positions,
         &triangles,
         &embedding,

@@ -481,14 +481,14 @@ fn skin_parts(
     parts: &[crate::mesh::Part],
     rig: &RigWeights,
     world: &[glam::Mat4],
-) -> std::collections::HashMap<usize, usize> {
+) -> std::collections::BTreeMap<usize, usize> {
     let obj = doc.as_object_mut().expect("root object");
     obj.remove("skins");
     obj.remove("animations");
     doc["skins"] = json!([]);
     let mut offset = 0usize;
     let mut mesh_owner: std::collections::HashMap<usize, usize> = Default::default();
-    let mut node_skin: std::collections::HashMap<usize, usize> = Default::default();
+    let mut node_skin: std::collections::BTreeMap<usize, usize> = Default::default();
     for part in parts {
         let range = offset..offset + part.vertices;
         offset += part.vertices;
@@ -498,7 +498,7 @@ fn skin_parts(
         let mi = output_mesh(doc, &mut mesh_owner, nd, mi);
         let (jb, wb) = weight_bytes(range, rig);
         set_weight_attributes(doc, bin, (mi, pi), &jb, &wb, part.vertices);
-        if let std::collections::hash_map::Entry::Vacant(e) = node_skin.entry(nd) {
+        if let std::collections::btree_map::Entry::Vacant(e) = node_skin.entry(nd) {
             let placed = part
                 .placement
                 .map_or(world[nd], |m| glam::Mat4::from_cols_array(&m));
@@ -614,7 +614,7 @@ fn add_skin(
 /// transforms and their own skin, taken out of their `parent`'s children.
 fn reroot_skinned_nodes(
     doc: &mut serde_json::Value,
-    node_skin: &std::collections::HashMap<usize, usize>,
+    node_skin: &std::collections::BTreeMap<usize, usize>,
     parent: &[Option<usize>],
     scene_index: usize,
 ) {

@@ -57,12 +57,14 @@ fn auto_backend_uses_the_gpu_or_says_why_not() {
     } else {
         report(&format!("auto backend: ran on {backend}"));
     }
-    // --backend gpu either runs on the GPU or fails with exit code 3 and one line.
-    let (code, _, err) = autorig(&["--backend", "gpu", "info", p.to_str().unwrap()]);
-    if backend == "cpu" {
+    // --backend gpu runs on any adapter, software ones included, or fails with exit code 3 and
+    // one line.
+    let (code, out, err) = autorig(&["--backend", "gpu", "info", "--json", p.to_str().unwrap()]);
+    if code == 0 {
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        assert_ne!(v["operators"]["normals_ncv_backend"], "cpu", "{out}");
+    } else {
         assert_eq!(code, 3, "{err}");
         assert_eq!(our_lines(&err).len(), 1, "{err}");
-    } else {
-        assert_eq!(code, 0, "{err}");
     }
 }

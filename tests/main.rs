@@ -1,12 +1,15 @@
 //! Integration tests, compiled as one binary (see DESIGN: one link instead of many).
 
+mod backend;
 mod bench;
 mod cli;
 mod gpu_parity;
+mod layers;
 mod loaders;
 mod malformed;
 mod motion;
 mod operators;
+mod outputs;
 mod poses;
 mod preview;
 mod proxy;

@@ -347,9 +347,11 @@ fn any_scale_offset_and_up_axis_rig_to_the_same_joints() {
 /// give the CPU's rig; under `--backend gpu` they fail with exit 3 and no output.
 #[test]
 fn gpu_faults_fall_back_to_the_cpu_or_fail_clearly_under_backend_gpu() {
-    if crate::support::gpu("gpu_faults_fall_back").is_none() {
+    let Some(g) = crate::support::gpu("gpu_faults_fall_back") else {
         return;
-    }
+    };
+    // `auto` opens a software adapter (lavapipe in CI) only when it is named.
+    let adapter = g.info.name.clone();
     let dir = tempfile::tempdir().unwrap();
     let mesh = data("CesiumMan.glb");
     let run = |backend: &str, env: (&str, &str), out: &Path| {
@@ -357,6 +359,7 @@ fn gpu_faults_fall_back_to_the_cpu_or_fail_clearly_under_backend_gpu() {
             .args(["--backend", backend, "rig", mesh.to_str().unwrap(), "-o"])
             .arg(out)
             .env(env.0, env.1)
+            .env("WGPU_ADAPTER_NAME", &adapter)
             .output()
             .unwrap();
         (

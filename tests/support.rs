@@ -12,11 +12,16 @@ pub fn data(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// `../shared/data/<rel>` if the shared data folder exists beside the checkout.
+/// `../shared/data/<rel>` if the shared data folder exists beside the checkout (callers report
+/// themselves skipped otherwise). Under `AUTORIG_REQUIRE_DATA=1` (CI, where the data is
+/// present) a missing file is a failure instead of a skip.
 pub fn shared(rel: &str) -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../shared/data")
         .join(rel);
+    if !p.exists() && std::env::var("AUTORIG_REQUIRE_DATA").as_deref() == Ok("1") {
+        panic!("AUTORIG_REQUIRE_DATA=1 but {} is missing", p.display());
+    }
     p.exists().then_some(p)
 }
 
@@ -70,12 +75,10 @@ pub fn autorig(args: &[&str]) -> (i32, String, String) {
     )
 }
 
-/// Stderr lines that are ours (drops Mesa's harmless `XDG_RUNTIME_DIR` complaint).
+/// Stderr's lines. (Drivers' own complaints, such as Mesa's about `XDG_RUNTIME_DIR`, are not
+/// filtered: the binary must not let them through.)
 pub fn our_lines(stderr: &str) -> Vec<&str> {
-    stderr
-        .lines()
-        .filter(|l| !l.contains("XDG_RUNTIME_DIR"))
-        .collect()
+    stderr.lines().collect()
 }
 
 /// Runs the Khronos glTF validator on `path` when `AUTORIG_GLTF_VALIDATOR` names the Node

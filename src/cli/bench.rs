@@ -221,34 +221,7 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
             autorig::output::write_atomic(&file, &autorig::output::ply_bytes(&pos, &tri))?;
         }
         for &b in backends {
-            let out = p.work.join(format!("{stem}-{}-{b}.glb", size_label(size)));
-            let rep = p.work.join(format!("{stem}-{}-{b}.json", size_label(size)));
-            let _ = std::fs::remove_file(&rep);
-            let t = std::time::Instant::now();
-            let status = Command::new(exe)
-                .args(["--backend", b, "-q", "rig"])
-                .arg(&file)
-                .arg("-o")
-                .arg(&out)
-                .arg("--report")
-                .arg(&rep)
-                .arg("--force")
-                .arg("--proxy")
-                .arg(p.proxy.to_string())
-                .status()
-                .map_err(|e| Error::io(exe, &e))?;
-            let wall_s = t.elapsed().as_secs_f64();
-            if !status.success() {
-                return Err(Error::numerical(format!(
-                    "{}: the {b} rig failed ({status})",
-                    file.display()
-                )));
-            }
-            let text = std::fs::read_to_string(&rep).map_err(|e| Error::io(&rep, &e))?;
-            let v: serde_json::Value = serde_json::from_str(&text).map_err(|e| {
-                Error::numerical(format!("{}: unreadable report ({e})", rep.display()))
-            })?;
-            let mut row = row_from_report(&file, b, wall_s, &v);
+            let mut row = child_rig(exe, p, &file, size, stem, b)?;
             row.base = stem.clone();
             if progress {
                 eprintln!(
@@ -278,6 +251,45 @@ pub fn run(exe: &Path, p: &BenchParams, progress: bool) -> Result<BenchReport> {
         rows,
         scaling,
     })
+}
+
+/// One row: `exe` rigs the refined mesh `file` (of `size` vertices, from base `stem`) on
+/// `backend` as a child process, and the row is read back from its report.
+fn child_rig(
+    exe: &Path,
+    p: &BenchParams,
+    file: &Path,
+    size: usize,
+    stem: &str,
+    b: &str,
+) -> Result<BenchRow> {
+    let out = p.work.join(format!("{stem}-{}-{b}.glb", size_label(size)));
+    let rep = p.work.join(format!("{stem}-{}-{b}.json", size_label(size)));
+    let _ = std::fs::remove_file(&rep);
+    let t = std::time::Instant::now();
+    let status = Command::new(exe)
+        .args(["--backend", b, "-q", "rig"])
+        .arg(file)
+        .arg("-o")
+        .arg(&out)
+        .arg("--report")
+        .arg(&rep)
+        .arg("--force")
+        .arg("--proxy")
+        .arg(p.proxy.to_string())
+        .status()
+        .map_err(|e| Error::io(exe, &e))?;
+    let wall_s = t.elapsed().as_secs_f64();
+    if !status.success() {
+        return Err(Error::numerical(format!(
+            "{}: the {b} rig failed ({status})",
+            file.display()
+        )));
+    }
+    let text = std::fs::read_to_string(&rep).map_err(|e| Error::io(&rep, &e))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| Error::numerical(format!("{}: unreadable report ({e})", rep.display())))?;
+    Ok(row_from_report(file, b, wall_s, &v))
 }
 
 fn row_from_report(file: &Path, backend: &str, wall_s: f64, v: &serde_json::Value) -> BenchRow {

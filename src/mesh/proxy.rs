@@ -157,7 +157,41 @@ pub fn build(full: &Cleaned, p: &ProxyParams) -> Option<Proxy> {
             .collect(),
         kept.iter().map(|&v| full.origins[v as usize]).collect(),
     );
-    // Full vertex → proxy vertex for the kept ones, then outwards along the full mesh's edges.
+    let seed = seeds(full, &kept, &cleaned);
+    let unseeded_vertices = seed.iter().filter(|&&s| s == u32::MAX).count();
+    let mut full_vertex = vec![u32::MAX; cleaned.positions.len()];
+    for (k, &v) in kept.iter().enumerate() {
+        let c = cleaned.raw_to_clean[k];
+        if c != u32::MAX {
+            full_vertex[c as usize] = v;
+        }
+    }
+    let (body_component, body_vertices) = body_component(full, &cleaned, &seed)?;
+    if body_vertices < MIN_VERTICES / 2 {
+        return None;
+    }
+    let report = ProxyReport {
+        full_vertices: n,
+        full_triangles: full.triangles.len(),
+        vertices: cleaned.positions.len(),
+        triangles: cleaned.triangles.len(),
+        relative_error: error,
+        unseeded_vertices,
+        seconds: t.elapsed().as_secs_f64(),
+    };
+    Some(Proxy {
+        cleaned,
+        seed,
+        full_vertex,
+        body_component,
+        report,
+    })
+}
+
+/// Full vertex → proxy vertex: each kept vertex its own, then outwards along the full mesh's
+/// edges (multi-source breadth-first search); `u32::MAX` where a component kept no vertex.
+fn seeds(full: &Cleaned, kept: &[u32], cleaned: &Cleaned) -> Vec<u32> {
+    let n = full.positions.len();
     let mut seed = vec![u32::MAX; n];
     let mut frontier: Vec<u32> = Vec::with_capacity(kept.len());
     for (k, &v) in kept.iter().enumerate() {
@@ -186,16 +220,12 @@ pub fn build(full: &Cleaned, p: &ProxyParams) -> Option<Proxy> {
         std::mem::swap(&mut frontier, &mut next);
         next.clear();
     }
-    let unseeded_vertices = seed.iter().filter(|&&s| s == u32::MAX).count();
-    let mut full_vertex = vec![u32::MAX; cleaned.positions.len()];
-    for (k, &v) in kept.iter().enumerate() {
-        let c = cleaned.raw_to_clean[k];
-        if c != u32::MAX {
-            full_vertex[c as usize] = v;
-        }
-    }
-    // The body: the proxy component holding the seeds of most of the full main body (lowest id
-    // on ties); it must keep enough vertices to rig.
+    seed
+}
+
+/// The body: the proxy component holding the seeds of most of the full main body (lowest id on
+/// ties), and its vertex count; `None` when the proxy has no component.
+fn body_component(full: &Cleaned, cleaned: &Cleaned, seed: &[u32]) -> Option<(u32, usize)> {
     let mut votes = vec![
         0usize;
         cleaned
@@ -215,25 +245,7 @@ pub fn build(full: &Cleaned, p: &ProxyParams) -> Option<Proxy> {
         .iter()
         .filter(|&&c| c == body_component)
         .count();
-    if body_vertices < MIN_VERTICES / 2 {
-        return None;
-    }
-    let report = ProxyReport {
-        full_vertices: n,
-        full_triangles: full.triangles.len(),
-        vertices: cleaned.positions.len(),
-        triangles: cleaned.triangles.len(),
-        relative_error: error,
-        unseeded_vertices,
-        seconds: t.elapsed().as_secs_f64(),
-    };
-    Some(Proxy {
-        cleaned,
-        seed,
-        full_vertex,
-        body_component,
-        report,
-    })
+    Some((body_component, body_vertices))
 }
 
 impl Proxy {

@@ -305,7 +305,7 @@ fn joints(
         let t = Instant::now();
         let m = &body.mesh;
         let (skeleton, ncv) =
-            crate::skeleton::ncv_method::rig(&m.positions, &m.triangles, &body.laplacian);
+            crate::skeleton::ncv_method::skeleton(&m.positions, &m.triangles, &body.laplacian);
         let method = format!(
             "ncv ({} joints, k-means on vertices above the mean NCV)",
             crate::skeleton::ncv_method::JOINTS
@@ -356,7 +356,7 @@ fn gps_joints(
         crate::mesh::UpAxis::Unspecified => None,
     };
     progress.stage("segmentation and joints");
-    let h = humanoid::rig(
+    let h = humanoid::skeleton(
         &body.mesh.positions,
         &body.mesh.triangles,
         &g,

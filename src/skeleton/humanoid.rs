@@ -31,7 +31,7 @@ use crate::segment::kmeans;
 use glam::DVec3;
 use rayon::prelude::*;
 
-/// Parameters of [`rig`].
+/// Parameters of [`skeleton`].
 #[derive(Clone, Debug)]
 pub struct HumanoidParams {
     /// GPS dimensions used for the segmentation (the dimension study chose 4–8).
@@ -93,7 +93,7 @@ pub const SEGMENTS: [&str; 6] = [
 const HEAD: u32 = 0;
 const TORSO: u32 = 1;
 
-/// What [`rig`] found besides the skeleton.
+/// What [`skeleton`] found besides the skeleton.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct HumanoidReport {
     /// 0 (not a humanoid) ..= 1; below 0.5 the input is refused.
@@ -117,7 +117,7 @@ pub struct HumanoidReport {
     pub moved_inside: Vec<String>,
 }
 
-/// The result of [`rig`]: skeleton, per-vertex stage-1 labels and stage-2 labels (0..3 along
+/// The result of [`skeleton`]: skeleton, per-vertex stage-1 labels and stage-2 labels (0..3 along
 /// each limb from the torso; 0 elsewhere), and the report.
 pub struct Humanoid {
     /// The named joint tree.
@@ -388,7 +388,7 @@ type NamedJoint = (&'static str, Option<&'static str>, DVec3);
 /// row-major). The k-means steps run on `gpu` when given (else their CPU twins). `declared_up`
 /// is the file's up axis where the format states one (glTF: +Y): a
 /// head-to-feet axis far from it means the body is not standing, as for a quadruped.
-pub fn rig(
+pub fn skeleton(
     positions: &[[f32; 3]],
     triangles: &[[u32; 3]],
     gps: &[f32],

@@ -15,7 +15,7 @@ use crate::segment::kmeans::{kmeans, KmeansParams};
 /// Joints the NCV method places.
 pub const JOINTS: usize = 21;
 
-/// What [`rig`] found besides the skeleton.
+/// What [`skeleton`] found besides the skeleton.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct NcvReport {
     /// Mean NCV over the body.
@@ -28,7 +28,7 @@ pub struct NcvReport {
 
 /// Rigs the main body (`positions`, `triangles`, its Laplacian `l` for the 1-ring pattern) by
 /// the NCV method.
-pub fn rig(positions: &[[f32; 3]], triangles: &[[u32; 3]], l: &Csr) -> (Skeleton, NcvReport) {
+pub fn skeleton(positions: &[[f32; 3]], triangles: &[[u32; 3]], l: &Csr) -> (Skeleton, NcvReport) {
     let vf = VertexFaces::build(positions.len(), triangles);
     let nrm = normals::cpu(positions, triangles, &vf);
     let curv = ncv::cpu(&nrm, &l.row_ptr, &l.col);

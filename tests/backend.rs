@@ -1,0 +1,136 @@
+//! Issue 20, done-when 1: on a machine whose only adapter is a software one (lavapipe), the
+//! default backend is the CPU path, said in one notice line; `--backend gpu` still uses the
+//! software adapter; no driver noise reaches stderr in any command.
+
+use crate::support::{data, report};
+use autorig::gpu::GpuContext;
+
+/// Runs the binary without `XDG_RUNTIME_DIR` (Mesa complains on stderr without it).
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_autorig"))
+        .args(args)
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .expect("autorig binary runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Whether every adapter this machine has is the CPU emulating a GPU (or there is none).
+fn software_only() -> bool {
+    match GpuContext::new() {
+        Ok(g) => g.info.device_type == wgpu::DeviceType::Cpu,
+        Err(_) => true,
+    }
+}
+
+#[test]
+fn the_default_backend_is_the_cpu_without_a_hardware_gpu() {
+    if !software_only() {
+        report(
+            "SKIPPED the_default_backend_is_the_cpu_without_a_hardware_gpu: a hardware GPU is here",
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.glb");
+    let rep = dir.path().join("r.json");
+    let cesium = data("CesiumMan.glb");
+    let (code, _, err) = run(&[
+        "rig",
+        cesium.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let lines: Vec<&str> = err.lines().collect();
+    let notices: Vec<&&str> = lines.iter().filter(|l| l.starts_with("notice:")).collect();
+    assert_eq!(notices.len(), 1, "one notice line: {err}");
+    assert!(notices[0].contains("using the CPU path"), "{err}");
+    // The rest is the command's own summary: the output's line and the time line.
+    let out_s = out.display().to_string();
+    let others: Vec<&&str> = lines
+        .iter()
+        .filter(|l| !l.starts_with("notice:"))
+        .filter(|l| !(l.starts_with(&out_s) || l.starts_with("  time:")))
+        .collect();
+    assert!(others.is_empty(), "unexpected stderr lines: {others:?}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    assert!(
+        v["method"].as_str().unwrap().contains("on the CPU"),
+        "{}",
+        v["method"]
+    );
+    report(&format!("default backend: {}", notices[0]));
+}
+
+#[test]
+fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
+    let Some(g) =
+        crate::support::gpu("backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks")
+    else {
+        return;
+    };
+    let name = g.info.name.clone();
+    let cesium = data("CesiumMan.glb");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x.glb");
+    let rep = dir.path().join("r.json");
+    let (code, _, err) = run(&[
+        "--backend",
+        "gpu",
+        "-q",
+        "rig",
+        cesium.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.is_empty(), "--quiet leaves stderr empty: {err}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    assert!(
+        v["method"].as_str().unwrap().contains(&name),
+        "{}",
+        v["method"]
+    );
+    // Every command that opens a device, without --quiet: nothing on stderr but our notices.
+    for args in [
+        vec!["--backend", "gpu", "info", cesium.to_str().unwrap()],
+        vec![
+            "--backend",
+            "gpu",
+            "spectrum",
+            "-k",
+            "3",
+            cesium.to_str().unwrap(),
+        ],
+        vec!["info", cesium.to_str().unwrap()],
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+        for l in err.lines() {
+            assert!(
+                l.starts_with("notice:"),
+                "{args:?}: driver noise on stderr: {l}"
+            );
+        }
+    }
+    if g.info.device_type == wgpu::DeviceType::Cpu {
+        let e = GpuContext::hardware()
+            .err()
+            .expect("a software adapter is refused");
+        assert!(e.to_string().contains("software"), "{e}");
+    }
+    report(&format!(
+        "--backend gpu ran on {name}; no driver noise on stderr"
+    ));
+}
