@@ -39,7 +39,7 @@ fn the_default_backend_is_the_cpu_without_a_hardware_gpu() {
     let out = dir.path().join("x.glb");
     let rep = dir.path().join("r.json");
     let cesium = data("CesiumMan.glb");
-    let (code, _, err) = run(&[
+    let (code, stdout, err) = run(&[
         "rig",
         cesium.to_str().unwrap(),
         "-o",
@@ -49,17 +49,17 @@ fn the_default_backend_is_the_cpu_without_a_hardware_gpu() {
     ]);
     assert_eq!(code, 0, "{err}");
     let lines: Vec<&str> = err.lines().collect();
-    let notices: Vec<&&str> = lines.iter().filter(|l| l.starts_with("notice:")).collect();
-    assert_eq!(notices.len(), 1, "one notice line: {err}");
-    assert!(notices[0].contains("using the CPU path"), "{err}");
-    // The rest is the command's own summary: the output's line and the time line.
+    assert_eq!(lines.len(), 1, "stderr is one notice line: {err}");
+    assert!(
+        lines[0].starts_with("notice:") && lines[0].contains("using the CPU path"),
+        "{err}"
+    );
+    // The command's summary is its output, on stdout.
     let out_s = out.display().to_string();
-    let others: Vec<&&str> = lines
-        .iter()
-        .filter(|l| !l.starts_with("notice:"))
-        .filter(|l| !(l.starts_with(&out_s) || l.starts_with("  time:")))
-        .collect();
-    assert!(others.is_empty(), "unexpected stderr lines: {others:?}");
+    assert!(
+        stdout.starts_with(&out_s) && stdout.contains("  time:"),
+        "{stdout}"
+    );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
     assert!(
@@ -67,7 +67,7 @@ fn the_default_backend_is_the_cpu_without_a_hardware_gpu() {
         "{}",
         v["method"]
     );
-    report(&format!("default backend: {}", notices[0]));
+    report(&format!("default backend: {}", lines[0]));
 }
 
 #[test]

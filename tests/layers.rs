@@ -25,6 +25,16 @@ const LAYERS: &[(&str, u32)] = &[
     ("pipeline", 10),
     ("kernels", 11),
     ("testing", 11),
+    // The crate root's re-exports, at their modules' layers.
+    ("Error", 0),
+    ("Result", 0),
+    ("Mesh", 2),
+    ("Operators", 4),
+    ("rig", 10),
+    ("Rig", 10),
+    ("RigParams", 10),
+    ("Backend", 10),
+    ("BackendChoice", 10),
 ];
 
 fn rank(module: &str) -> Option<u32> {

@@ -281,6 +281,21 @@ fn every_shared_mesh_loads_with_its_manifest_counts() {
         ("scans/ogre.obj", 62194, 124008),
         ("nonmanifold/test_nm.obj", 114, 170),
         ("nonmanifold/non_manifold_wrap.obj", 10, 12),
+        ("humanoids/godot_robot.glb", 1396, 1911),
+        ("humanoids/m2m_bunny.glb", 3241, 5262),
+        ("humanoids/m2m_male.glb", 7399, 13757),
+        ("humanoids/m2m_sintel.glb", 25413, 41306),
+        ("humanoids/m2m_zombie.glb", 1029, 1604),
+        ("humanoids/mannequiny.glb", 10366, 13932),
+        ("humanoids/q_alien.glb", 9852, 4898),
+        ("humanoids/q_female_dress.glb", 3800, 1786),
+        ("humanoids/q_robot.glb", 7064, 3238),
+        ("humanoids/q_zombie.glb", 6068, 2116),
+    ];
+    // gltfpack output (EXT_meshopt_compression, KHR_mesh_quantization): not read yet.
+    let unread = [
+        "humanoids/valid_asian_m2_milit.glb",
+        "humanoids/valid_black_f1_medi.glb",
     ];
     let Some(root) = shared("") else {
         return skip(
@@ -304,6 +319,9 @@ fn every_shared_mesh_loads_with_its_manifest_counts() {
                     .unwrap()
                     .to_string_lossy()
                     .into_owned();
+                if unread.contains(&rel.as_str()) {
+                    continue;
+                }
                 assert!(
                     cases.iter().any(|c| c.0 == rel),
                     "{rel} missing from the table"

@@ -167,10 +167,13 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
         notices(g, &backend, &spinner);
     }
     spinner.0.finish_and_clear();
-    if !g.quiet {
-        summary(a, &r);
+    for w in &r.report.warnings {
+        eprintln!("warning: {w}");
     }
-    Ok(())
+    if g.quiet {
+        return Ok(());
+    }
+    super::emit::emit(&summary(a, &r))
 }
 
 /// Checks the arguments before any work; returns whether the output is a .glb.
@@ -232,8 +235,8 @@ fn check(a: &Args) -> Result<bool> {
     Ok(glb)
 }
 
-/// The two summary lines on stderr: joints, checks, skinning and repairs; seconds per stage.
-fn summary(a: &Args, r: &Rig) {
+/// The summary on stdout: joints, checks, skinning and repairs; seconds per stage; the preview.
+fn summary(a: &Args, r: &Rig) -> String {
     let checks = match &r.report.humanoid {
         Some(h) if h.reasons.is_empty() => format!("confidence {:.2}", h.confidence),
         Some(h) => format!("confidence {:.2} ({})", h.confidence, h.reasons.join("; ")),
@@ -262,14 +265,11 @@ fn summary(a: &Args, r: &Rig) {
     } else {
         format!("; repaired: {}", repairs.join(", "))
     };
-    eprintln!(
-        "{}: {} joints, {checks}{repairs}",
+    let mut text = format!(
+        "{}: {} joints, {checks}{repairs}\n",
         a.output.display(),
         r.skeleton.joints.len()
     );
-    for w in &r.report.warnings {
-        eprintln!("warning: {w}");
-    }
     let t = &r.report.timings_s;
     let stages = [
         ("load", t.load),
@@ -286,10 +286,11 @@ fn summary(a: &Args, r: &Rig) {
         .filter(|(_, s)| *s > 0.0)
         .map(|(n, s)| format!("{n} {s:.2} s"))
         .collect();
-    eprintln!("  time: {}; total {:.2} s", stages.join(", "), t.total);
+    text += &format!("  time: {}; total {:.2} s\n", stages.join(", "), t.total);
     if let Some(pv) = &a.preview {
-        eprintln!("  preview: {}", pv.display());
+        text += &format!("  preview: {}\n", pv.display());
     }
+    text
 }
 
 /// `rig --skin-system DIR`: A = L + D as CSR and B, as .npy files.
