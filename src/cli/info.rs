@@ -185,9 +185,7 @@ pub struct Args {
 
 /// `autorig info`.
 pub fn run(g: &super::Global, a: &Args) -> anyhow::Result<()> {
-    let t = Instant::now();
-    let mesh = super::load::load(g, &a.mesh)?;
-    let load = t.elapsed().as_secs_f64();
+    let (mesh, load) = super::load::load_timed(g, &a.mesh)?;
     let backend = super::load::backend(g)?;
     let report = info(&a.mesh, &mesh, load, backend.gpu.as_ref())?;
     super::load::notices(g, &backend, &super::spinner::Spinner::new(true));

@@ -26,6 +26,13 @@ pub fn load(g: &Global, path: &Path) -> Result<Mesh> {
     Ok(mesh)
 }
 
+/// [`load`], and the seconds it took.
+pub fn load_timed(g: &Global, path: &Path) -> Result<(Mesh, f64)> {
+    let t = std::time::Instant::now();
+    let mesh = load(g, path)?;
+    Ok((mesh, t.elapsed().as_secs_f64()))
+}
+
 /// The backend `--backend` asks for, its notice printed (unless `--quiet`).
 pub fn backend(g: &Global) -> Result<Backend> {
     let backend = select_backend(g.backend)?;

@@ -2,7 +2,7 @@
 //! (or the skeleton as JSON), with its report, preview and clip.
 
 use super::guard::{check_png, file_label, guard_outputs};
-use super::load::{backend, load, notices};
+use super::load::{backend, load_timed, notices};
 use super::spinner::Spinner;
 use anyhow::Result;
 use autorig::export::Names;
@@ -96,9 +96,7 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
     });
     let spinner = Spinner::new(g.quiet);
     spinner.stage("loading");
-    let t = std::time::Instant::now();
-    let mesh = load(g, &a.mesh)?;
-    let load_s = t.elapsed().as_secs_f64();
+    let (mesh, load_s) = load_timed(g, &a.mesh)?;
     let params = RigParams {
         method: a.method,
         humanoid: autorig::skeleton::humanoid::HumanoidParams {

@@ -6,7 +6,6 @@ use autorig::spectral::{eigs, EigenInfo, EigenParams};
 use autorig::{Error, Result};
 use std::fmt;
 use std::path::Path;
-use std::time::Instant;
 
 /// What `autorig spectrum` reports (its `--json` output).
 #[derive(Clone, Debug, serde::Serialize)]
@@ -167,9 +166,7 @@ pub struct Args {
 
 /// `autorig spectrum`.
 pub fn run(g: &super::Global, a: &Args) -> anyhow::Result<()> {
-    let t = Instant::now();
-    let mesh = super::load::load(g, &a.mesh)?;
-    let load = t.elapsed().as_secs_f64();
+    let (mesh, load) = super::load::load_timed(g, &a.mesh)?;
     // The GPU eigensolver runs when asked for; `auto` keeps the CPU path, which is faster on
     // every machine measured so far (see BENCHMARKS.md).
     let backend = if g.backend == autorig::pipeline::BackendChoice::Gpu {
