@@ -578,3 +578,133 @@ fn rig_writes_a_glb_with_the_joint_tree() {
     assert_eq!(doc.skins().count(), 1, "the file's own skin is replaced");
     crate::support::validate_gltf("rig.glb", &glb);
 }
+
+/// The joints of a skeleton JSON, each `(name, parent name, position)`, for comparing two
+/// skeletons whatever their joint order.
+fn joint_tree(s: &Skeleton) -> Vec<(String, Option<String>, [f32; 3])> {
+    let mut t: Vec<_> = s
+        .joints
+        .iter()
+        .map(|j| {
+            (
+                j.name.clone(),
+                j.parent.map(|p| s.joints[p].name.clone()),
+                j.position,
+            )
+        })
+        .collect();
+    t.sort_by(|a, b| a.0.cmp(&b.0));
+    t
+}
+
+/// Issue 19: `--skeleton` takes joints in any order (the Quaternius ground truths list an IK
+/// foot before its shin). The rig's own skeleton, reversed (every child before its parent) and
+/// renamed, skins CesiumMan; the output has the given names, the same tree and positions.
+#[test]
+fn skeleton_in_any_order_rigs_and_keeps_its_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let own = dir.path().join("own.json");
+    rig_cpu(&data("CesiumMan.glb"), &own, &[]);
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&own).unwrap()).unwrap();
+    let joints = v["joints"].as_array().unwrap();
+    let n = joints.len();
+    let reversed: Vec<serde_json::Value> = joints
+        .iter()
+        .rev()
+        .map(|j| {
+            let mut j = j.clone();
+            j["name"] = format!("Bone_{}", j["name"].as_str().unwrap()).into();
+            let p = j["parent"].as_i64().unwrap();
+            j["parent"] = if p < 0 { -1 } else { n as i64 - 1 - p }.into();
+            j
+        })
+        .collect();
+    assert!(reversed[0]["parent"].as_i64().unwrap() > 0, "a child first");
+    let given = dir.path().join("reversed.json");
+    std::fs::write(
+        &given,
+        serde_json::to_vec(&serde_json::json!({ "joints": reversed })).unwrap(),
+    )
+    .unwrap();
+    let glb = dir.path().join("skinned.glb");
+    rig_cpu(
+        &data("CesiumMan.glb"),
+        &glb,
+        &["--skeleton", given.to_str().unwrap()],
+    );
+    let out = autorig::skeleton::eval::load_rig(&glb).unwrap();
+    let read = autorig::skeleton::eval::load_rig(&given).unwrap();
+    let tree = joint_tree(&out.skeleton);
+    assert_eq!(tree.len(), n);
+    assert!(tree.iter().all(|(name, _, _)| name.starts_with("Bone_")));
+    for ((a, pa, xa), (b, pb, xb)) in tree.iter().zip(joint_tree(&read.skeleton).iter()) {
+        assert_eq!((a, pa), (b, pb));
+        assert!(
+            (0..3).all(|k| (xa[k] - xb[k]).abs() < 1e-5),
+            "{a}: {xa:?} {xb:?}"
+        );
+    }
+    assert!(out.weights.is_some(), "skinned");
+    // The reversed file scores as the same skeleton as the original.
+    let s = eval_json(&given, &own);
+    assert!(s["cd_j2j"].as_f64().unwrap() < 1e-6, "{s}");
+}
+
+/// A gt-style JSON with a child before its parent: read parents first, already-ordered joints
+/// keeping their places, the weights following their joints; a parent cycle and several roots
+/// are refused with one line naming the problem.
+#[test]
+fn skeleton_json_is_read_parents_first_with_its_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, joints: serde_json::Value| {
+        let p = dir.path().join(name);
+        let v = serde_json::json!({
+            "vertices": [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]],
+            "triangles": [[0, 1, 2]],
+            "joints": joints,
+            "weights": {"0": [[0, 1.0]], "1": [[1, 0.25], [2, 0.75]], "2": [[3, 1.0]]},
+        });
+        std::fs::write(&p, serde_json::to_vec(&v).unwrap()).unwrap();
+        p
+    };
+    let j = |name: &str, parent: i64| serde_json::json!({"name": name, "canonical": null, "parent": parent, "position": [0.0, 0.0, 0.0]});
+    // foot (0) hangs from shin (3); shin from hips (1); spine (2) from hips.
+    let p = write(
+        "shuffled.json",
+        serde_json::json!([j("foot", 3), j("hips", -1), j("spine", 1), j("shin", 1)]),
+    );
+    let rig = autorig::skeleton::eval::load_rig(&p).unwrap();
+    let names: Vec<&str> = rig
+        .skeleton
+        .joints
+        .iter()
+        .map(|j| j.name.as_str())
+        .collect();
+    assert_eq!(names, ["hips", "spine", "shin", "foot"]);
+    let parents: Vec<Option<usize>> = rig.skeleton.joints.iter().map(|j| j.parent).collect();
+    assert_eq!(parents, [None, Some(0), Some(0), Some(2)]);
+    let w = rig.weights.unwrap();
+    let named = |v: usize| -> Vec<(&str, f32)> {
+        w[v].iter().map(|&(k, x)| (names[k as usize], x)).collect()
+    };
+    assert_eq!(named(0), [("foot", 1.0)]);
+    assert_eq!(named(1), [("hips", 0.25), ("spine", 0.75)]);
+    assert_eq!(named(2), [("shin", 1.0)]);
+
+    let cycle = write(
+        "cycle.json",
+        serde_json::json!([j("a", -1), j("b", 2), j("c", 1), j("d", 0)]),
+    );
+    let e = autorig::skeleton::eval::load_rig(&cycle)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cycle") && !e.contains('\n'), "{e}");
+    let two = write(
+        "two-roots.json",
+        serde_json::json!([j("a", -1), j("b", 0), j("c", -1), j("d", 2)]),
+    );
+    let e = autorig::skeleton::eval::load_rig(&two)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("2 roots") && !e.contains('\n'), "{e}");
+}

@@ -58,7 +58,8 @@ struct RigJson {
 
 /// Reads a rig: a skeleton JSON (`autorig rig --skeleton-json`, or the ground-truth files of
 /// `../shared/data/gt`), or a glTF/GLB with a skin (joint names mapped to canonical names by
-/// [`canonical_name`]).
+/// [`canonical_name`]). A JSON's joints may come in any order: they are read parents first
+/// ([`Skeleton::parents_first`], the weights following); the tree must have one root.
 pub fn load_rig(path: &Path) -> Result<Rig> {
     let ext = path
         .extension()
@@ -103,8 +104,22 @@ pub fn load_rig(path: &Path) -> Result<Rig> {
                 }
                 _ => None,
             };
+            // Joints in any order (issue 19): sorted parents first, the weights' joint
+            // indices following.
+            let (skeleton, remap) = Skeleton { joints: r.joints }
+                .parents_first()
+                .map_err(parse)?;
+            let weights = weights.map(|w| {
+                w.into_iter()
+                    .map(|row| {
+                        row.into_iter()
+                            .map(|(j, x)| (remap[j as usize] as u32, x))
+                            .collect()
+                    })
+                    .collect()
+            });
             Rig {
-                skeleton: Skeleton { joints: r.joints },
+                skeleton,
                 mesh: r.vertices.zip(r.triangles),
                 bbox_max_dim: r.bbox_max_dim,
                 weights,

@@ -131,4 +131,59 @@ impl Skeleton {
         }
         Ok(())
     }
+
+    /// The joints reordered parents first, in a stable order: a joint keeps its place unless its
+    /// parent comes after it, in which case it moves to just after its parent (its own delayed
+    /// children after it). A skeleton that is already parents first comes back unchanged. Also
+    /// returns, for each old joint index, its new index. Fails (a message naming the joint) on a
+    /// parent index that does not exist or a cycle.
+    pub fn parents_first(&self) -> std::result::Result<(Skeleton, Vec<usize>), String> {
+        let js = &self.joints;
+        let n = js.len();
+        if let Some((i, j, p)) = js
+            .iter()
+            .enumerate()
+            .find_map(|(i, j)| j.parent.filter(|&p| p >= n).map(|p| (i, j, p)))
+        {
+            return Err(format!(
+                "joint {i} ('{}') has parent {p}, which does not exist ({n} joints)",
+                j.name
+            ));
+        }
+        let mut placed = vec![false; n];
+        let mut waiting: Vec<Vec<usize>> = vec![Vec::new(); n];
+        let mut order = Vec::with_capacity(n);
+        for (i, j) in js.iter().enumerate() {
+            match j.parent {
+                Some(p) if !placed[p] => waiting[p].push(i),
+                _ => {
+                    let mut stack = vec![i];
+                    while let Some(k) = stack.pop() {
+                        placed[k] = true;
+                        order.push(k);
+                        stack.extend(std::mem::take(&mut waiting[k]).into_iter().rev());
+                    }
+                }
+            }
+        }
+        if let Some(i) = (0..n).find(|&i| !placed[i]) {
+            return Err(format!(
+                "joint {i} ('{}') is in a parent cycle (it is not below any root)",
+                js[i].name
+            ));
+        }
+        let mut remap = vec![0; n];
+        for (new, &old) in order.iter().enumerate() {
+            remap[old] = new;
+        }
+        let joints = order
+            .iter()
+            .map(|&old| {
+                let mut j = js[old].clone();
+                j.parent = j.parent.map(|p| remap[p]);
+                j
+            })
+            .collect();
+        Ok((Skeleton { joints }, remap))
+    }
 }
