@@ -265,37 +265,21 @@ pub fn rewrite_gltf(
 struct SourceGltf {
     /// The file as the `gltf` crate reads it (for the node tree).
     document: gltf::Document,
-    /// Its buffers, loaded.
+    /// Its buffers, loaded (compressed views decoded).
     buffers: Vec<gltf::buffer::Data>,
     /// The file's own JSON text as a tree, so extensions and extras this crate does not model
-    /// survive.
+    /// survive (`EXT_meshopt_compression` removed: its views are written decoded).
     doc: serde_json::Value,
 }
 
-/// Reads the glTF/GLB file at `path`: its document, its buffers and its JSON.
+/// Reads the glTF/GLB file at `path`: its document, its buffers and its JSON, as the loader
+/// reads them.
 fn read_source_gltf(path: &Path) -> crate::Result<SourceGltf> {
-    use crate::error::Error;
-    let err = |m: String| Error::parse(path, m);
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-    let gltf::Gltf { document, blob } =
-        gltf::Gltf::from_slice(&bytes).map_err(|e| err(format!("not a valid glTF file: {e}")))?;
-    let buffers = gltf::import_buffers(&document, path.parent(), blob)
-        .map_err(|e| err(format!("cannot load glTF buffers: {e}")))?;
-    // The file's own JSON text, so extensions and extras this crate does not model survive.
-    let text: &[u8] = if bytes.starts_with(b"glTF") && bytes.len() >= 20 {
-        let len = u32::from_le_bytes([bytes[12], bytes[13], bytes[14], bytes[15]]) as usize;
-        bytes
-            .get(20..20 + len)
-            .ok_or_else(|| err("truncated GLB JSON chunk".into()))?
-    } else {
-        &bytes
-    };
-    let doc: serde_json::Value =
-        serde_json::from_slice(text).map_err(|e| err(format!("cannot read the glTF JSON: {e}")))?;
+    let s = crate::mesh::gltf_load::read_source(path)?;
     Ok(SourceGltf {
-        document,
-        buffers,
-        doc,
+        document: s.document,
+        buffers: s.buffers,
+        doc: s.json,
     })
 }
 
@@ -361,8 +345,13 @@ fn embed_images(doc: &mut serde_json::Value, bin: &mut Vec<u8>, path: &Path) -> 
         if let Some(uri) = uri.filter(|u| !u.starts_with("data:")) {
             let file = path.parent().unwrap_or(Path::new(".")).join(&uri);
             let data = std::fs::read(&file).map_err(|e| Error::io(&file, &e))?;
-            let mime = if uri.to_ascii_lowercase().ends_with(".png") {
+            let lower = uri.to_ascii_lowercase();
+            let mime = if lower.ends_with(".png") {
                 "image/png"
+            } else if lower.ends_with(".webp") {
+                "image/webp"
+            } else if lower.ends_with(".ktx2") {
+                "image/ktx2"
             } else {
                 "image/jpeg"
             };

@@ -328,3 +328,88 @@ fn every_shared_mesh_loads_with_its_manifest_counts() {
     let c = clean(&Mesh::load(root.join("nonmanifold/non_manifold_wrap.obj")).unwrap());
     assert_eq!(c.report.after.non_manifold_edges, 1);
 }
+
+/// Issue 18: gltfpack's output (`EXT_meshopt_compression`, `KHR_mesh_quantization`,
+/// `EXT_texture_webp`) loads with the ground truth's vertex counts, and every vertex lies where
+/// the ground truth's bind pose has it, within the quantization error.
+#[test]
+fn meshopt_quantized_avatars_load_at_their_ground_truth_positions() {
+    for (name, count) in [
+        ("valid_black_f1_medi", 32044usize),
+        ("valid_asian_m2_milit", 32034),
+    ] {
+        let (Some(glb), Some(gt)) = (
+            shared(&format!("humanoids/{name}.glb")),
+            shared(&format!("gt/{name}.json")),
+        ) else {
+            return skip(
+                "meshopt_quantized_avatars_load_at_their_ground_truth_positions",
+                "../shared/data absent",
+            )
+            .unwrap_or(());
+        };
+        let m = Mesh::load(&glb).unwrap();
+        assert_eq!(m.source.file_vertices, count, "{name}");
+        let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(gt).unwrap()).unwrap();
+        let verts = gt["vertices"].as_array().unwrap();
+        assert_eq!(verts.len(), count, "{name} ground truth");
+        let scale = gt["bbox_max_dim"].as_f64().unwrap();
+        let mut worst = 0f64;
+        for (p, v) in m.positions.iter().zip(verts) {
+            for k in 0..3 {
+                let d = (p[k] as f64 - v[k].as_f64().unwrap()).abs();
+                worst = worst.max(d);
+            }
+        }
+        crate::support::report(&format!(
+            "{name}: {} vertices, max position error {worst:.2e} (bbox {scale:.3})",
+            m.positions.len()
+        ));
+        assert!(worst < 1e-4 * scale, "{name}: max error {worst}");
+        assert!(clean(&m).positions.len() > 1000);
+    }
+}
+
+/// An OFF file with the same vertices and faces as an OBJ (CesiumMan's cleaned mesh, with a
+/// quad and an n-gon, comments and a COFF colour column) loads to the same positions and
+/// triangles.
+#[test]
+fn off_loads_like_the_obj_it_was_written_from() {
+    let c = clean(&Mesh::load(data("CesiumMan.glb")).unwrap());
+    let dir = tempfile::tempdir().unwrap();
+    let mut obj = String::new();
+    let mut off = format!(
+        "OFF\n# CesiumMan, cleaned\n{} {} 0\n",
+        c.positions.len(),
+        c.triangles.len() + 1
+    );
+    for p in &c.positions {
+        obj += &format!("v {} {} {}\n", p[0], p[1], p[2]);
+        off += &format!("{} {} {}\n", p[0], p[1], p[2]);
+    }
+    for t in &c.triangles {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+        off += &format!("3 {} {} {}  # a comment\n", t[0], t[1], t[2]);
+    }
+    // A pentagon over the first five vertices (fanned the same way by both loaders).
+    obj += "f 1 2 3 4 5\n";
+    off += "5 0 1 2 3 4 255 0 0\n";
+    let from_obj = Mesh::load(write(&dir, "m.obj", obj.as_bytes())).unwrap();
+    let from_off = Mesh::load(write(&dir, "m.off", off.as_bytes())).unwrap();
+    assert_eq!(from_off.source.format, Format::Off);
+    assert_eq!(from_off.source.file_vertices, c.positions.len());
+    assert_eq!(from_off.source.file_faces, c.triangles.len() + 1);
+    assert_eq!(from_off.positions, from_obj.positions);
+    assert_eq!(from_off.positions, c.positions);
+    assert_eq!(from_off.triangles, from_obj.triangles);
+    assert_eq!(from_off.triangles.len(), c.triangles.len() + 3);
+
+    // COFF / NOFF: extra vertex columns ignored; counts on the header line.
+    let coff = "COFF\n4 2 0\n0 0 0 1 0 0 1\n1 0 0 1 0 0 1\n1 1 0 1 0 0 1\n0 1 0 1 0 0 1\n3 0 1 2\n3 0 2 3\n";
+    let noff = "NOFF 4 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n1 1 0 0 0 1\n0 1 0 0 0 1\n4 0 1 2 3\n";
+    let a = Mesh::load(write(&dir, "c.off", coff.as_bytes())).unwrap();
+    let b = Mesh::load(write(&dir, "n.off", noff.as_bytes())).unwrap();
+    assert_eq!(a.positions, b.positions);
+    assert_eq!(a.triangles, vec![[0, 1, 2], [0, 2, 3]]);
+    assert_eq!(a.triangles, b.triangles);
+}

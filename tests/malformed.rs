@@ -253,6 +253,37 @@ fn cases() -> Vec<Case> {
             "glTF",
         ),
         owned("deep-nesting.gltf", deep.into_bytes(), "glTF"),
+        owned(
+            "draco.gltf",
+            tetra_gltf(|j| {
+                j.replacen(
+                    r#""asset""#,
+                    r#""extensionsUsed": ["KHR_draco_mesh_compression"], "extensionsRequired": ["KHR_draco_mesh_compression"], "asset""#,
+                    1,
+                )
+            }),
+            "Draco-compressed (KHR_draco_mesh_compression), which is not supported",
+        ),
+        owned(
+            "meshopt-corrupt.glb",
+            tetra_glb(|j| {
+                j.replacen(
+                    r#"{"buffer": 0, "byteOffset": 0, "byteLength": 48}"#,
+                    r#"{"buffer": 0, "byteOffset": 0, "byteLength": 48, "byteStride": 12, "extensions": {"EXT_meshopt_compression": {"buffer": 0, "byteOffset": 48, "byteLength": 24, "byteStride": 12, "count": 4, "mode": "ATTRIBUTES"}}}"#,
+                    1,
+                )
+            }),
+            "EXT_meshopt_compression",
+        ),
+        c("empty.off", b"", "empty"),
+        c("garbage.off", &garbage, "OFF"),
+        c("truncated.off", b"OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n", "declares 4 vertices and 2 faces, but the file has only 5 lines"),
+        c("truncated-face.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1\n", "lists fewer indices"),
+        c("out-of-range.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 9\n", "only 3 vertices"),
+        c("absurd-counts.off", b"OFF\n4000000000 1 0\n0 0 0\n", "more than"),
+        c("counts-past-file.off", b"OFF\n1000000 1 0\n0 0 0\n", "only 3 lines"),
+        c("extra-data.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 2\n", "data after"),
+        c("bad-header.off", b"PLY\n3 1 0\n", "not an OFF file"),
         Case { name: "missing.obj", bytes: None, says: "no such file" },
         Case { name: "a-directory.obj", bytes: None, says: "directory" },
         c("mesh.xyz", b"v 0 0 0\n", "unknown mesh format"),

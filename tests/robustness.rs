@@ -20,6 +20,7 @@ fn fuzz_corpus_and_regressions_load_without_panicking() {
             ("obj", [Format::Obj, Format::Obj]),
             ("ply", [Format::Ply, Format::Ply]),
             ("stl", [Format::Stl, Format::Stl]),
+            ("off", [Format::Off, Format::Off]),
             ("gltf", [Format::Gltf, Format::Glb]),
         ] {
             let dir = fuzz_dir().join(kind).join(target);

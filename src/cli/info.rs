@@ -176,7 +176,7 @@ impl fmt::Display for InfoReport {
 /// `autorig info`'s arguments.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Mesh file (.obj .gltf .glb .ply .stl).
+    /// Mesh file (.obj .gltf .glb .ply .stl .off).
     mesh: std::path::PathBuf,
     /// Print the report as JSON.
     #[arg(long)]

@@ -7,6 +7,7 @@
 //! back onto the original asset. Accessors are bounds-checked before reading, and the node graph
 //! is walked with a visited set, so a hostile file is refused rather than read out of bounds.
 
+use super::gltf_ext;
 use super::{Format, Mesh, Part, SourceInfo, Units, UpAxis, VertexOrigin, MAX_ELEMENTS};
 use crate::error::{Error, Result};
 use glam::{Mat4, Vec3};
@@ -114,20 +115,27 @@ fn percent_decodes_to_utf8(s: &str) -> bool {
 }
 
 /// Parses, pre-checks ([`precheck`]) and validates the document, then loads its buffers
-/// (relative to `path`'s folder). Not guarded against parser panics: callers wrap it.
+/// (relative to `path`'s folder), compressed views decoded ([`gltf_ext::read`]). Not guarded
+/// against parser panics: callers wrap it.
 fn document_and_buffers(
     bytes: &[u8],
     path: &Path,
 ) -> Result<(gltf::Document, Vec<gltf::buffer::Data>)> {
-    let err = |m: String| Error::parse(path, m);
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice_without_validation(bytes)
-        .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
-    precheck(document.as_json()).map_err(|m| err(format!("not a valid glTF file: {m}")))?;
-    let document = gltf::Document::from_json(document.into_json())
-        .map_err(|e| err(format!("not a valid glTF file: {e}")))?;
-    let buffers = gltf::import_buffers(&document, path.parent(), blob)
-        .map_err(|e| err(format!("cannot load glTF buffers: {e}")))?;
-    Ok((document, buffers))
+    let s = gltf_ext::read(bytes, path, precheck)?;
+    Ok((s.document, s.buffers))
+}
+
+/// The file at `path` read the guarded way, with its normalised JSON (for writers that edit
+/// the input: [`gltf_ext::Source::json`]).
+pub(crate) fn read_source(path: &Path) -> Result<gltf_ext::Source> {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    match crate::error::quiet_catch(|| gltf_ext::read(&bytes, path, precheck)) {
+        Ok(r) => r,
+        Err(_) => Err(Error::parse(
+            path,
+            "not a valid glTF file (the glTF parser failed on it)",
+        )),
+    }
 }
 
 fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
@@ -308,13 +316,11 @@ fn add_mesh(
             check_accessor(&idx, buffers).map_err(|e| format!("{label}: indices {e}"))?;
         }
         let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-        let Some(pos) = reader.read_positions() else {
-            return Err(format!("{label}: POSITION data is missing"));
-        };
+        let pos = read_vec3(&pos_acc, buffers).map_err(|e| format!("{label}: POSITION {e}"))?;
         let base = out.positions.len();
         let part = out.parts.len() as u32;
         let n_before = out.positions.len();
-        for (k, p) in pos.enumerate() {
+        for (k, p) in pos.into_iter().enumerate() {
             let q = world.transform_point3(Vec3::from(p));
             out.positions.push(q.to_array());
             out.origins.push(VertexOrigin {
@@ -386,6 +392,82 @@ fn add_mesh(
         });
     }
     Ok(())
+}
+
+/// A VEC3 accessor's elements as `f32`: float, or integer (`KHR_mesh_quantization`: byte or
+/// short, signed or not, normalized or not). The accessor has passed [`check_accessor`].
+fn read_vec3(
+    acc: &gltf::Accessor,
+    buffers: &[gltf::buffer::Data],
+) -> std::result::Result<Vec<[f32; 3]>, String> {
+    use gltf::accessor::{DataType, Dimensions};
+    if acc.dimensions() != Dimensions::Vec3 {
+        return Err(format!("accessor {} is not VEC3", acc.index()));
+    }
+    let view = acc.view().ok_or("has no buffer view")?;
+    let data = &buffers
+        .get(view.buffer().index())
+        .ok_or("names a missing buffer")?
+        .0;
+    let elem = acc.size();
+    let stride = view.stride().unwrap_or(elem).max(elem);
+    let start = view.offset() + acc.offset();
+    let norm = acc.normalized();
+    let ty = acc.data_type();
+    let comp = |b: &[u8]| -> f32 {
+        match ty {
+            DataType::F32 => f32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+            DataType::I8 => {
+                let x = b[0] as i8 as f32;
+                if norm {
+                    (x / 127.0).max(-1.0)
+                } else {
+                    x
+                }
+            }
+            DataType::U8 => {
+                let x = b[0] as f32;
+                if norm {
+                    x / 255.0
+                } else {
+                    x
+                }
+            }
+            DataType::I16 => {
+                let x = i16::from_le_bytes([b[0], b[1]]) as f32;
+                if norm {
+                    (x / 32767.0).max(-1.0)
+                } else {
+                    x
+                }
+            }
+            DataType::U16 => {
+                let x = u16::from_le_bytes([b[0], b[1]]) as f32;
+                if norm {
+                    x / 65535.0
+                } else {
+                    x
+                }
+            }
+            DataType::U32 => f32::NAN,
+        }
+    };
+    if ty == DataType::U32 {
+        return Err(format!(
+            "accessor {} is of type unsigned int, which glTF does not allow here",
+            acc.index()
+        ));
+    }
+    let cs = ty.size();
+    (0..acc.count())
+        .map(|k| {
+            let at = start + k * stride;
+            let e = data
+                .get(at..at + elem)
+                .ok_or_else(|| format!("accessor {} runs past its buffer", acc.index()))?;
+            Ok([comp(e), comp(&e[cs..]), comp(&e[2 * cs..])])
+        })
+        .collect()
 }
 
 /// Refuses an accessor whose claimed extent does not fit its buffer view and buffer.

@@ -13,8 +13,10 @@
 
 pub mod body;
 pub mod clean;
+pub(crate) mod gltf_ext;
 pub(crate) mod gltf_load;
 mod obj;
+mod off;
 mod ply;
 pub mod proxy;
 pub mod refine;
@@ -40,6 +42,9 @@ pub enum Format {
     Ply,
     /// STL, ASCII or binary.
     Stl,
+    /// OFF (Object File Format), ASCII, as Pinocchio and CGAL data come (polygons are
+    /// fan-triangulated).
+    Off,
 }
 
 impl Format {
@@ -52,6 +57,7 @@ impl Format {
             "glb" => Format::Glb,
             "ply" => Format::Ply,
             "stl" => Format::Stl,
+            "off" => Format::Off,
             _ => return None,
         })
     }
@@ -64,7 +70,7 @@ impl Format {
 pub enum Units {
     /// glTF 2.0 specifies metres.
     Meters,
-    /// The format carries no unit (OBJ, PLY, STL).
+    /// The format carries no unit (OBJ, PLY, STL, OFF).
     Unspecified,
 }
 
@@ -116,7 +122,7 @@ pub struct SourceInfo {
     /// Its format.
     pub format: Format,
     /// Vertex count as stored in the file (OBJ `v` records, PLY `vertex` elements, glTF vertices
-    /// summed over the primitive instances, STL 3 per facet).
+    /// summed over the primitive instances, STL 3 per facet, OFF its declared count).
     pub file_vertices: usize,
     /// Face count as stored (polygons before triangulation; for PLY strips, the strip triangles).
     pub file_faces: usize,
@@ -151,7 +157,7 @@ pub struct Mesh {
 pub const MAX_ELEMENTS: usize = 1 << 28;
 
 impl Mesh {
-    /// Reads a mesh file, choosing the loader from the extension (`.obj .gltf .glb .ply .stl`).
+    /// Reads a mesh file, choosing the loader from the extension (`.obj .gltf .glb .ply .stl .off`).
     ///
     /// The result is validated: every coordinate finite, every index in range, at least one
     /// triangle. Errors name the file and the problem in one line.
@@ -181,6 +187,7 @@ impl Mesh {
             Format::Gltf | Format::Glb => gltf_load::load(bytes, format, path)?,
             Format::Ply => ply::load(bytes, path)?,
             Format::Stl => stl::load(bytes, path)?,
+            Format::Off => off::load(bytes, path)?,
         };
         mesh.validate()?;
         Ok(mesh)
