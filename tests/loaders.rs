@@ -291,11 +291,9 @@ fn every_shared_mesh_loads_with_its_manifest_counts() {
         ("humanoids/q_female_dress.glb", 3800, 1786),
         ("humanoids/q_robot.glb", 7064, 3238),
         ("humanoids/q_zombie.glb", 6068, 2116),
-    ];
-    // gltfpack output (EXT_meshopt_compression, KHR_mesh_quantization): not read yet.
-    let unread = [
-        "humanoids/valid_asian_m2_milit.glb",
-        "humanoids/valid_black_f1_medi.glb",
+        // gltfpack output: EXT_meshopt_compression, KHR_mesh_quantization.
+        ("humanoids/valid_asian_m2_milit.glb", 32034, 58724),
+        ("humanoids/valid_black_f1_medi.glb", 32044, 58724),
     ];
     let Some(root) = shared("") else {
         return skip(
@@ -319,9 +317,6 @@ fn every_shared_mesh_loads_with_its_manifest_counts() {
                     .unwrap()
                     .to_string_lossy()
                     .into_owned();
-                if unread.contains(&rel.as_str()) {
-                    continue;
-                }
                 assert!(
                     cases.iter().any(|c| c.0 == rel),
                     "{rel} missing from the table"
