@@ -39,6 +39,52 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let text = std::str::from_utf8(bytes)
         .map_err(|_| err("not an ASCII OFF file (binary OFF is not supported)".into()))?;
     let mut tok = Tokens::new(text);
+    let (nv, nf) = counts(text, &mut tok, path)?;
+    let positions = vertices(&mut tok, nv, path)?;
+    let (triangles, polygons) = faces(&mut tok, nv, nf, path)?;
+    if let Some((l, _)) = tok.next_line() {
+        return Err(err(format!(
+            "line {l}: data after the {nv} vertices and {nf} faces the counts line declares"
+        )));
+    }
+    let mut notes = Vec::new();
+    if polygons > 0 {
+        notes.push(format!("{polygons} polygons fan-triangulated"));
+    }
+    Ok(Mesh {
+        origins: (0..nv as u32)
+            .map(|index| VertexOrigin { part: 0, index })
+            .collect(),
+        positions,
+        triangles,
+        groups: Vec::new(),
+        triangle_groups: Vec::new(),
+        source: SourceInfo {
+            path: path.to_path_buf(),
+            format: Format::Off,
+            file_vertices: nv,
+            file_faces: nf,
+            units: Units::Unspecified,
+            up_axis: UpAxis::Unspecified,
+            parts: vec![Part {
+                name: path
+                    .file_name()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                node: None,
+                mesh: None,
+                primitive: None,
+                vertices: nv,
+                placement: None,
+            }],
+            notes,
+        },
+    })
+}
+
+/// The header and the counts line: the vertex and face counts, checked against the file's size.
+fn counts(text: &str, tok: &mut Tokens<'_>, path: &Path) -> Result<(usize, usize)> {
+    let err = |m: String| Error::parse(path, m);
     let (line, mut words) = tok
         .next_line()
         .ok_or_else(|| err("not an OFF file (no header)".into()))?;
@@ -86,7 +132,12 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
             "declares {nv} vertices and {nf} faces, but the file has only {lines} lines"
         )));
     }
+    Ok((nv, nf))
+}
 
+/// The `nv` vertex lines.
+fn vertices(tok: &mut Tokens<'_>, nv: usize, path: &Path) -> Result<Vec<[f32; 3]>> {
+    let err = |m: String| Error::parse(path, m);
     let mut positions = Vec::with_capacity(nv);
     for v in 0..nv {
         let (l, mut w) = tok.next_line().ok_or_else(|| {
@@ -103,6 +154,18 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
         }
         positions.push(p);
     }
+    Ok(positions)
+}
+
+/// The `nf` face lines, fanned into triangles; also the number of polygons (more than 3
+/// corners) among them.
+fn faces(
+    tok: &mut Tokens<'_>,
+    nv: usize,
+    nf: usize,
+    path: &Path,
+) -> Result<(Vec<[u32; 3]>, usize)> {
+    let err = |m: String| Error::parse(path, m);
     let mut triangles = Vec::with_capacity(nf);
     let mut polygons = 0usize;
     let mut corners: Vec<u32> = Vec::new();
@@ -142,42 +205,5 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
             return Err(err("more faces than this tool accepts".into()));
         }
     }
-    if let Some((l, _)) = tok.next_line() {
-        return Err(err(format!(
-            "line {l}: data after the {nv} vertices and {nf} faces the counts line declares"
-        )));
-    }
-    let mut notes = Vec::new();
-    if polygons > 0 {
-        notes.push(format!("{polygons} polygons fan-triangulated"));
-    }
-    Ok(Mesh {
-        origins: (0..nv as u32)
-            .map(|index| VertexOrigin { part: 0, index })
-            .collect(),
-        positions,
-        triangles,
-        groups: Vec::new(),
-        triangle_groups: Vec::new(),
-        source: SourceInfo {
-            path: path.to_path_buf(),
-            format: Format::Off,
-            file_vertices: nv,
-            file_faces: nf,
-            units: Units::Unspecified,
-            up_axis: UpAxis::Unspecified,
-            parts: vec![Part {
-                name: path
-                    .file_name()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                node: None,
-                mesh: None,
-                primitive: None,
-                vertices: nv,
-                placement: None,
-            }],
-            notes,
-        },
-    })
+    Ok((triangles, polygons))
 }
