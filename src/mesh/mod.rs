@@ -157,6 +157,48 @@ pub struct Mesh {
 pub const MAX_ELEMENTS: usize = 1 << 28;
 
 impl Mesh {
+    /// A mesh of one part read from `path` (PLY, STL, OFF): every vertex its own origin in
+    /// file order, no groups, no declared units or axes; `file_faces` as the file counts them.
+    pub(crate) fn single_part(
+        path: &Path,
+        format: Format,
+        positions: Vec<[f32; 3]>,
+        triangles: Vec<[u32; 3]>,
+        file_faces: usize,
+        notes: Vec<String>,
+    ) -> Mesh {
+        let n = positions.len();
+        Mesh {
+            origins: (0..n as u32)
+                .map(|index| VertexOrigin { part: 0, index })
+                .collect(),
+            positions,
+            triangles,
+            groups: Vec::new(),
+            triangle_groups: Vec::new(),
+            source: SourceInfo {
+                path: path.to_path_buf(),
+                format,
+                file_vertices: n,
+                file_faces,
+                units: Units::Unspecified,
+                up_axis: UpAxis::Unspecified,
+                parts: vec![Part {
+                    name: path
+                        .file_name()
+                        .map(|s| s.to_string_lossy().into_owned())
+                        .unwrap_or_default(),
+                    node: None,
+                    mesh: None,
+                    primitive: None,
+                    vertices: n,
+                    placement: None,
+                }],
+                notes,
+            },
+        }
+    }
+
     /// Reads a mesh file, choosing the loader from the extension (`.obj .gltf .glb .ply .stl .off`).
     ///
     /// The result is validated: every coordinate finite, every index in range, at least one

@@ -6,7 +6,7 @@
 //! Binary OFF and `4OFF` / `nOFF` (other dimensions) are refused.
 
 use super::MAX_ELEMENTS;
-use super::{check_count, fan, Format, Mesh, Part, SourceInfo, Units, UpAxis, VertexOrigin};
+use super::{check_count, fan, Format, Mesh};
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -51,35 +51,14 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
     if polygons > 0 {
         notes.push(format!("{polygons} polygons fan-triangulated"));
     }
-    Ok(Mesh {
-        origins: (0..nv as u32)
-            .map(|index| VertexOrigin { part: 0, index })
-            .collect(),
+    Ok(Mesh::single_part(
+        path,
+        Format::Off,
         positions,
         triangles,
-        groups: Vec::new(),
-        triangle_groups: Vec::new(),
-        source: SourceInfo {
-            path: path.to_path_buf(),
-            format: Format::Off,
-            file_vertices: nv,
-            file_faces: nf,
-            units: Units::Unspecified,
-            up_axis: UpAxis::Unspecified,
-            parts: vec![Part {
-                name: path
-                    .file_name()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                node: None,
-                mesh: None,
-                primitive: None,
-                vertices: nv,
-                placement: None,
-            }],
-            notes,
-        },
-    })
+        nf,
+        notes,
+    ))
 }
 
 /// The header and the counts line: the vertex and face counts, checked against the file's size.

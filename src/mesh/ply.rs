@@ -6,7 +6,7 @@
 //! triangle strips nor bound the counts a header claims before allocating for them.
 
 use super::MAX_ELEMENTS;
-use super::{fan, Format, Mesh, Part, SourceInfo, Units, UpAxis, VertexOrigin};
+use super::{fan, Format, Mesh};
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -192,36 +192,14 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
     if elements.iter().any(|e| e.name == "tristrips") {
         notes.push("triangle strips decoded (stitching triangles skipped)".to_string());
     }
-    let n = positions.len();
-    Ok(Mesh {
-        origins: (0..n as u32)
-            .map(|index| VertexOrigin { part: 0, index })
-            .collect(),
+    Ok(Mesh::single_part(
+        path,
+        Format::Ply,
         positions,
         triangles,
-        groups: Vec::new(),
-        triangle_groups: Vec::new(),
-        source: SourceInfo {
-            path: path.to_path_buf(),
-            format: Format::Ply,
-            file_vertices: n,
-            file_faces,
-            units: Units::Unspecified,
-            up_axis: UpAxis::Unspecified,
-            parts: vec![Part {
-                name: path
-                    .file_name()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                node: None,
-                mesh: None,
-                primitive: None,
-                vertices: n,
-                placement: None,
-            }],
-            notes,
-        },
-    })
+        file_faces,
+        notes,
+    ))
 }
 
 fn parse_header(bytes: &[u8]) -> std::result::Result<(Encoding, Vec<Element>, &[u8]), String> {

@@ -4,7 +4,7 @@
 //! (many binary files begin with the word "solid", so the first bytes cannot decide).
 
 use super::MAX_ELEMENTS;
-use super::{check_count, Format, Mesh, Part, SourceInfo, Units, UpAxis, VertexOrigin};
+use super::{check_count, Format, Mesh};
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -35,35 +35,14 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let triangles = (0..(n / 3) as u32)
         .map(|f| [3 * f, 3 * f + 1, 3 * f + 2])
         .collect();
-    Ok(Mesh {
-        origins: (0..n as u32)
-            .map(|index| VertexOrigin { part: 0, index })
-            .collect(),
+    Ok(Mesh::single_part(
+        path,
+        Format::Stl,
         positions,
         triangles,
-        groups: Vec::new(),
-        triangle_groups: Vec::new(),
-        source: SourceInfo {
-            path: path.to_path_buf(),
-            format: Format::Stl,
-            file_vertices: n,
-            file_faces: n / 3,
-            units: Units::Unspecified,
-            up_axis: UpAxis::Unspecified,
-            parts: vec![Part {
-                name: path
-                    .file_name()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                node: None,
-                mesh: None,
-                primitive: None,
-                vertices: n,
-                placement: None,
-            }],
-            notes: Vec::new(),
-        },
-    })
+        n / 3,
+        Vec::new(),
+    ))
 }
 
 fn read_binary(bytes: &[u8], n: u64, path: &Path) -> Result<Vec<[f32; 3]>> {
