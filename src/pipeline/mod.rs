@@ -161,6 +161,9 @@ pub struct Rig {
     /// The eigensolver's Cholesky analysis of the main body's L, which the skinning reuses when
     /// the body is the whole mesh it weights (the same pattern).
     symbolic: Option<Symbolic>,
+    /// The main body's L and M when the body is the whole working mesh (one component): the
+    /// skinning's operators, assembled once.
+    body_operators: Option<(Csr, Vec<f64>)>,
 }
 
 /// Rigs `mesh`: cleaning, the working copy of a large mesh, the main body's operators, the
@@ -425,6 +428,9 @@ fn assemble(
         }
     }
     let segment = full_segments(&cleaned, proxy.as_ref(), &body.mesh, &joints.segment);
+    let work = proxy.as_ref().map_or(&cleaned, |x| &x.cleaned);
+    let whole = body.mesh.positions.len() == work.positions.len()
+        && body.mesh.triangles.len() == work.triangles.len();
     let report = RigReport {
         path: path.display().to_string(),
         method: joints.method,
@@ -455,6 +461,7 @@ fn assemble(
         cleaned,
         proxy,
         symbolic: joints.symbolic,
+        body_operators: whole.then_some((body.laplacian, body.mass)),
     }
 }
 
@@ -490,13 +497,21 @@ impl Rig {
     pub fn skin(&mut self, p: &SkinParams, gpu: Option<&GpuContext>) -> Result<&Skinning> {
         let t = Instant::now();
         let c = self.proxy.as_ref().map_or(&self.cleaned, |x| &x.cleaned);
-        let (l, mass, _) =
-            crate::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
+        let assembled;
+        let (l, mass) = match &self.body_operators {
+            // One component: the body's L and M are the whole mesh's, in the same order.
+            Some((l, m)) => (l, m.as_slice()),
+            None => {
+                assembled =
+                    crate::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
+                (&assembled.0, assembled.1.as_slice())
+            }
+        };
         let mesh = crate::skin::SkinMesh {
             positions: &c.positions,
             triangles: &c.triangles,
-            laplacian: &l,
-            mass: &mass,
+            laplacian: l,
+            mass,
             component: &c.component,
             symbolic: self.symbolic.as_ref(),
         };
