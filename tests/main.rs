@@ -3,6 +3,7 @@
 mod backend;
 mod bench;
 mod cli;
+mod devset;
 mod gpu_parity;
 mod layers;
 mod loaders;

@@ -77,6 +77,7 @@ def model_row(out, data, m):
         row["vertices_in"] = (rep.get("clean") or {}).get("vertices_in")
         row["vertices"] = rep.get("vertices")
         row["body_vertices"] = rep.get("body_vertices")
+        row["envelope"] = rep.get("envelope") is not None
         row["confidence"] = hum.get("confidence")
         row["reasons"] = hum.get("reasons") or []
         row["time_s"] = (rep.get("timings_s") or {}).get("total")
@@ -161,7 +162,7 @@ def table(rows):
             pr = "–"
             notes.append(f"- `{r['model']}` --skeleton: {r.get('skeleton_reason', 'not run')}")
         verts = r.get("vertices_in")
-        verts = "–" if verts is None else f"{verts} (body {r.get('body_vertices')})"
+        verts = "–" if verts is None else f"{verts} ({'envelope' if r.get('envelope') else 'body'} {r.get('body_vertices')})"
         t = "–" if r.get("time_s") is None else f"{r['time_s']:.2f} s"
         out.append("| " + " | ".join(cell(c) for c in (
             r["model"], verts, status, conf, f4(ev.get("cd_j2j")), f4(ev.get("named_mean")),
@@ -186,7 +187,8 @@ def table(rows):
     out.append(
         f"{summary['rigged']} of {summary['models']} rigged without --force "
         f"({summary['refused']} refused, {summary['unreadable']} unreadable); "
-        f"vertices: in the file (body: the main body that is rigged, welded); "
+        f"vertices: in the file (body: the main body that is rigged, welded; envelope: the "
+        f"closed surface around all parts the joints were found on); "
         f"--skeleton GT.json skinned {summary['skinned_with_gt_skeleton']}."
     )
     out.append(

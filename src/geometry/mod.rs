@@ -7,6 +7,7 @@ pub mod body;
 pub mod closest;
 pub mod laplacian;
 pub mod ncv;
+pub mod nearest;
 pub mod normals;
 
 use crate::error::Result;
@@ -16,6 +17,7 @@ use crate::mesh::VertexFaces;
 pub use body::{main_body, MainBody};
 pub use closest::closest_on_triangle;
 pub use laplacian::{laplacian_and_mass, LaplacianInfo};
+pub use nearest::NearestGrid;
 use std::time::Instant;
 
 /// The operators of one mesh.

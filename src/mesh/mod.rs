@@ -13,6 +13,7 @@
 
 pub mod body;
 pub mod clean;
+pub mod envelope;
 pub(crate) mod gltf_ext;
 pub(crate) mod gltf_load;
 mod obj;

@@ -12,10 +12,12 @@ pub mod backend;
 pub use backend::{select_backend, Backend, BackendChoice};
 
 use crate::error::{Error, Result};
+use crate::geometry::NearestGrid;
 use crate::gpu::GpuContext;
 use crate::linalg::{cholesky::Symbolic, Csr};
 use crate::mesh::body::{clean_checked, component, Submesh};
 use crate::mesh::clean::Cleaned;
+use crate::mesh::envelope::{self, EnvelopeParams, EnvelopeReport};
 use crate::mesh::proxy::{self, Proxy, ProxyParams};
 use crate::mesh::Mesh;
 use crate::skeleton::humanoid::{self, HumanoidParams, HumanoidReport};
@@ -98,6 +100,12 @@ pub struct RigReport {
     pub clean: crate::mesh::clean::CleanReport,
     /// The simplified copy the rig was made on, when the mesh was large enough for one.
     pub proxy: Option<crate::mesh::proxy::ProxyReport>,
+    /// The envelope of all parts, when the joints were found on it (a character of separate
+    /// parts whose largest one failed the humanoid checks).
+    pub envelope: Option<EnvelopeReport>,
+    /// Each surface the joints were looked for on, when there was more than one.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub surfaces: Vec<Candidate>,
     /// What the user should know although the rig was written (an eigen-solve that stopped
     /// short of its tolerance, say).
     pub warnings: Vec<String>,
@@ -112,8 +120,11 @@ pub struct RigTimings {
     pub clean: f64,
     /// Simplifying a large mesh to its proxy (0 when there is none).
     pub proxy: f64,
-    /// L and M.
+    /// L and M (with the envelope's construction when the joints are found on one).
     pub operators: f64,
+    /// The surface tried first when the joints were then found on another (its L, M,
+    /// eigen-solve and skeleton).
+    pub surfaces: f64,
     /// Eigen-solve.
     pub eigs: f64,
     /// Segmentation and joints.
@@ -192,7 +203,7 @@ pub fn rig(
     let (cleaned, clean_s) = clean(path, mesh, progress)?;
     let proxy = working_copy(&cleaned, p.proxy.as_ref(), progress);
     let body = main_body(&cleaned, proxy.as_ref(), progress);
-    let joints = joints(path, mesh, &body, p, gpu, progress)?;
+    let (body, joints) = body_and_joints(path, mesh, &cleaned, body, p, gpu, progress)?;
     let mut rig = assemble(path, cleaned, clean_s, proxy, body, joints);
     if let Some(sp) = &p.skin {
         progress.stage("skinning (bone heat)");
@@ -226,10 +237,14 @@ fn working_copy(
         })
 }
 
-/// The main body of the working mesh with its cotangent Laplacian and lumped mass.
+/// The surface the joints are found on — the main body of the working mesh, or the envelope of
+/// all its parts — with its cotangent Laplacian and lumped mass.
 struct Body {
-    /// The body as its own mesh, with its vertices' ids in the working mesh.
+    /// The body as its own mesh, with its vertices' ids in the working mesh (none for an
+    /// envelope, whose vertices are not the mesh's).
     mesh: Submesh,
+    /// The envelope's figures when the body is one ([`crate::mesh::envelope`]).
+    envelope: Option<EnvelopeReport>,
     laplacian: Csr,
     mass: Vec<f64>,
     /// Seconds to extract the body and assemble L and M.
@@ -247,9 +262,133 @@ fn main_body(cleaned: &Cleaned, proxy: Option<&Proxy>, progress: &dyn Progress) 
         crate::geometry::laplacian::laplacian_and_mass(&mesh.positions, &mesh.triangles);
     Body {
         mesh,
+        envelope: None,
         laplacian,
         mass,
         seconds: t.elapsed().as_secs_f64(),
+    }
+}
+
+/// Whether a cleaned mesh is made of separate parts that matter: more than one component, the
+/// others holding at least [`PARTS_SHARE`] of the vertices (scan dust and eyelashes do not).
+fn has_parts(cleaned: &Cleaned) -> bool {
+    let others = cleaned.component.iter().filter(|&&c| c != 0).count();
+    others as f64 >= PARTS_SHARE * cleaned.positions.len() as f64 && others > 0
+}
+
+/// The share of vertices outside the largest component above which a mesh counts as made of
+/// parts ([`has_parts`]).
+pub const PARTS_SHARE: f64 = 0.02;
+
+/// The envelope of every part of the cleaned mesh as the body ([`crate::mesh::envelope`]),
+/// with its L and M; `None` when there is no envelope to build.
+fn envelope_body(cleaned: &Cleaned, progress: &dyn Progress) -> Option<Body> {
+    progress.stage("envelope of the parts, L and M");
+    let t = Instant::now();
+    let e = envelope::build(
+        &cleaned.positions,
+        &cleaned.triangles,
+        &EnvelopeParams::default(),
+    )?;
+    let (laplacian, mass, _) =
+        crate::geometry::laplacian::laplacian_and_mass(&e.positions, &e.triangles);
+    Some(Body {
+        mesh: Submesh {
+            positions: e.positions,
+            triangles: e.triangles,
+            vertices: Vec::new(),
+        },
+        envelope: Some(e.report),
+        laplacian,
+        mass,
+        seconds: t.elapsed().as_secs_f64(),
+    })
+}
+
+/// The joints on the main body; for a character of several parts whose main body fails (the
+/// humanoid checks, or too small to rig), also on the envelope of all its parts, keeping the
+/// more confident of the two. A result below confidence 0.5 is refused unless `p.force`. The
+/// report lists each surface tried.
+fn body_and_joints(
+    path: &Path,
+    mesh: &Mesh,
+    cleaned: &Cleaned,
+    body: Body,
+    p: &RigParams,
+    gpu: Option<&GpuContext>,
+    progress: &dyn Progress,
+) -> Result<(Body, Joints)> {
+    let first = joints(path, mesh, &body, p, gpu, progress);
+    let confidence = |j: &Joints| j.humanoid.as_ref().map_or(1.0, |h| h.confidence);
+    let weak = first.as_ref().map_or(true, |j| confidence(j) < 0.5);
+    let mut tried = vec![Candidate::of("main body", &body, &first)];
+    let mut best = (body, first);
+    if weak && p.skeleton.is_none() && p.method == Method::Gps && has_parts(cleaned) {
+        if let Some(env) = envelope_body(cleaned, progress) {
+            let second = joints(path, mesh, &env, p, gpu, progress);
+            tried.push(Candidate::of("envelope of all parts", &env, &second));
+            let better = match (&best.1, &second) {
+                (Err(_), Ok(_)) => true,
+                (Ok(a), Ok(b)) => confidence(b) > confidence(a),
+                _ => false,
+            };
+            if better {
+                let spent =
+                    best.0.seconds + best.1.as_ref().map_or(0.0, |j| j.eigs_s + j.skeleton_s);
+                best = (
+                    env,
+                    second.map(|j| Joints {
+                        surfaces_s: spent,
+                        ..j
+                    }),
+                );
+            }
+        }
+    }
+    let (body, joints) = best;
+    let mut joints = joints?;
+    if let Some(h) = joints.humanoid.as_ref() {
+        if h.confidence < 0.5 && !p.force {
+            return Err(Error::InvalidMesh {
+                path: path.to_path_buf(),
+                message: format!(
+                    "not a humanoid (confidence {:.2}: {}); --force writes the rig anyway",
+                    h.confidence,
+                    h.reasons.join("; ")
+                ),
+            });
+        }
+    }
+    if tried.len() > 1 {
+        joints.surfaces = tried;
+    }
+    Ok((body, joints))
+}
+
+/// One surface the joints were looked for on (the report's `surfaces`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Candidate {
+    /// "main body" or "envelope of all parts".
+    pub surface: String,
+    /// Its vertices.
+    pub vertices: usize,
+    /// The humanoid confidence found there, when the joint stage ran to the end.
+    pub confidence: Option<f64>,
+    /// Why the joint stage failed there, when it did.
+    pub error: Option<String>,
+}
+
+impl Candidate {
+    fn of(surface: &str, body: &Body, joints: &Result<Joints>) -> Candidate {
+        Candidate {
+            surface: surface.into(),
+            vertices: body.mesh.positions.len(),
+            confidence: joints
+                .as_ref()
+                .ok()
+                .and_then(|j| j.humanoid.as_ref().map(|h| h.confidence)),
+            error: joints.as_ref().err().map(|e| e.to_string()),
+        }
     }
 }
 
@@ -266,6 +405,10 @@ struct Joints {
     symbolic: Option<Symbolic>,
     eigs_s: f64,
     skeleton_s: f64,
+    /// The surfaces tried when there was more than one ([`body_and_joints`]).
+    surfaces: Vec<Candidate>,
+    /// Seconds spent on the surface tried first when another was kept.
+    surfaces_s: f64,
 }
 
 /// The joints: the given skeleton, the NCV baseline's, or the GPS method's.
@@ -288,6 +431,8 @@ fn joints(
         symbolic: None,
         eigs_s: 0.0,
         skeleton_s,
+        surfaces: Vec::new(),
+        surfaces_s: 0.0,
     };
     if let Some((skeleton, source)) = &p.skeleton {
         let method = format!("given skeleton ({source})");
@@ -323,8 +468,8 @@ fn joints(
     gps_joints(path, mesh, body, p, gpu, progress)
 }
 
-/// The GPS method: the smallest eigenpairs, the embedding, the humanoid skeleton; refused when
-/// its confidence is below 0.5 unless `p.force`.
+/// The GPS method: the smallest eigenpairs, the embedding, the humanoid skeleton (with its
+/// confidence; [`body_and_joints`] refuses a weak one).
 fn gps_joints(
     path: &Path,
     mesh: &Mesh,
@@ -369,16 +514,6 @@ fn gps_joints(
         gpu,
     )?;
     let skeleton_s = t.elapsed().as_secs_f64();
-    if h.report.confidence < 0.5 && !p.force {
-        return Err(Error::InvalidMesh {
-            path: path.to_path_buf(),
-            message: format!(
-                "not a humanoid (confidence {:.2}: {}); --force writes the rig anyway",
-                h.report.confidence,
-                h.report.reasons.join("; ")
-            ),
-        });
-    }
     let method = format!(
         "gps (d = {d}, hierarchical seeded k-means on {})",
         gpu.filter(|g| g.healthy())
@@ -391,9 +526,12 @@ fn gps_joints(
         humanoid: Some(h.report),
         ncv: None,
         eigen: Some(e.info),
-        symbolic: e.symbolic,
+        // The skinning reuses the analysis of the main body's pattern, never an envelope's.
+        symbolic: e.symbolic.filter(|_| body.envelope.is_none()),
         eigs_s,
         skeleton_s,
+        surfaces: Vec::new(),
+        surfaces_s: 0.0,
     })
 }
 
@@ -416,18 +554,11 @@ fn assemble(
             e.lanczos.restarts
         ));
     }
-    if let (Some(x), Some(h)) = (&proxy, joints.humanoid.as_mut()) {
-        // The report's extremities are main-body vertex ids: the full mesh's.
-        for e in h.extremities.iter_mut() {
-            let v = x.full_vertex[body.mesh.vertices[*e] as usize] as usize;
-            *e = if cleaned.component.get(v) == Some(&0) {
-                cleaned.component[..v].iter().filter(|&&c| c == 0).count()
-            } else {
-                usize::MAX
-            };
-        }
-    }
-    let segment = full_segments(&cleaned, proxy.as_ref(), &body.mesh, &joints.segment);
+    let segment = if body.envelope.is_some() {
+        envelope_results(&cleaned, &body.mesh, &mut joints)
+    } else {
+        main_body_results(&cleaned, proxy.as_ref(), &body.mesh, &mut joints)
+    };
     let work = proxy.as_ref().map_or(&cleaned, |x| &x.cleaned);
     let whole = body.mesh.positions.len() == work.positions.len()
         && body.mesh.triangles.len() == work.triangles.len();
@@ -444,6 +575,7 @@ fn assemble(
             clean: clean_s,
             proxy: proxy.as_ref().map_or(0.0, |x| x.report.seconds),
             operators: body.seconds,
+            surfaces: joints.surfaces_s,
             eigs: joints.eigs_s,
             skeleton: joints.skeleton_s,
             ..Default::default()
@@ -451,6 +583,8 @@ fn assemble(
         peak_memory_bytes: None,
         clean: cleaned.report.clone(),
         proxy: proxy.as_ref().map(|x| x.report.clone()),
+        envelope: body.envelope,
+        surfaces: joints.surfaces,
         warnings,
     };
     Rig {
@@ -465,19 +599,31 @@ fn assemble(
     }
 }
 
-/// The stage-1 segments of the full main body, from the rigged body's.
-fn full_segments(
+/// The stage-1 segments of the full main body, from the rigged body's, and the report's
+/// extremities as the full mesh's main-body vertex ids.
+fn main_body_results(
     cleaned: &Cleaned,
     proxy: Option<&Proxy>,
     body: &Submesh,
-    segment: &[u32],
+    joints: &mut Joints,
 ) -> Vec<u32> {
+    let segment = &joints.segment;
     match proxy {
         None => segment.to_vec(),
         Some(x) => {
+            if let Some(h) = joints.humanoid.as_mut() {
+                for e in h.extremities.iter_mut() {
+                    let v = x.full_vertex[body.vertices[*e] as usize] as usize;
+                    *e = if cleaned.component.get(v) == Some(&0) {
+                        cleaned.component[..v].iter().filter(|&&c| c == 0).count()
+                    } else {
+                        usize::MAX
+                    };
+                }
+            }
             let mut of_work = vec![u32::MAX; x.cleaned.positions.len()];
             for (i, &v) in body.vertices.iter().enumerate() {
-                of_work[v as usize] = segment[i];
+                of_work[v as usize] = joints.segment[i];
             }
             let all = x.labels(&of_work, u32::MAX);
             (0..cleaned.positions.len())
@@ -486,6 +632,28 @@ fn full_segments(
                 .collect()
         }
     }
+}
+
+/// The same for joints found on an envelope: each vertex of the full main body takes the
+/// segment of its nearest envelope vertex, and each extremity is the main-body vertex nearest
+/// to the envelope's.
+fn envelope_results(cleaned: &Cleaned, envelope: &Submesh, joints: &mut Joints) -> Vec<u32> {
+    let main: Vec<[f32; 3]> = (0..cleaned.positions.len())
+        .filter(|&v| cleaned.component[v] == 0)
+        .map(|v| cleaned.positions[v])
+        .collect();
+    if let Some(h) = joints.humanoid.as_mut() {
+        let grid = (!main.is_empty()).then(|| NearestGrid::new(&main));
+        for (e, p) in h.extremities.iter_mut().zip(&h.extremity_positions) {
+            *e = grid
+                .as_ref()
+                .map_or(usize::MAX, |g| g.nearest(p.map(f64::from)));
+        }
+    }
+    let grid = NearestGrid::new(&envelope.positions);
+    main.iter()
+        .map(|p| joints.segment[grid.nearest(p.map(f64::from))])
+        .collect()
 }
 
 impl Rig {
