@@ -245,6 +245,10 @@ struct Body {
     mesh: Submesh,
     /// The envelope's figures when the body is one ([`crate::mesh::envelope`]).
     envelope: Option<EnvelopeReport>,
+    /// A low-poly body refined for the analysis ([`LOW_POLY_VERTICES`]): its vertex count
+    /// before, whose vertices are the refined mesh's first ones (`mesh.vertices` lists only
+    /// those).
+    refined: Option<usize>,
     laplacian: Csr,
     mass: Vec<f64>,
     /// Seconds to extract the body and assemble L and M.
@@ -257,17 +261,33 @@ fn main_body(cleaned: &Cleaned, proxy: Option<&Proxy>, progress: &dyn Progress) 
     progress.stage("main body, L and M");
     let t = Instant::now();
     let work = proxy.map_or(cleaned, |x| &x.cleaned);
-    let mesh = component(work, proxy.map_or(0, |x| x.body_component));
+    let mut mesh = component(work, proxy.map_or(0, |x| x.body_component));
+    let original = mesh.positions.len();
+    let refined = (original < LOW_POLY_VERTICES).then(|| {
+        let (positions, triangles) =
+            crate::mesh::refine::refine_to(&mesh.positions, &mesh.triangles, LOW_POLY_TARGET);
+        (mesh.positions, mesh.triangles) = (positions, triangles);
+        original
+    });
     let (laplacian, mass, _) =
         crate::geometry::laplacian::laplacian_and_mass(&mesh.positions, &mesh.triangles);
     Body {
         mesh,
         envelope: None,
+        refined,
         laplacian,
         mass,
         seconds: t.elapsed().as_secs_f64(),
     }
 }
+
+/// A main body of fewer vertices is refined to [`LOW_POLY_TARGET`] by longest-edge bisection
+/// for the analysis ([`crate::mesh::refine`]): a low-poly figure's thin limbs have too few
+/// vertices to be split into three parts each. The output keeps the original vertices.
+pub const LOW_POLY_VERTICES: usize = 2_000;
+
+/// The vertex count a low-poly body is refined to.
+pub const LOW_POLY_TARGET: usize = 8_000;
 
 /// Whether a cleaned mesh is made of separate parts that matter: more than one component, the
 /// others holding at least [`PARTS_SHARE`] of the vertices (scan dust and eyelashes do not).
@@ -299,6 +319,7 @@ fn envelope_body(cleaned: &Cleaned, progress: &dyn Progress) -> Option<Body> {
             vertices: Vec::new(),
         },
         envelope: Some(e.report),
+        refined: None,
         laplacian,
         mass,
         seconds: t.elapsed().as_secs_f64(),
@@ -318,7 +339,18 @@ fn body_and_joints(
     gpu: Option<&GpuContext>,
     progress: &dyn Progress,
 ) -> Result<(Body, Joints)> {
-    let first = joints(path, mesh, &body, p, gpu, progress);
+    let mut first = joints(path, mesh, &body, p, gpu, progress);
+    let share = extent(&body.mesh.positions) / extent(&cleaned.positions).max(f64::MIN_POSITIVE);
+    if let Some(h) = first.as_mut().ok().and_then(|j| j.humanoid.as_mut()) {
+        if share < MIN_EXTENT_SHARE {
+            h.confidence = (h.confidence - 0.6).max(0.0);
+            h.reasons.push(format!(
+                "the largest part spans {:.0}% of the character's extent (a fragment of a \
+                 character made of parts)",
+                100.0 * share
+            ));
+        }
+    }
     let confidence = |j: &Joints| j.humanoid.as_ref().map_or(1.0, |h| h.confidence);
     let weak = first.as_ref().map_or(true, |j| confidence(j) < 0.5);
     let mut tried = vec![Candidate::of("main body", &body, &first)];
@@ -363,6 +395,20 @@ fn body_and_joints(
         joints.surfaces = tried;
     }
     Ok((body, joints))
+}
+
+/// A main body whose bounding-box diagonal is below this share of the whole mesh's is a
+/// fragment (a limb, a head, a torso shell of a character made of parts): its rig loses 0.6
+/// of its confidence, so the envelope is tried.
+pub const MIN_EXTENT_SHARE: f64 = 0.9;
+
+/// The diagonal of the bounding box of `positions`.
+fn extent(positions: &[[f32; 3]]) -> f64 {
+    let (lo, hi) = crate::mesh::bounding_box(positions);
+    (0..3)
+        .map(|k| f64::from(hi[k] - lo[k]).powi(2))
+        .sum::<f64>()
+        .sqrt()
 }
 
 /// One surface the joints were looked for on (the report's `surfaces`).
@@ -421,6 +467,8 @@ fn joints(
     progress: &dyn Progress,
 ) -> Result<Joints> {
     let n = body.mesh.positions.len();
+    // A refined low-poly body is judged by the vertices it had.
+    let original = body.refined.unwrap_or(n);
     let unsegmented = |skeleton, method, ncv, skeleton_s| Joints {
         skeleton,
         method,
@@ -438,11 +486,11 @@ fn joints(
         let method = format!("given skeleton ({source})");
         return Ok(unsegmented(skeleton.clone(), method, None, 0.0));
     }
-    if n < MIN_BODY_VERTICES {
+    if original < MIN_BODY_VERTICES {
         return Err(Error::InvalidMesh {
             path: path.to_path_buf(),
             message: format!(
-                "the main body has {n} vertices: too small to rig (at least {MIN_BODY_VERTICES} \
+                "the main body has {original} vertices: too small to rig (at least {MIN_BODY_VERTICES} \
                  are needed to place {} joints)",
                 crate::skeleton::ncv_method::JOINTS
             ),
@@ -527,7 +575,9 @@ fn gps_joints(
         ncv: None,
         eigen: Some(e.info),
         // The skinning reuses the analysis of the main body's pattern, never an envelope's.
-        symbolic: e.symbolic.filter(|_| body.envelope.is_none()),
+        symbolic: e
+            .symbolic
+            .filter(|_| body.envelope.is_none() && body.refined.is_none()),
         eigs_s,
         skeleton_s,
         surfaces: Vec::new(),
@@ -557,7 +607,13 @@ fn assemble(
     let segment = if body.envelope.is_some() {
         envelope_results(&cleaned, &body.mesh, &mut joints)
     } else {
-        main_body_results(&cleaned, proxy.as_ref(), &body.mesh, &mut joints)
+        main_body_results(
+            &cleaned,
+            proxy.as_ref(),
+            &body.mesh,
+            body.refined,
+            &mut joints,
+        )
     };
     let work = proxy.as_ref().map_or(&cleaned, |x| &x.cleaned);
     let whole = body.mesh.positions.len() == work.positions.len()
@@ -605,8 +661,21 @@ fn main_body_results(
     cleaned: &Cleaned,
     proxy: Option<&Proxy>,
     body: &Submesh,
+    refined: Option<usize>,
     joints: &mut Joints,
 ) -> Vec<u32> {
+    if let Some(n) = refined {
+        // The refined body's first `n` vertices are the original ones.
+        joints.segment.truncate(n);
+        if let Some(h) = joints.humanoid.as_mut() {
+            let grid = NearestGrid::new(&body.positions[..n]);
+            for (e, p) in h.extremities.iter_mut().zip(&h.extremity_positions) {
+                if *e >= n {
+                    *e = grid.nearest(p.map(f64::from));
+                }
+            }
+        }
+    }
     let segment = &joints.segment;
     match proxy {
         None => segment.to_vec(),

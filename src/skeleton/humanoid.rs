@@ -1,12 +1,16 @@
 //! Fully automatic humanoid skeleton from the GPS embedding (`--method gps`).
 //!
-//! 1. **Extremities.** Farthest-point sampling in GPS space (commute-time distance) gives five
-//!    points: on a humanoid, the head, the hands and the feet. The head is the one with the
-//!    smallest summed distance to the other four (a head is shorter than an arm); the feet are
-//!    the two farthest from the head. These tests use distances along the surface, so they hold
-//!    in any pose.
+//! 1. **Extremities.** Farthest-point sampling in GPS space (commute-time distance) gives eight
+//!    tip candidates: on a humanoid, the head, the hands and the feet, and whatever else sticks
+//!    out (ears, hair, a tail, a weapon). [`super::assign`] scores every choice of five and
+//!    their roles against a humanoid prior — symmetric arms and legs, feet farthest from the
+//!    head, hands and feet meeting at different junctions (a spine), no long branch left out,
+//!    and the head above the feet when the file declares an up axis — and keeps the best. These
+//!    tests use distances along the surface, so they hold in any pose.
 //! 2. **Orientation.** Up points from the feet to the head; forward is where the toes point
-//!    (each toe tip against the centroid of its foot); left = up × forward, the VRM/glTF
+//!    (each toe tip against the centroid of its foot), or, for feet without toes, across the
+//!    body's left-right line (hand to hand, foot to foot), its sign voted by the weak toe
+//!    direction and the file's declared front; left = up × forward, the VRM/glTF
 //!    convention (a character facing +Z with +Y up has its left hand at +X).
 //! 3. **Stage 1 segmentation**: area-weighted k-means in the first d GPS coordinates with six
 //!    centres seeded at the five extremities and the geodesic centre (the vertex whose farthest
@@ -115,6 +119,11 @@ pub struct HumanoidReport {
     pub segment_area: [f64; 6],
     /// Joints that were outside the mesh and were moved in.
     pub moved_inside: Vec<String>,
+    /// The humanoid prior's penalty of the chosen head, hands and feet (0 for an ideal
+    /// humanoid; [`super::assign`]) and the number of tip candidates it chose among.
+    pub prior_penalty: f64,
+    /// Tip candidates the roles were chosen among.
+    pub tip_candidates: usize,
 }
 
 /// The result of [`skeleton`]: skeleton, per-vertex stage-1 labels and stage-2 labels (0..3 along
@@ -285,6 +294,10 @@ struct Extremities {
     feet: [usize; 2],
     /// Indices of the hands, not yet left/right.
     hands: [usize; 2],
+    /// The prior's penalty of this choice ([`super::assign`]).
+    penalty: f64,
+    /// The candidates it was chosen among.
+    candidates: usize,
 }
 
 impl Extremities {
@@ -402,9 +415,21 @@ pub fn skeleton(
         confidence: 1.0,
         reasons: Vec::new(),
     };
-    let x = find_extremities(&body);
-    let frame = orient(&body, &x, &mut verdict);
+    let x = find_extremities(
+        &body,
+        declared_up.map(|u| DVec3::from(u).normalize_or_zero()),
+    );
+    // glTF declares +Y up and the asset facing +Z (a weak cue: many files face elsewhere).
+    let front = declared_up.map(|_| DVec3::Z);
+    let frame = orient(&body, &x, front, &mut verdict);
     let checks = humanoid_checks(&x, &frame, declared_up, &mut verdict);
+    if x.penalty >= LOOSE_PRIOR {
+        verdict.confidence -= x.penalty.min(0.5);
+        verdict.reasons.push(format!(
+            "the head, hands and feet fit a humanoid's only loosely (prior penalty {:.2})",
+            x.penalty
+        ));
+    }
     let s1 = segment_body(&body, &x, &frame, p.max_iter, gpu)?;
     let s2 = split_limbs(&body, &x, &frame, &s1, p, gpu, &mut verdict)?;
     let tips = frame.extremities.map(|v| v3(positions[v]));
@@ -439,16 +464,19 @@ pub fn skeleton(
             limb_lengths: [checks.arm[0], checks.arm[1], checks.leg[0], checks.leg[1]],
             segment_area: s1.segment_area,
             moved_inside,
+            prior_penalty: x.penalty,
+            tip_candidates: x.candidates,
         },
     })
 }
 
 /// Step 1 (module docs), extremities: farthest-point sampling in GPS space, where Euclidean
 /// distance is the (truncated) commute-time distance: global, so a few stretched triangles of a
-/// skinned pose do not make a point "far" as they do for edge-graph distances. The head is the
-/// one with the smallest summed surface distance to the others, the feet the two farthest from
-/// it.
-fn find_extremities(b: &Body) -> Extremities {
+/// skinned pose do not make a point "far" as they do for edge-graph distances. [`CANDIDATES`]
+/// tips are sampled (candidates within [`SAME_TIP`] of an earlier one along the surface are
+/// the same tip and dropped), and [`super::assign`] picks the head, the hands and the feet among
+/// them against a humanoid prior, with the file's declared `up` when there is one.
+fn find_extremities(b: &Body, up: Option<DVec3>) -> Extremities {
     let (n, d, gps) = (b.n(), b.d, b.gps);
     let gdist = |a: usize, b: usize| -> f64 {
         (0..d)
@@ -458,39 +486,96 @@ fn find_extremities(b: &Body) -> Extremities {
     let from0: Vec<f64> = (0..n).map(|v| gdist(0, v)).collect();
     let mut ext = vec![argmax(&from0)];
     let mut mind: Vec<f64> = (0..n).map(|v| gdist(ext[0], v)).collect();
-    while ext.len() < 5 {
+    while ext.len() < CANDIDATES.min(n) {
         let e = argmax(&mind);
         ext.push(e);
         for (v, m) in mind.iter_mut().enumerate() {
             *m = m.min(gdist(e, v));
         }
     }
-    let fields: Vec<Vec<f64>> = ext.par_iter().map(|&e| b.g.dijkstra(&[e], None)).collect();
-    let mut x = Extremities {
-        ext,
-        fields,
-        head: 0,
-        feet: [0; 2],
-        hands: [0; 2],
-    };
-    let head_i = (0..5)
-        .min_by(|&a, &b| {
-            let sa: f64 = (0..5).map(|j| x.pair(a, j)).sum();
-            let sb: f64 = (0..5).map(|j| x.pair(b, j)).sum();
-            sa.total_cmp(&sb)
+    let mut fields: Vec<Vec<f64>> = ext.par_iter().map(|&e| b.g.dijkstra(&[e], None)).collect();
+    // The first five are kept; a later candidate close to an earlier one is the same tip.
+    let span = (0..5.min(ext.len()))
+        .flat_map(|i| (0..5.min(ext.len())).map(move |j| (i, j)))
+        .map(|(i, j)| fields[i][ext[j]])
+        .filter(|x| x.is_finite())
+        .fold(0.0, f64::max);
+    let keep: Vec<usize> = (0..ext.len())
+        .filter(|&c| {
+            c < 5
+                || (0..c)
+                    .all(|e| fields[e][ext[c]].is_nan() || fields[e][ext[c]] >= SAME_TIP * span)
         })
-        .expect("five extremities");
-    let mut others: Vec<usize> = (0..5).filter(|&i| i != head_i).collect();
-    others.sort_by(|&a, &b| x.pair(head_i, b).total_cmp(&x.pair(head_i, a)));
-    x.head = head_i;
-    (x.feet, x.hands) = ([others[0], others[1]], [others[2], others[3]]);
+        .collect();
+    ext = keep.iter().map(|&c| ext[c]).collect();
+    fields = keep
+        .iter()
+        .map(|&c| std::mem::take(&mut fields[c]))
+        .collect();
+    let dist: Vec<Vec<f64>> = fields
+        .iter()
+        .map(|f| ext.iter().map(|&v| f[v]).collect())
+        .collect();
+    let pos: Vec<DVec3> = ext.iter().map(|&v| v3(b.positions[v])).collect();
+    let assignment = super::assign::assign(&dist, &pos, up);
+    let roles = assignment.map_or(
+        super::assign::Roles {
+            head: 0,
+            hands: [3, 4],
+            feet: [1, 2],
+        },
+        |a| a.roles,
+    );
+    // The chosen five in sampling order, with their roles as indices into that order.
+    let mut chosen: Vec<usize> = [
+        roles.head,
+        roles.hands[0],
+        roles.hands[1],
+        roles.feet[0],
+        roles.feet[1],
+    ]
+    .into_iter()
+    .filter(|&c| c < ext.len())
+    .collect();
+    chosen.sort_unstable();
+    chosen.dedup();
+    let at = |c: usize| chosen.iter().position(|&x| x == c).unwrap_or(0);
+    let x = Extremities {
+        ext: chosen.iter().map(|&c| ext[c]).collect(),
+        head: at(roles.head),
+        feet: roles.feet.map(at),
+        hands: roles.hands.map(at),
+        penalty: assignment.map_or(f64::INFINITY, |a| a.penalty),
+        candidates: ext.len(),
+        fields: chosen
+            .iter()
+            .map(|&c| std::mem::take(&mut fields[c]))
+            .collect(),
+    };
     x
 }
+
+/// The cosine between the head-to-feet axis and the declared up axis below which a body is not
+/// standing (37°): a crouch or a stride tilts it by 20° at most, a quadruped's head-to-hind-feet
+/// axis by 60° (Fox: cos 0.51). On the dev set the humanoids measure 0.94–1.00.
+const MIN_UPRIGHT: f64 = 0.8;
+
+/// A prior penalty ([`super::assign`]) from which the confidence drops by the penalty (at most
+/// 0.5).
+const LOOSE_PRIOR: f64 = 0.1;
+
+/// Extremity candidates sampled (the five tips of a humanoid and as many others: ears, hair,
+/// a tail, a weapon).
+const CANDIDATES: usize = 8;
+
+/// A candidate closer than this fraction of the first five's largest surface distance to an
+/// earlier candidate is the same tip (a thumb beside the fingers).
+const SAME_TIP: f64 = 0.08;
 
 /// Step 2, orientation: up from the feet to the head, forward where the toes point (see
 /// [`toe_direction`]), left = up × forward; the hands and feet sorted into left and right. A
 /// body without a toe direction is noted in `verdict`'s reasons.
-fn orient(b: &Body, x: &Extremities, verdict: &mut Verdict) -> Frame {
+fn orient(b: &Body, x: &Extremities, front: Option<DVec3>, verdict: &mut Verdict) -> Frame {
     let pe = |i: usize| v3(b.positions[x.ext[i]]);
     let mid_feet = 0.5 * (pe(x.feet[0]) + pe(x.feet[1]));
     let up = (pe(x.head) - mid_feet).normalize_or_zero();
@@ -502,10 +587,10 @@ fn orient(b: &Body, x: &Extremities, verdict: &mut Verdict) -> Frame {
             .reasons
             .push("the feet show no forward direction (toes)".into());
     }
-    let fwd = if fwd_len > 0.0 {
+    let fwd = if fwd_len >= 0.01 * height {
         fwd / fwd_len
     } else {
-        up.any_orthonormal_vector()
+        facing_without_toes(b, x, up, fwd, height, front)
     };
     let left = up.cross(fwd).normalize_or_zero();
     let side = |i: usize| (pe(i) - mid_feet).dot(left);
@@ -530,6 +615,40 @@ fn orient(b: &Body, x: &Extremities, verdict: &mut Verdict) -> Frame {
         left,
         order,
         extremities: order.map(|i| x.ext[i]),
+    }
+}
+
+/// Forward for a body whose feet show no toes: perpendicular to up and to the body's left-right
+/// line (hand to hand and foot to foot, signs aligned: in any standing pose the limbs come in
+/// left-right pairs), its sign voted by the weak toe direction `toes` (weight up to 1 as it
+/// nears the 1 % of `height` a toe direction needs) and the file's declared `front` (weight
+/// 0.5); + on a tie.
+fn facing_without_toes(
+    b: &Body,
+    x: &Extremities,
+    up: DVec3,
+    toes: DVec3,
+    height: f64,
+    front: Option<DVec3>,
+) -> DVec3 {
+    let pe = |i: usize| v3(b.positions[x.ext[i]]);
+    let flat = |v: DVec3| v - v.dot(up) * up;
+    let hands = flat(pe(x.hands[0]) - pe(x.hands[1]));
+    let mut feet = flat(pe(x.feet[0]) - pe(x.feet[1]));
+    if feet.dot(hands) < 0.0 {
+        feet = -feet;
+    }
+    let lateral = (hands + feet).normalize_or_zero();
+    let axis = up.cross(lateral).normalize_or_zero();
+    if axis == DVec3::ZERO {
+        return up.any_orthonormal_vector();
+    }
+    let toe_vote = toes.dot(axis) / (0.01 * height).max(f64::MIN_POSITIVE);
+    let front_vote = front.map_or(0.0, |f| 0.5 * f.dot(axis));
+    if toe_vote.clamp(-1.0, 1.0) + front_vote < 0.0 {
+        -axis
+    } else {
+        axis
     }
 }
 
@@ -599,7 +718,7 @@ fn humanoid_checks(
     }
     let up_alignment = declared_up.map(|u| f.up.dot(DVec3::from(u).normalize_or_zero()));
     if let Some(c) = up_alignment {
-        if c < 0.5 {
+        if c < MIN_UPRIGHT {
             *confidence -= 0.6;
             reasons.push(format!(
                 "the head-to-feet axis is {:.0}° from the file's up axis: not standing upright",
