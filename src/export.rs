@@ -5,13 +5,18 @@
 //! (u32) and, when skinned, JOINTS_0 (VEC4 u16), WEIGHTS_0 (VEC4 f32, each row summing to 1) and
 //! the inverse bind matrices (MAT4 f32: the joints carry translations only, so each is a
 //! translation by minus the joint's bind position); one mesh with one triangle primitive under
-//! a root node "body" (with the skin); the joint tree under its root node; both in scene 0.
+//! a root node "body" (with the skin); the joint tree under its root node; both in scene 0. A
+//! forest (a given skeleton with several roots) hangs its trees under one node that is not a
+//! joint, [`ARMATURE`], the skin's common root (glTF requires one).
 //! Positions are written in the input's own space and units (glTF says metres; an OBJ in
 //! decimetres stays in decimetres, and the report says so).
 
 use crate::skeleton::Skeleton;
 use serde_json::json;
 use std::path::Path;
+
+/// The name of the node that holds a forest's joint trees (not a joint itself).
+pub const ARMATURE: &str = "Armature";
 
 /// Joint names written to the file.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
@@ -112,6 +117,32 @@ fn inverse_binds(skeleton: &Skeleton, placement: glam::Mat4) -> Vec<u8> {
     out
 }
 
+/// The node the skin names as its skeleton root: the root joint's, or for a forest the
+/// [`ARMATURE`] node, which [`scene_roots`] appends right after the joints.
+fn skeleton_root(skeleton: &Skeleton, first_joint: usize) -> usize {
+    match skeleton.roots()[..] {
+        [_, _, ..] => first_joint + skeleton.joints.len(),
+        ref one => first_joint + one.first().copied().unwrap_or(0),
+    }
+}
+
+/// The joint tree's nodes for the scene's root list: the root joint's; for a forest (several
+/// roots) a new [`ARMATURE`] node, pushed onto `nodes` (right after the joints, which start
+/// at `first_joint`), whose children are the root joints.
+fn scene_roots(
+    nodes: &mut Vec<serde_json::Value>,
+    skeleton: &Skeleton,
+    first_joint: usize,
+) -> Vec<usize> {
+    let roots: Vec<usize> = skeleton.roots().iter().map(|&r| first_joint + r).collect();
+    if roots.len() <= 1 {
+        return roots;
+    }
+    debug_assert_eq!(nodes.len(), first_joint + skeleton.joints.len());
+    nodes.push(json!({"name": ARMATURE, "children": roots}));
+    vec![nodes.len() - 1]
+}
+
 /// The GLB bytes for `positions`/`triangles` and `skeleton`; with `weights` (per vertex, up to
 /// 4 (joint, weight) pairs summing to 1) the mesh is skinned to the joints.
 pub fn glb(
@@ -184,22 +215,16 @@ pub fn glb(
         views.push(view(&bin, start, None));
         accessors.push(json!({"bufferView": views.len() - 1, "componentType": 5126,
                               "count": js.len(), "type": "MAT4"}));
-        let root = js.iter().position(|j| j.parent.is_none()).unwrap_or(0);
         skins.push(json!({
             "inverseBindMatrices": accessors.len() - 1,
             "joints": (0..js.len()).map(|i| first_joint + i).collect::<Vec<_>>(),
-            "skeleton": first_joint + root,
+            "skeleton": skeleton_root(skeleton, first_joint),
         }));
         nodes[0]["skin"] = json!(0);
     }
     nodes.extend(joint_nodes(skeleton, first_joint, names));
     let roots: Vec<usize> = std::iter::once(0)
-        .chain(
-            js.iter()
-                .enumerate()
-                .filter(|(_, j)| j.parent.is_none())
-                .map(|(i, _)| first_joint + i),
-        )
+        .chain(scene_roots(&mut nodes, skeleton, first_joint))
         .collect();
     let mut doc = json!({
         "asset": {"version": "2.0", "generator": concat!("autorig ", env!("CARGO_PKG_VERSION"))},
@@ -402,35 +427,40 @@ fn node_tree(document: &gltf::Document) -> NodeTree {
 struct JointPlacement {
     /// Node index of the first joint (joint `i` is node `first_joint + i`).
     first_joint: usize,
-    /// Index of the skeleton's root joint.
+    /// Index of the skeleton's first root joint (dropped vertices are weighted to it).
     root: usize,
+    /// The node the skins name as their skeleton: the root joint's, or a forest's
+    /// [`ARMATURE`] node.
+    skeleton_node: usize,
     /// The scene the joint tree (and the skinned nodes) are roots of.
     scene: usize,
 }
 
 /// Appends `skeleton`'s joint nodes to `doc`'s `n_nodes` nodes and makes its root joint a root
-/// of the document's scene (creating a scene if there is none).
+/// of the document's scene (creating a scene if there is none); a forest's root joints go under
+/// a new [`ARMATURE`] node instead, which becomes the scene root.
 fn add_joint_tree(
     doc: &mut serde_json::Value,
     skeleton: &Skeleton,
     n_nodes: usize,
     names: Names,
 ) -> JointPlacement {
-    let js = &skeleton.joints;
     let first_joint = n_nodes;
-    doc["nodes"]
-        .as_array_mut()
-        .expect("nodes")
-        .extend(joint_nodes(skeleton, first_joint, names));
-    let root = js.iter().position(|j| j.parent.is_none()).unwrap_or(0);
+    let nodes = doc["nodes"].as_array_mut().expect("nodes");
+    nodes.extend(joint_nodes(skeleton, first_joint, names));
+    let tops = scene_roots(nodes, skeleton, first_joint);
+    let root = skeleton.roots().first().copied().unwrap_or(0);
     let scene_index = doc["scene"].as_u64().unwrap_or(0) as usize;
     if !doc["scenes"].is_array() || doc["scenes"].as_array().is_some_and(Vec::is_empty) {
         doc["scenes"] = json!([{"nodes": []}]);
     }
-    add_root(doc, scene_index, first_joint + root);
+    for top in tops {
+        add_root(doc, scene_index, top);
+    }
     JointPlacement {
         first_joint,
         root,
+        skeleton_node: skeleton_root(skeleton, first_joint),
         scene: scene_index,
     }
 }
@@ -594,7 +624,7 @@ fn add_skin(
     skins.push(json!({
         "inverseBindMatrices": ia,
         "joints": (0..js.len()).map(|i| joints.first_joint + i).collect::<Vec<_>>(),
-        "skeleton": joints.first_joint + joints.root,
+        "skeleton": joints.skeleton_node,
     }));
     skins.len() - 1
 }

@@ -3,6 +3,7 @@
 mod backend;
 mod bench;
 mod cli;
+mod forest;
 mod gpu_parity;
 mod layers;
 mod loaders;

@@ -651,8 +651,8 @@ fn skeleton_in_any_order_rigs_and_keeps_its_names() {
 }
 
 /// A gt-style JSON with a child before its parent: read parents first, already-ordered joints
-/// keeping their places, the weights following their joints; a parent cycle and several roots
-/// are refused with one line naming the problem.
+/// keeping their places, the weights following their joints; a parent cycle is refused with one
+/// line naming the problem; several roots (a forest) are read with each root kept.
 #[test]
 fn skeleton_json_is_read_parents_first_with_its_weights() {
     let dir = tempfile::tempdir().unwrap();
@@ -701,10 +701,18 @@ fn skeleton_json_is_read_parents_first_with_its_weights() {
     assert!(e.contains("cycle") && !e.contains('\n'), "{e}");
     let two = write(
         "two-roots.json",
-        serde_json::json!([j("a", -1), j("b", 0), j("c", -1), j("d", 2)]),
+        serde_json::json!([j("d", 3), j("a", -1), j("b", 1), j("c", -1)]),
     );
-    let e = autorig::skeleton::eval::load_rig(&two)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("2 roots") && !e.contains('\n'), "{e}");
+    let rig = autorig::skeleton::eval::load_rig(&two).unwrap();
+    let tree: Vec<(&str, Option<usize>)> = rig
+        .skeleton
+        .joints
+        .iter()
+        .map(|j| (j.name.as_str(), j.parent))
+        .collect();
+    assert_eq!(
+        tree,
+        [("a", None), ("b", Some(0)), ("c", None), ("d", Some(2))]
+    );
+    assert_eq!(rig.skeleton.roots(), [0, 2]);
 }

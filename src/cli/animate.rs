@@ -74,6 +74,7 @@ fn animate(
 ) -> Result<autorig::motion::retarget::Motion> {
     use autorig::motion::{bvh::Bvh, retarget};
     let loaded = autorig::skeleton::eval::load_rig(rig)?;
+    retarget::single_root(&loaded.skeleton).map_err(|m| autorig::Error::parse(rig, m))?;
     let clip = Bvh::load(bvh)?;
     if clip.frames.is_empty() {
         return Err(autorig::Error::parse(bvh, "the clip has no frames").into());

@@ -32,7 +32,8 @@ pub struct Args {
     #[arg(long)]
     force: bool,
     /// Use this skeleton (JSON as in ../shared/data/gt: joints with name, canonical, parent,
-    /// position in the mesh's space) instead of extracting one.
+    /// position in the mesh's space; or a skinned .glb/.gltf) instead of extracting one. Its
+    /// joints may come in any order and form several trees; the output keeps its order.
     #[arg(long, value_name = "FILE")]
     skeleton: Option<PathBuf>,
     /// Joint names in the .glb: vrm (default for an extracted skeleton), mixamo, or source
@@ -82,12 +83,17 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
     outputs.extend(a.report.as_deref());
     outputs.extend(a.preview.as_deref());
     guard_outputs(&inputs, &outputs, a.force)?;
-    let given = match &a.skeleton {
+    // A given skeleton is rigged parents first and written back in its file's order.
+    let (given, order) = match &a.skeleton {
         Some(f) => {
-            let rig = autorig::skeleton::eval::load_rig(f)?;
-            Some((rig.skeleton, f.display().to_string()))
+            let (rig, order) = autorig::skeleton::eval::load_rig_and_order(f)?;
+            if a.bvh.is_some() {
+                autorig::motion::retarget::single_root(&rig.skeleton)
+                    .map_err(|m| autorig::Error::parse(f, format!("--bvh: {m}")))?;
+            }
+            (Some((rig.skeleton, f.display().to_string())), Some(order))
         }
-        None => None,
+        None => (None, None),
     };
     let names = a.names.unwrap_or(if given.is_some() {
         Names::Source
@@ -130,9 +136,13 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
     let export_started = std::time::Instant::now();
     let bytes = if glb {
         spinner.stage("writing the glTF");
-        r.glb_of(&mesh, names)?
+        r.glb_of(&mesh, names, order.as_deref())?
     } else {
-        serde_json::to_string_pretty(&r.skeleton)?.into_bytes()
+        let skeleton = match &order {
+            Some(slot) => std::borrow::Cow::Owned(r.skeleton.in_order(slot)),
+            None => std::borrow::Cow::Borrowed(&r.skeleton),
+        };
+        serde_json::to_string_pretty(&*skeleton)?.into_bytes()
     };
     let bytes = match (&clip, &a.bvh) {
         (Some(c), Some(b)) => {

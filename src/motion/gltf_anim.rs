@@ -85,18 +85,36 @@ fn push_accessor(
     accs.len() - 1
 }
 
+/// Every node's parent in a glTF JSON (`None` for a node no other node lists as a child).
+fn node_parents(json: &Value) -> Vec<Option<usize>> {
+    let nodes = json["nodes"].as_array().map_or(&[][..], Vec::as_slice);
+    let mut parent = vec![None; nodes.len()];
+    for (i, n) in nodes.iter().enumerate() {
+        for c in n["children"].as_array().into_iter().flatten() {
+            if let Some(p) = c.as_u64().and_then(|c| parent.get_mut(c as usize)) {
+                *p = Some(i);
+            }
+        }
+    }
+    parent
+}
+
 /// `glb` with `motion` added as an animation called `name` on its first skin's joint nodes
-/// (which must be the rig's joints in skeleton order, carrying translations only — as
-/// `autorig rig` writes them).
+/// (which must be the rig's joints, carrying translations only — as `autorig rig` writes
+/// them). The motion's joints are in the order `load_rig` reads the skin (parents first,
+/// [`crate::skeleton::eval::skin_order`]), which need not be the skin's own.
 pub fn add_animation(glb: &[u8], path: &Path, motion: &Motion, name: &str) -> Result<Vec<u8>> {
     let (mut json, mut bin) = split(glb, path)?;
     let bad = |m: String| Error::parse(path, m);
-    let joints: Vec<usize> = json["skins"][0]["joints"]
+    let slots: Vec<usize> = json["skins"][0]["joints"]
         .as_array()
         .ok_or_else(|| bad("the file has no skin to animate (rig it first)".into()))?
         .iter()
         .map(|v| v.as_u64().unwrap_or(u64::MAX) as usize)
         .collect();
+    let order = crate::skeleton::eval::skin_order(&slots, &node_parents(&json)).map_err(bad)?;
+    // The joint nodes in the rig's order: joints[0] is the root the translation moves.
+    let joints: Vec<usize> = order.iter().map(|&k| slots[k]).collect();
     let n = motion.local.first().map_or(0, Vec::len);
     if joints.len() != n {
         return Err(bad(format!(
@@ -173,8 +191,9 @@ pub fn add_animation(glb: &[u8], path: &Path, motion: &Motion, name: &str) -> Re
 }
 
 /// The pose stored at keyframe `frame` of the file's last animation: every skin joint's local
-/// rotation (identity where the animation has none) and the root joint's translation (`None`
-/// when not animated); also the number of keyframes.
+/// rotation (identity where the animation has none), in the order `load_rig` reads the skin
+/// (parents first, [`crate::skeleton::eval::skin_order`]), and the root joint's translation
+/// (`None` when not animated); also the number of keyframes.
 pub fn read_pose(
     path: &Path,
     frame: usize,
@@ -185,7 +204,15 @@ pub fn read_pose(
         .skins()
         .next()
         .ok_or_else(|| bad("the file has no skin".into()))?;
-    let joints: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+    let slots: Vec<usize> = skin.joints().map(|j| j.index()).collect();
+    let mut node_parent = vec![None; doc.nodes().len()];
+    for n in doc.nodes() {
+        for c in n.children() {
+            node_parent[c.index()] = Some(n.index());
+        }
+    }
+    let order = crate::skeleton::eval::skin_order(&slots, &node_parent).map_err(bad)?;
+    let joints: Vec<usize> = order.iter().map(|&k| slots[k]).collect();
     let anim = doc
         .animations()
         .last()
@@ -223,8 +250,8 @@ pub fn read_pose(
     Ok((local, root, frames))
 }
 
-/// Poses a rig: joint world rotations from `local` down the tree, the root at `root` (or its
-/// bind position), and the mesh by linear blend skinning. Returns the posed vertices and the
+/// Poses a rig: joint world rotations from `local` down the tree, the root (joint 0) at `root`
+/// (or its bind position; a forest's other roots stay at theirs), and the mesh by linear blend skinning. Returns the posed vertices and the
 /// skeleton with posed joint positions.
 pub fn pose(
     positions: &[[f32; 3]],
@@ -247,7 +274,7 @@ pub fn pose(
             }
             _ => {
                 world[j] = l;
-                at[j] = root.unwrap_or(bind[j]);
+                at[j] = root.filter(|_| j == 0).unwrap_or(bind[j]);
             }
         }
     }

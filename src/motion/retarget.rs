@@ -56,12 +56,33 @@ pub fn canonical_of(bvh_name: &str) -> Option<&'static str> {
     })
 }
 
-/// For every rig joint, its BVH joint (or `None`).
+/// Refuses a forest: the retarget moves one root (joint 0) by the clip's root motion and hangs
+/// every other joint below it, so a second root (an IK-driven foot, say) would float with the
+/// hips instead of following its leg. The message names the roots.
+pub fn single_root(skeleton: &Skeleton) -> std::result::Result<(), String> {
+    let roots = skeleton.roots();
+    if roots.len() <= 1 {
+        return Ok(());
+    }
+    let names: Vec<String> = roots
+        .iter()
+        .map(|&r| format!("'{}'", skeleton.joints[r].name))
+        .collect();
+    Err(format!(
+        "the skeleton has {} roots ({}); retargeting a BVH clip needs a single root",
+        roots.len(),
+        names.join(", ")
+    ))
+}
+
+/// For every rig joint, its BVH joint (or `None`). The rig must have a single root
+/// ([`single_root`]).
 pub fn map_joints(
     skeleton: &Skeleton,
     bvh: &Bvh,
     overrides: &[(String, String)],
 ) -> Result<Vec<Option<usize>>> {
+    single_root(skeleton).map_err(Error::argument)?;
     let mut map: Vec<Option<usize>> = skeleton
         .joints
         .iter()

@@ -559,19 +559,39 @@ impl Rig {
 
     /// The rig written into the file it was made from: a glTF input keeps its own asset
     /// (materials, textures, UVs) with the skin added ([`crate::export::rewrite_gltf`]); other
-    /// formats give [`Rig::glb`]. `mesh` is the loaded mesh [`rig`] was given.
-    pub fn glb_of(&self, mesh: &Mesh, names: crate::export::Names) -> Result<Vec<u8>> {
-        match (mesh.source.format, self.weights()) {
+    /// formats give [`Rig::glb`]. `mesh` is the loaded mesh [`rig`] was given. With `order`
+    /// (for each joint of [`Rig::skeleton`], its place in the file: a given skeleton's own
+    /// order, from [`crate::skeleton::eval::load_rig_and_order`]) the joints are written in
+    /// that order; without it, in the skeleton's.
+    pub fn glb_of(
+        &self,
+        mesh: &Mesh,
+        names: crate::export::Names,
+        order: Option<&[usize]>,
+    ) -> Result<Vec<u8>> {
+        let (skeleton, weights) = match order {
+            Some(slot) => (
+                std::borrow::Cow::Owned(self.skeleton.in_order(slot)),
+                self.weights()
+                    .map(|w| crate::skeleton::eval::remap_weights(w.clone(), slot))
+                    .map(std::borrow::Cow::Owned),
+            ),
+            None => (
+                std::borrow::Cow::Borrowed(&self.skeleton),
+                self.weights().map(std::borrow::Cow::Borrowed),
+            ),
+        };
+        match (mesh.source.format, weights) {
             (crate::mesh::Format::Gltf | crate::mesh::Format::Glb, Some(w)) => {
-                crate::export::rewrite_gltf(
-                    mesh,
-                    &self.cleaned.raw_to_clean,
-                    &self.skeleton,
-                    w,
-                    names,
-                )
+                crate::export::rewrite_gltf(mesh, &self.cleaned.raw_to_clean, &skeleton, &w, names)
             }
-            _ => Ok(self.glb(names)),
+            (_, w) => Ok(crate::export::glb(
+                self.positions(),
+                self.triangles(),
+                &skeleton,
+                w.as_deref().map(Vec::as_slice),
+                names,
+            )),
         }
     }
 

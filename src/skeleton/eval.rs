@@ -58,92 +58,103 @@ struct RigJson {
 
 /// Reads a rig: a skeleton JSON (`autorig rig --skeleton-json`, or the ground-truth files of
 /// `../shared/data/gt`), or a glTF/GLB with a skin (joint names mapped to canonical names by
-/// [`canonical_name`]). A JSON's joints may come in any order: they are read parents first
-/// ([`Skeleton::parents_first`], the weights following); the tree must have one root.
+/// [`canonical_name`]). The joints may come in any order and form a forest (several roots, as a
+/// glTF skin may): they are read parents first ([`Skeleton::parents_first`], stable, each root
+/// kept; the weights following).
 pub fn load_rig(path: &Path) -> Result<Rig> {
+    load_rig_and_order(path).map(|(rig, _)| rig)
+}
+
+/// [`load_rig`], and for each joint of the rig's skeleton (parents first) its index in the
+/// file's own joint list, so that what is written can keep the file's order.
+pub fn load_rig_and_order(path: &Path) -> Result<(Rig, Vec<usize>)> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .unwrap_or("")
         .to_ascii_lowercase();
-    let parse = |m: String| Error::Parse {
-        path: path.to_path_buf(),
-        message: m,
-    };
-    let rig = match ext.as_str() {
-        "json" => {
-            let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-            let r: RigJson = serde_json::from_slice(&bytes)
-                .map_err(|e| parse(format!("not a rig JSON: {e}")))?;
-            if let (Some(v), Some(t)) = (&r.vertices, &r.triangles) {
-                if let Some(bad) = t.iter().flatten().find(|&&i| i as usize >= v.len()) {
-                    return Err(parse(format!(
-                        "triangle index {bad} out of range ({} vertices)",
-                        v.len()
-                    )));
-                }
-            }
-            let nv = r.vertices.as_ref().map_or(0, Vec::len);
-            let weights = match r.weights {
-                Some(map) if !map.is_empty() => {
-                    let mut w = vec![Vec::new(); nv];
-                    for (v, list) in map {
-                        let i: usize = v
-                            .parse()
-                            .ok()
-                            .filter(|&i| i < nv)
-                            .ok_or_else(|| parse(format!("weights for vertex '{v}', which the file does not have ({nv} vertices)")))?;
-                        if let Some((j, _)) =
-                            list.iter().find(|(j, _)| *j as usize >= r.joints.len())
-                        {
-                            return Err(parse(format!("vertex {i} is weighted to joint {j}, which does not exist ({} joints)", r.joints.len())));
-                        }
-                        w[i] = list;
-                    }
-                    Some(w)
-                }
-                _ => None,
-            };
-            // Joints in any order (issue 19): sorted parents first, the weights' joint
-            // indices following.
-            let (skeleton, remap) = Skeleton { joints: r.joints }
-                .parents_first()
-                .map_err(parse)?;
-            let weights = weights.map(|w| {
-                w.into_iter()
-                    .map(|row| {
-                        row.into_iter()
-                            .map(|(j, x)| (remap[j as usize] as u32, x))
-                            .collect()
-                    })
-                    .collect()
-            });
-            Rig {
-                skeleton,
-                mesh: r.vertices.zip(r.triangles),
-                bbox_max_dim: r.bbox_max_dim,
-                weights,
-            }
-        }
+    let (rig, remap) = match ext.as_str() {
+        "json" => load_json_rig(path)?,
         "glb" | "gltf" => load_gltf_rig(path)?,
         _ => {
-            return Err(parse(
-                "unknown rig format (expected .json, .glb or .gltf)".into(),
+            return Err(Error::parse(
+                path,
+                "unknown rig format (expected .json, .glb or .gltf)",
             ))
         }
     };
     rig.skeleton.validate(path)?;
-    Ok(rig)
+    Ok((rig, super::inverse_permutation(&remap)))
 }
 
-/// Reads a skinned glTF/GLB: the first skin's joints (world positions, parents before
-/// children, a single root), the mesh and its bounding box, and the skin's weights where its
-/// primitives carry them.
-fn load_gltf_rig(path: &Path) -> Result<Rig> {
-    let parse = |m: String| Error::Parse {
-        path: path.to_path_buf(),
-        message: m,
+/// A rig JSON, its joints sorted parents first; also `remap` (file index → new index).
+fn load_json_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
+    let parse = |m: String| Error::parse(path, m);
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+    let r: RigJson =
+        serde_json::from_slice(&bytes).map_err(|e| parse(format!("not a rig JSON: {e}")))?;
+    if let (Some(v), Some(t)) = (&r.vertices, &r.triangles) {
+        if let Some(bad) = t.iter().flatten().find(|&&i| i as usize >= v.len()) {
+            return Err(parse(format!(
+                "triangle index {bad} out of range ({} vertices)",
+                v.len()
+            )));
+        }
+    }
+    let nv = r.vertices.as_ref().map_or(0, Vec::len);
+    let weights = match r.weights {
+        Some(map) if !map.is_empty() => {
+            let mut w = vec![Vec::new(); nv];
+            for (v, list) in map {
+                let i: usize = v.parse().ok().filter(|&i| i < nv).ok_or_else(|| {
+                    parse(format!(
+                        "weights for vertex '{v}', which the file does not have ({nv} vertices)"
+                    ))
+                })?;
+                if let Some((j, _)) = list.iter().find(|(j, _)| *j as usize >= r.joints.len()) {
+                    return Err(parse(format!(
+                        "vertex {i} is weighted to joint {j}, which does not exist ({} joints)",
+                        r.joints.len()
+                    )));
+                }
+                w[i] = list;
+            }
+            Some(w)
+        }
+        _ => None,
     };
+    // Joints in any order (issue 19): sorted parents first, the weights' joint indices
+    // following.
+    let (skeleton, remap) = Skeleton { joints: r.joints }
+        .parents_first()
+        .map_err(parse)?;
+    let weights = weights.map(|w| remap_weights(w, &remap));
+    let rig = Rig {
+        skeleton,
+        mesh: r.vertices.zip(r.triangles),
+        bbox_max_dim: r.bbox_max_dim,
+        weights,
+    };
+    Ok((rig, remap))
+}
+
+/// `weights` with every joint index `j` replaced by `remap[j]`.
+pub fn remap_weights(weights: Weights, remap: &[usize]) -> Weights {
+    weights
+        .into_iter()
+        .map(|row| {
+            row.into_iter()
+                .map(|(j, x)| (remap[j as usize] as u32, x))
+                .collect()
+        })
+        .collect()
+}
+
+/// Reads a skinned glTF/GLB: the first skin's joints (world positions, sorted parents first,
+/// each root kept), the mesh and its bounding box, and the skin's weights where its primitives
+/// carry them; also `remap` (skin slot → new index).
+fn load_gltf_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
+    let parse = |m: String| Error::parse(path, m);
     let (doc, buffers) = crate::mesh::gltf_load::open(path)?;
     let skin = doc
         .skins()
@@ -152,18 +163,64 @@ fn load_gltf_rig(path: &Path) -> Result<Rig> {
     let tree = node_tree(&doc);
     let joint_nodes: Vec<usize> = skin.joints().map(|j| j.index()).collect();
     let joints = skin_joints(&doc, &tree, &joint_nodes);
-    let (joints, remap) =
-        parents_first(&joints).ok_or_else(|| parse("the skin's joints form a cycle".into()))?;
+    let (skeleton, remap) = Skeleton { joints }.parents_first().map_err(parse)?;
     let mesh = crate::mesh::Mesh::load(path)?;
     let (lo, hi) = mesh.bounding_box();
     let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
     let weights = skin_weights(&doc, &buffers, &skin, &mesh, &remap, joint_nodes.len());
-    Ok(Rig {
-        skeleton: Skeleton { joints },
+    let rig = Rig {
+        skeleton,
         mesh: Some((mesh.positions, mesh.triangles)),
         bbox_max_dim: Some(dim),
         weights,
-    })
+    };
+    Ok((rig, remap))
+}
+
+/// For a skin's joints (`joint_nodes`, in the skin's order) and every node's parent
+/// (`node_parent`): for each joint of the skeleton [`load_rig`] reads from that skin (parents
+/// first, each root kept), its slot in the skin. The animation writer and reader
+/// (`motion::gltf_anim`) pair a rig's joints with the skin's through it. Fails on a cycle.
+pub fn skin_order(
+    joint_nodes: &[usize],
+    node_parent: &[Option<usize>],
+) -> std::result::Result<Vec<usize>, String> {
+    let joints = joint_parents(joint_nodes, node_parent)
+        .into_iter()
+        .enumerate()
+        .map(|(i, parent)| Joint {
+            name: format!("skin joint {i}"),
+            canonical: None,
+            parent,
+            position: [0.0; 3],
+        })
+        .collect();
+    let (_, remap) = Skeleton { joints }.parents_first()?;
+    Ok(super::inverse_permutation(&remap))
+}
+
+/// For each joint of a skin (`joint_nodes`), its nearest ancestor node that is a joint too, as
+/// a slot in the skin (`None` for a root). A parent cycle among the nodes ends the walk.
+fn joint_parents(joint_nodes: &[usize], node_parent: &[Option<usize>]) -> Vec<Option<usize>> {
+    let slot: std::collections::HashMap<usize, usize> = joint_nodes
+        .iter()
+        .enumerate()
+        .map(|(i, &nd)| (nd, i))
+        .collect();
+    joint_nodes
+        .iter()
+        .map(|&nd| {
+            let mut up = node_parent.get(nd).copied().flatten();
+            for _ in 0..node_parent.len() {
+                match up {
+                    Some(p) if slot.contains_key(&p) => return Some(slot[&p]),
+                    Some(p) => up = node_parent.get(p).copied().flatten(),
+                    None => return None,
+                }
+            }
+            None
+        })
+        .collect()
 }
 
 /// The node hierarchy of a glTF document, as far as the scenes reach.
@@ -201,67 +258,25 @@ fn node_tree(doc: &gltf::Document) -> NodeTree {
 
 /// The skin's joints, in the skin's order: node name, canonical name, world position (the
 /// node's local transform where no scene reaches it), and as parent the nearest ancestor node
-/// that is a joint too.
+/// that is a joint too ([`joint_parents`]).
 fn skin_joints(doc: &gltf::Document, tree: &NodeTree, joint_nodes: &[usize]) -> Vec<Joint> {
-    let slot: std::collections::HashMap<usize, usize> = joint_nodes
-        .iter()
-        .enumerate()
-        .map(|(i, &nd)| (nd, i))
-        .collect();
+    let parents = joint_parents(joint_nodes, &tree.parent);
     joint_nodes
         .iter()
-        .map(|&nd| {
+        .zip(parents)
+        .map(|(&nd, parent)| {
             let node = doc.nodes().nth(nd).expect("joint node exists");
             let name = node.name().unwrap_or("").to_string();
             let m = tree.world[nd]
                 .unwrap_or_else(|| glam::Mat4::from_cols_array_2d(&node.transform().matrix()));
-            let mut up = tree.parent[nd];
-            while let Some(p) = up {
-                if slot.contains_key(&p) {
-                    break;
-                }
-                up = tree.parent[p];
-            }
             Joint {
                 canonical: canonical_name(&name).map(str::to_string),
                 name,
-                parent: up.map(|p| slot[&p]),
+                parent,
                 position: m.w_axis.truncate().to_array(),
             }
         })
         .collect()
-}
-
-/// Orders `joints` parents before children (glTF does not require it) and, where there are
-/// several roots (a skin without a common parent), keeps the first and hangs the others on it.
-/// Returns the reordered joints and `remap` (old index → new), or `None` for a cycle.
-fn parents_first(joints: &[Joint]) -> Option<(Vec<Joint>, Vec<usize>)> {
-    let order = topological(joints)?;
-    let remap: Vec<usize> = {
-        let mut r = vec![0; order.len()];
-        for (new, &old) in order.iter().enumerate() {
-            r[old] = new;
-        }
-        r
-    };
-    let mut joints: Vec<Joint> = order
-        .iter()
-        .map(|&old| {
-            let mut j = joints[old].clone();
-            j.parent = j.parent.map(|p| remap[p]);
-            j
-        })
-        .collect();
-    let mut seen_root = false;
-    for j in joints.iter_mut() {
-        if j.parent.is_none() {
-            if seen_root {
-                j.parent = Some(0);
-            }
-            seen_root = true;
-        }
-    }
-    Some((joints, remap))
 }
 
 /// Per vertex of `mesh` (the loader's order), the weights of the primitives skinned by `skin`
@@ -327,28 +342,6 @@ fn part_weights(
                 .collect()
         })
     })
-}
-
-fn topological(joints: &[Joint]) -> Option<Vec<usize>> {
-    let n = joints.len();
-    let mut children = vec![Vec::new(); n];
-    let mut roots = Vec::new();
-    for (i, j) in joints.iter().enumerate() {
-        match j.parent {
-            Some(p) => children[p].push(i),
-            None => roots.push(i),
-        }
-    }
-    let mut order = Vec::with_capacity(n);
-    let mut stack: Vec<usize> = roots.into_iter().rev().collect();
-    while let Some(i) = stack.pop() {
-        order.push(i);
-        stack.extend(children[i].iter().rev());
-        if order.len() > n {
-            return None;
-        }
-    }
-    (order.len() == n).then_some(order)
 }
 
 /// The canonical name of a joint name from common conventions: autorig's own (`left_upper_arm`),

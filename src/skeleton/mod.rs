@@ -1,5 +1,5 @@
-//! Skeletons: joints with canonical humanoid names, a parent tree, positions in the mesh's
-//! space; their JSON form; and their evaluation against a reference rig ([`eval`]).
+//! Skeletons: joints with canonical humanoid names, a parent tree (a forest for some given
+//! skeletons), positions in the mesh's space; their JSON form; and their evaluation against a reference rig ([`eval`]).
 
 pub mod eval;
 pub mod graph;
@@ -48,7 +48,8 @@ pub struct Joint {
     pub position: [f32; 3],
 }
 
-/// A joint tree. Parents come before their children.
+/// A joint forest: usually one tree (one root), but a given skeleton may have several roots (a
+/// glTF skin's IK-driven feet, say). Parents come before their children, so joint 0 is a root.
 #[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Skeleton {
     /// The joints, parents first.
@@ -90,8 +91,16 @@ impl Skeleton {
             .find(|j| j.canonical.as_deref() == Some(c))
     }
 
-    /// Checks the tree: one root, parents before children, finite positions, known canonical
-    /// names used at most once. `path` names the file in the error.
+    /// The roots (joints without a parent), in joint order.
+    pub fn roots(&self) -> Vec<usize> {
+        (0..self.joints.len())
+            .filter(|&i| self.joints[i].parent.is_none())
+            .collect()
+    }
+
+    /// Checks the forest: at least one joint, parents before children (so joint 0 is a root;
+    /// any number of roots), finite positions, known canonical names used at most once. `path`
+    /// names the file in the error.
     pub fn validate(&self, path: &Path) -> Result<()> {
         let bad = |m: String| Error::Parse {
             path: path.to_path_buf(),
@@ -124,10 +133,6 @@ impl Skeleton {
                     return Err(bad(format!("canonical name '{c}' is used twice")));
                 }
             }
-        }
-        let roots = self.joints.iter().filter(|j| j.parent.is_none()).count();
-        if roots != 1 {
-            return Err(bad(format!("the skeleton has {roots} roots, expected 1")));
         }
         Ok(())
     }
@@ -185,5 +190,66 @@ impl Skeleton {
             })
             .collect();
         Ok((Skeleton { joints }, remap))
+    }
+
+    /// The joints moved to other places: joint `i` goes to `slot[i]` (a permutation of
+    /// `0..n`), parent indices following. With `slot` the `remap` of [`Skeleton::parents_first`]
+    /// this sorts; with its inverse it puts a sorted skeleton back in its file's order.
+    pub fn in_order(&self, slot: &[usize]) -> Skeleton {
+        assert_eq!(slot.len(), self.joints.len(), "one slot per joint");
+        let mut joints = self.joints.clone();
+        for (i, j) in self.joints.iter().enumerate() {
+            let mut j = j.clone();
+            j.parent = j.parent.map(|p| slot[p]);
+            joints[slot[i]] = j;
+        }
+        Skeleton { joints }
+    }
+}
+
+/// The inverse of a permutation: `inverse(p)[p[i]] = i`.
+pub fn inverse_permutation(p: &[usize]) -> Vec<usize> {
+    let mut inv = vec![0; p.len()];
+    for (i, &x) in p.iter().enumerate() {
+        inv[x] = i;
+    }
+    inv
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn joint(name: &str, parent: Option<usize>) -> Joint {
+        Joint {
+            name: name.into(),
+            canonical: None,
+            parent,
+            position: [0.0; 3],
+        }
+    }
+
+    /// A forest given child-first is sorted with each root kept, and `in_order` with the
+    /// inverse of the remap gives the file's order back exactly.
+    #[test]
+    fn a_forest_sorts_parents_first_and_goes_back_to_its_order() {
+        // The file lists toe before its parent ik_foot, a second root beside hips.
+        let file = Skeleton {
+            joints: vec![
+                joint("toe", Some(2)),
+                joint("hips", None),
+                joint("ik_foot", None),
+                joint("spine", Some(1)),
+            ],
+        };
+        let (sorted, remap) = file.parents_first().unwrap();
+        let names: Vec<&str> = sorted.joints.iter().map(|j| j.name.as_str()).collect();
+        assert_eq!(names, ["hips", "ik_foot", "toe", "spine"]);
+        assert_eq!(sorted.roots(), [0, 1]);
+        assert_eq!(sorted.joints[2].parent, Some(1));
+        assert_eq!(sorted.joints[3].parent, Some(0));
+        sorted.validate(Path::new("forest.json")).unwrap();
+        assert_eq!(file.in_order(&remap), sorted);
+        assert_eq!(sorted.in_order(&inverse_permutation(&remap)), file);
     }
 }
