@@ -224,6 +224,7 @@ fn baked_cmu_poses_match_the_stored_frames_and_rig_to_the_same_skeleton() {
                 mesh: Some((verts, c.tris.clone())),
                 bbox_max_dim: Some(c.bbox),
                 weights: None,
+                poses: Vec::new(),
             },
         );
         assert_eq!(s.inside_fraction, Some(1.0), "frame {f}: joints inside");

@@ -32,6 +32,7 @@ fn metrics_are_zero_on_identical_skeletons_and_scale_with_a_shift() {
         mesh: None,
         bbox_max_dim: Some(4.0),
         weights: None,
+        poses: Vec::new(),
     };
     let same = evaluate(&chain([0.0; 3]), &reference);
     assert_eq!(
@@ -327,6 +328,90 @@ fn eval_scores_skinning_weights() {
     report(&format!("eval skinning: all weights on the root scores L1 {l1:.4} (expected {expected:.4}), recall {}", rooted["recall"]));
 }
 
+/// Issue 19, the deformation error of `eval`: CesiumMan rigged with its artist skeleton and
+/// posed in the gt file's 8 poses with our weights, against the same poses with the artist's
+/// (the stored vertices): a small figure, per pose and overall, on the human-readable line too.
+/// The artist's own weights score 0, also when paired by canonical name; our own skeleton,
+/// whose shoulders CesiumMan's 19 joints do not have, gets the reason instead; a pose with a
+/// vertex missing is refused in one line naming the file.
+#[test]
+fn eval_reports_the_deformation_error_in_the_gt_poses() {
+    let Some(gt) = shared("gt/CesiumMan.json") else {
+        report("SKIPPED eval_reports_the_deformation_error: ../shared/data/gt is not here");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("skel.glb");
+    rig_cpu(
+        &data("CesiumMan.glb"),
+        &glb,
+        &["--skeleton", gt.to_str().unwrap()],
+    );
+    let s = eval_json(&glb, &gt);
+    let d = &s["skin"]["deformation"];
+    let f = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or(f64::NAN);
+    assert_eq!(d["matched_by"], "name", "{s}");
+    assert_eq!(
+        (d["poses"].as_u64(), d["vertices"].as_u64()),
+        (Some(8), Some(3273))
+    );
+    let (mean, max) = (f(d, "mean"), f(d, "max"));
+    assert!(f(d, "fit_residual_max") < 1e-5, "{d}");
+    assert!(mean > 1e-4 && mean < 0.01 && max > mean && max < 0.2, "{d}");
+    let per: Vec<&serde_json::Value> = d["per_pose"].as_array().unwrap().iter().collect();
+    assert_eq!(per.len(), 8);
+    let per_mean = per.iter().map(|p| f(p, "mean")).sum::<f64>() / 8.0;
+    let per_max = per.iter().map(|p| f(p, "max")).fold(0.0, f64::max);
+    assert!((per_mean - mean).abs() < 1e-12 && per_max == max, "{d}");
+    let (code, text, err) = autorig(&["eval", glb.to_str().unwrap(), gt.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        text.contains(&format!("deformation mean {mean:.4}, max {max:.4}")),
+        "{text}"
+    );
+    report(&format!(
+        "deformation error, CesiumMan with its artist skeleton: mean {mean:.4}, max {max:.4} \
+         over 8 poses (fit residual {:.1e})",
+        f(d, "fit_residual_max")
+    ));
+
+    let own = eval_json(&gt, &gt);
+    let d = &own["skin"]["deformation"];
+    assert!(f(d, "mean") < 1e-7 && f(d, "max") < 1e-5, "{d}");
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&gt).unwrap()).unwrap();
+    let mut renamed = v.clone();
+    for j in renamed["joints"].as_array_mut().unwrap() {
+        let name = format!("other:{}", j["name"].as_str().unwrap());
+        j["name"] = serde_json::Value::String(name);
+    }
+    let p = dir.path().join("renamed.json");
+    std::fs::write(&p, renamed.to_string()).unwrap();
+    let d = &eval_json(&p, &gt)["skin"]["deformation"];
+    assert_eq!(d["matched_by"], "name or canonical name", "{d}");
+    assert!(f(d, "mean") < 1e-7, "{d}");
+
+    let ours = dir.path().join("own.glb");
+    rig_cpu(&data("CesiumMan.glb"), &ours, &[]);
+    let k = &eval_json(&ours, &gt)["skin"];
+    assert!(k["deformation"].is_null(), "{k}");
+    let why = k["deformation_absent"].as_str().unwrap();
+    assert!(
+        why.contains("leftShoulder") && why.contains("rightShoulder"),
+        "{why}"
+    );
+
+    v["poses"][0]["vertices"].as_array_mut().unwrap().pop();
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, v.to_string()).unwrap();
+    let (code, _, err) = autorig(&["eval", glb.to_str().unwrap(), bad.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert_eq!(our_lines(&err).len(), 1, "{err}");
+    assert!(
+        err.contains("bad.json") && err.contains("pose 0 has 3272 vertices"),
+        "{err}"
+    );
+}
+
 #[test]
 fn a_fox_is_refused_as_not_a_humanoid_and_nothing_is_written() {
     let dir = tempfile::tempdir().unwrap();
@@ -426,6 +511,7 @@ fn rig_gt_poses(file: &str) -> Option<Vec<(f64, f64, f64, Vec<(String, Option<us
             mesh: Some((verts, tris.clone())),
             bbox_max_dim: gt["bbox_max_dim"].as_f64(),
             weights: None,
+            poses: Vec::new(),
         };
         let s = evaluate(&rig.skeleton, &reference);
         assert_eq!(

@@ -13,8 +13,9 @@
 #   2. rigged: `autorig eval rig.glb GT.json --json`; refused: the same on a `--force` rig,
 #      marked "forced", so every model has figures;
 #   3. skinning with the artist skeleton: `autorig --backend cpu rig MESH --skeleton GT.json
-#      -o skel.glb`, then `autorig eval skel.glb GT.json --json` (skin L1, precision, recall),
-#      or the reason it was refused.
+#      -o skel.glb`, then `autorig eval skel.glb GT.json --json` (skin L1, precision, recall,
+#      and the deformation error in the gt's poses where it has some), or the reason it was
+#      refused.
 # Outputs under bench-out/devset/ (<model>/ holds each run's files, stderr and exit status).
 # The data folder is ../shared/data from the repository root; DEVSET_DATA overrides it (a git
 # worktree sits one level deeper than the main checkout).

@@ -105,6 +105,12 @@ def model_row(out, data, m):
             k = se["skin"]
             row["skin"] = {x: k.get(x) for x in ("l1_mean", "precision", "recall", "matched_by",
                                                    "vertices", "max_abs_diff")}
+            d = k.get("deformation")
+            if d:
+                row["deformation"] = {x: d.get(x) for x in ("mean", "max", "poses",
+                                                            "fit_residual_max")}
+            elif k.get("deformation_absent"):
+                row["deformation_absent"] = k["deformation_absent"]
         elif s == 0:
             row["skeleton_reason"] = reason(d, "skel-eval") if rc(d, "skel-eval") else \
                 "eval scored no skinning"
@@ -131,8 +137,9 @@ def cell(text):
 def table(rows):
     out = []
     out.append("| model | vertices | rigged / refused (reason) | confidence | CD-J2J | named mean "
-               "| named max (joint) | inside | skin L1 (GT skeleton) | skin P / R | time |")
-    out.append("|---|---|---|---|---|---|---|---|---|---|---|")
+               "| named max (joint) | inside | skin L1 (GT skeleton) | skin P / R "
+               "| deform mean / max (GT skeleton) | time |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     notes = []
     for r in rows:
         ev = r.get("eval") or {}
@@ -160,15 +167,26 @@ def table(rows):
             l1 = "refused: " + short(r.get("skeleton_reason", "not run"), 60)
             pr = "–"
             notes.append(f"- `{r['model']}` --skeleton: {r.get('skeleton_reason', 'not run')}")
+        d = r.get("deformation")
+        if d:
+            deform = f"{d['mean']:.4f} / {d['max']:.4f}"
+        elif k and r.get("deformation_absent") == "the reference has no poses":
+            deform = "no poses"
+        elif k and r.get("deformation_absent"):
+            deform = "–"
+            notes.append(f"- `{r['model']}` deformation: {r['deformation_absent']}")
+        else:
+            deform = "–"
         verts = r.get("vertices_in")
         verts = "–" if verts is None else f"{verts} (body {r.get('body_vertices')})"
         t = "–" if r.get("time_s") is None else f"{r['time_s']:.2f} s"
         out.append("| " + " | ".join(cell(c) for c in (
             r["model"], verts, status, conf, f4(ev.get("cd_j2j")), f4(ev.get("named_mean")),
-            nmax, inside, l1, pr, t)) + " |")
+            nmax, inside, l1, pr, deform, t)) + " |")
     rig = [r for r in rows if r["status"] == "rigged"]
     ev = lambda rs, k: mean([(r.get("eval") or {}).get(k) for r in rs])
     skin = mean([(r.get("skin") or {}).get("l1_mean") for r in rows])
+    deformed = [r["deformation"] for r in rows if r.get("deformation")]
     summary = {
         "models": len(rows),
         "rigged": len(rig),
@@ -181,6 +199,9 @@ def table(rows):
         "mean_cd_j2j_rigged": ev(rig, "cd_j2j"),
         "mean_named_mean_rigged": ev(rig, "named_mean"),
         "mean_skin_l1": skin,
+        "deformation_models": len(deformed),
+        "mean_deformation_mean": mean([d["mean"] for d in deformed]),
+        "max_deformation_max": max((d["max"] for d in deformed), default=None),
     }
     out.append("")
     out.append(
@@ -194,7 +215,10 @@ def table(rows):
         f"CD-J2J {f4(summary['mean_cd_j2j_all'])}, named mean {f4(summary['mean_named_mean_all'])}; "
         f"over the {len(rig)} rigged: CD-J2J {f4(summary['mean_cd_j2j_rigged'])}, "
         f"named mean {f4(summary['mean_named_mean_rigged'])}; "
-        f"skin L1 with the GT skeleton {'–' if skin is None else f'{skin:.3f}'} (mean over those skinned)."
+        f"skin L1 with the GT skeleton {'–' if skin is None else f'{skin:.3f}'} (mean over those skinned); "
+        f"deformation error with the GT skeleton in the gt poses (our weights against the artist's, "
+        f"of the bbox) over the {len(deformed)} with poses: mean {f4(summary['mean_deformation_mean'])}, "
+        f"largest max {f4(summary['max_deformation_max'])}."
     )
     if notes:
         out.append("")

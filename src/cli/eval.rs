@@ -16,6 +16,20 @@ pub struct Args {
     json: bool,
 }
 
+/// The deformation line of the human-readable scores: the figures, or why there are none.
+fn deformation_line(k: &autorig::skeleton::eval::SkinScores) -> String {
+    match (&k.deformation, &k.deformation_absent) {
+        (Some(d), _) => format!(
+            "  deformation mean {:.4}, max {:.4} of the bbox over {} poses of the reference (its \
+             vertices posed with our weights against the artist's; joints matched by {}; the \
+             artist's weights through the fitted joint transforms land within {:.1e})\n",
+            d.mean, d.max, d.poses, d.matched_by, d.fit_residual_max
+        ),
+        (None, Some(why)) => format!("  deformation not scored: {why}\n"),
+        (None, None) => String::new(),
+    }
+}
+
 /// `autorig eval`.
 pub fn run(a: &Args) -> Result<()> {
     use autorig::skeleton::eval::{evaluate_rigs, load_rig};
@@ -63,6 +77,7 @@ pub fn run(a: &Args) -> Result<()> {
                     .map(|(n, x)| format!("{n} {x:.3}"))
                     .collect();
                 t += &format!("    largest shares of L1: {}\n", top.join(", "));
+                t += &deformation_line(k);
             }
             None => match (p.weights.is_some(), r.weights.is_some()) {
                 (true, true) => t += "  skinning    not scored: the two skeletons share neither joint names nor canonical names\n",

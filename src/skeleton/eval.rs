@@ -15,8 +15,11 @@
 //! ([`evaluate_rigs`]), the skinning scores: per-vertex L1 distance between the weight vectors
 //! and influence precision/recall ([`SkinScores`]). Vertices correspond by nearest position;
 //! joints by name when the skeletons share their names, else by canonical name (each joint's
-//! weight counted for its nearest canonical ancestor-or-self).
+//! weight counted for its nearest canonical ancestor-or-self). When the reference has poses (the
+//! gt files' `poses`), also the deformation error: the reference mesh posed with our weights
+//! against the artist's ([`super::deformation`]).
 
+pub use super::deformation::{Deformation, Pose};
 use super::{Joint, Skeleton};
 use crate::error::{Error, Result};
 use std::path::Path;
@@ -37,6 +40,8 @@ pub struct Rig {
     /// Skinning weights per mesh vertex, when the file has them: (joint index into
     /// `skeleton.joints`, weight) pairs.
     pub weights: Option<Weights>,
+    /// The file's poses (a gt JSON's `poses`; none for a glTF), for the deformation error.
+    pub poses: Vec<Pose>,
 }
 
 /// Skinning weights: for each vertex, its (joint index, weight) pairs.
@@ -54,6 +59,75 @@ struct RigJson {
     /// `{"<vertex>": [[joint, weight], ...]}` as in `../shared/data/gt`.
     #[serde(default)]
     weights: Option<std::collections::BTreeMap<String, Vec<(u32, f32)>>>,
+    /// `[{clip, time, vertices, joints}, ...]` as in `../shared/data/gt`.
+    #[serde(default)]
+    poses: Option<Vec<PoseJson>>,
+}
+
+#[derive(serde::Deserialize)]
+struct PoseJson {
+    #[serde(default)]
+    clip: Option<String>,
+    #[serde(default)]
+    time: Option<f64>,
+    vertices: Vec<[f32; 3]>,
+    #[serde(default)]
+    joints: Option<Vec<[f32; 3]>>,
+}
+
+/// A JSON's poses, checked against its `nv` vertices and `nj` joints, the joints' positions
+/// moved to their new places (`remap`: file index → new index).
+fn read_poses(
+    path: &Path,
+    poses: Option<Vec<PoseJson>>,
+    nv: usize,
+    remap: &[usize],
+) -> Result<Vec<Pose>> {
+    let nj = remap.len();
+    let mut out = Vec::new();
+    for (k, p) in poses.unwrap_or_default().into_iter().enumerate() {
+        if p.vertices.len() != nv {
+            return Err(Error::parse(
+                path,
+                format!("pose {k} has {} vertices, the mesh {nv}", p.vertices.len()),
+            ));
+        }
+        let file_joints = p.joints.unwrap_or_default();
+        let joints = match file_joints.len() {
+            0 => Vec::new(),
+            n if n == nj => {
+                let mut j = vec![[0.0; 3]; nj];
+                for (i, q) in file_joints.into_iter().enumerate() {
+                    j[remap[i]] = q;
+                }
+                j
+            }
+            n => {
+                return Err(Error::parse(
+                    path,
+                    format!("pose {k} has {n} joint positions, the skeleton {nj} joints"),
+                ))
+            }
+        };
+        if p.vertices
+            .iter()
+            .chain(&joints)
+            .flatten()
+            .any(|v| !v.is_finite())
+        {
+            return Err(Error::parse(
+                path,
+                format!("pose {k} has a non-finite position"),
+            ));
+        }
+        out.push(Pose {
+            clip: p.clip.unwrap_or_default(),
+            time: p.time.unwrap_or(0.0),
+            vertices: p.vertices,
+            joints,
+        });
+    }
+    Ok(out)
 }
 
 /// Reads a rig: a skeleton JSON (`autorig rig --skeleton-json`, or the ground-truth files of
@@ -129,11 +203,13 @@ fn load_json_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
         .parents_first()
         .map_err(parse)?;
     let weights = weights.map(|w| remap_weights(w, &remap));
+    let poses = read_poses(path, r.poses, nv, &remap)?;
     let rig = Rig {
         skeleton,
         mesh: r.vertices.zip(r.triangles),
         bbox_max_dim: r.bbox_max_dim,
         weights,
+        poses,
     };
     Ok((rig, remap))
 }
@@ -173,6 +249,7 @@ fn load_gltf_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
         mesh: Some((mesh.positions, mesh.triangles)),
         bbox_max_dim: Some(dim),
         weights,
+        poses: Vec::new(),
     };
     Ok((rig, remap))
 }
@@ -444,6 +521,13 @@ pub struct SkinScores {
     pub threshold: f64,
     /// Each joint's (or canonical group's) share of `l1_mean`, largest first.
     pub l1_by_joint: Vec<(String, f64)>,
+    /// The deformation error in the reference's poses ([`super::deformation`]), when the
+    /// reference has poses and every weighted predicted joint has a partner.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deformation: Option<Deformation>,
+    /// Why there is no deformation error, when there is none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deformation_absent: Option<String>,
 }
 
 /// Weight below which a joint does not count as an influence in [`SkinScores`].
@@ -532,6 +616,7 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
         }
     }
     let ratio = |k: usize, n: usize| if n > 0 { k as f64 / n as f64 } else { 1.0 };
+    let deformed = super::deformation::deformation(pred, reference, &near, dim, by_name);
     Some(SkinScores {
         matched_by: if by_name { "name" } else { "canonical" }.into(),
         vertices: rv.len(),
@@ -550,6 +635,8 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
             v.sort_by(|a, b| b.1.total_cmp(&a.1));
             v
         },
+        deformation_absent: deformed.as_ref().err().cloned(),
+        deformation: deformed.ok(),
     })
 }
 

@@ -1,6 +1,7 @@
 //! Skeletons: joints with canonical humanoid names, a parent tree (a forest for some given
 //! skeletons), positions in the mesh's space; their JSON form; and their evaluation against a reference rig ([`eval`]).
 
+pub mod deformation;
 pub mod eval;
 pub mod graph;
 pub mod humanoid;
