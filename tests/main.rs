@@ -4,6 +4,7 @@ mod backend;
 mod bench;
 mod cli;
 mod devset;
+mod forest;
 mod gpu_parity;
 mod layers;
 mod loaders;
