@@ -246,16 +246,40 @@ fn rigging_twice_gives_byte_identical_files() {
     }
 }
 
-/// Scale (1e-3, 1e4), a far offset, and up along ±Y, Z or X: the mesh rigs with the same joints,
-/// mapped back, as the original (PLY declares no up axis, so nothing is assumed).
+/// Scale (1e-3, 1e4), a far offset, up along ±Y, Z or X and an oblique rotation: the mesh rigs
+/// with the same joints, mapped back, as the original (PLY declares no up axis, so nothing is
+/// assumed). The full sweep over the dev set is `benches/devset/rotations.py`.
 #[test]
 fn any_scale_offset_and_up_axis_rig_to_the_same_joints() {
+    /// 30° about x then 45° about y (`sign` 1), or its inverse (`sign` −1).
+    fn oblique(p: [f64; 3], sign: f64) -> [f64; 3] {
+        let (a, b) = (sign * 30f64.to_radians(), sign * 45f64.to_radians());
+        let rx = |p: [f64; 3]| {
+            [
+                p[0],
+                a.cos() * p[1] - a.sin() * p[2],
+                a.sin() * p[1] + a.cos() * p[2],
+            ]
+        };
+        let ry = |p: [f64; 3]| {
+            [
+                b.cos() * p[0] + b.sin() * p[2],
+                p[1],
+                -b.sin() * p[0] + b.cos() * p[2],
+            ]
+        };
+        if sign > 0.0 {
+            ry(rx(p))
+        } else {
+            rx(ry(p))
+        }
+    }
     let mesh = autorig::Mesh::load(data("CesiumMan.glb")).unwrap();
     let c = autorig::mesh::clean::clean(&mesh);
     let (lo, hi) = autorig::mesh::bounding_box(&c.positions);
     let diag = (0..3).map(|i| hi[i] - lo[i]).fold(0f32, f32::max) as f64;
     type Map = fn([f64; 3]) -> [f64; 3];
-    let variants: [(&str, Map, Map, f64); 7] = [
+    let variants: [(&str, Map, Map, f64); 8] = [
         ("plain", |p| p, |q| q, 1e-6),
         (
             "z-up",
@@ -287,6 +311,9 @@ fn any_scale_offset_and_up_axis_rig_to_the_same_joints() {
             |q| q.map(|c| c * 1e-4),
             1e-5,
         ),
+        // An oblique rotation (30° about x, then 45° about y): positions round differently,
+        // so within issue 18's 1% of the body rather than bit for bit.
+        ("oblique", |p| oblique(p, 1.0), |q| oblique(q, -1.0), 1e-2),
         // f32 positions 10 km away keep ~1 mm: joints within 1% of the body.
         (
             "offset",
