@@ -25,7 +25,7 @@ pub enum Error {
         message: String,
     },
     /// The file's extension names no format we read.
-    #[error("{path}: unknown mesh format (expected .obj, .gltf, .glb, .ply, .stl or .off)")]
+    #[error("{path}: unknown mesh format (expected .obj, .gltf, .glb, .ply, .stl, .off or .fbx)")]
     UnknownFormat {
         /// The file whose extension was not recognised.
         path: PathBuf,

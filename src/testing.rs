@@ -171,6 +171,7 @@ pub fn exercise_loader(bytes: &[u8], format: crate::mesh::Format) -> Result<usiz
         crate::mesh::Format::Ply => "fuzz.ply",
         crate::mesh::Format::Stl => "fuzz.stl",
         crate::mesh::Format::Off => "fuzz.off",
+        crate::mesh::Format::Fbx => "fuzz.fbx",
     };
     // A path that exists nowhere, so a .gltf's external buffer URIs resolve to nothing.
     let path = std::path::Path::new("/nonexistent-autorig-fuzz").join(name);

@@ -176,7 +176,7 @@ impl fmt::Display for InfoReport {
 /// `autorig info`'s arguments.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Mesh file (.obj .gltf .glb .ply .stl .off).
+    /// Mesh file (.obj .gltf .glb .ply .stl .off .fbx).
     mesh: std::path::PathBuf,
     /// Print the report as JSON.
     #[arg(long)]

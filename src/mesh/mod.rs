@@ -14,6 +14,7 @@
 pub mod body;
 pub mod clean;
 pub mod envelope;
+mod fbx;
 pub(crate) mod gltf_ext;
 pub(crate) mod gltf_load;
 mod obj;
@@ -46,6 +47,9 @@ pub enum Format {
     /// OFF (Object File Format), ASCII, as Pinocchio and CGAL data come (polygons are
     /// fan-triangulated).
     Off,
+    /// Autodesk FBX, binary or ASCII (read by ufbx; axes and unit converted to +Y up, metres;
+    /// polygons triangulated; one part per mesh instance).
+    Fbx,
 }
 
 impl Format {
@@ -59,6 +63,7 @@ impl Format {
             "ply" => Format::Ply,
             "stl" => Format::Stl,
             "off" => Format::Off,
+            "fbx" => Format::Fbx,
             _ => return None,
         })
     }
@@ -69,7 +74,7 @@ impl Format {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Units {
-    /// glTF 2.0 specifies metres.
+    /// glTF 2.0 specifies metres; FBX is converted to them from its declared unit.
     Meters,
     /// The format carries no unit (OBJ, PLY, STL, OFF).
     Unspecified,
@@ -79,7 +84,7 @@ pub enum Units {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum UpAxis {
-    /// +Y is up (declared by glTF 2.0).
+    /// +Y is up (declared by glTF 2.0; FBX is converted to it from its declared axes).
     PlusY,
     /// The format declares no up axis.
     Unspecified,
@@ -200,7 +205,8 @@ impl Mesh {
         }
     }
 
-    /// Reads a mesh file, choosing the loader from the extension (`.obj .gltf .glb .ply .stl .off`).
+    /// Reads a mesh file, choosing the loader from the extension (`.obj .gltf .glb .ply .stl .off
+    /// .fbx`).
     ///
     /// The result is validated: every coordinate finite, every index in range, at least one
     /// triangle. Errors name the file and the problem in one line.
@@ -231,6 +237,7 @@ impl Mesh {
             Format::Ply => ply::load(bytes, path)?,
             Format::Stl => stl::load(bytes, path)?,
             Format::Off => off::load(bytes, path)?,
+            Format::Fbx => fbx::load(bytes, path)?,
         };
         mesh.validate()?;
         Ok(mesh)
