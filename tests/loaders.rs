@@ -291,6 +291,12 @@ fn every_shared_mesh_loads_with_its_manifest_counts() {
         ("humanoids/q_female_dress.glb", 3800, 1786),
         ("humanoids/q_robot.glb", 7064, 3238),
         ("humanoids/q_zombie.glb", 6068, 2116),
+        // The FBX originals of the four above: FBX vertices (shared across UV seams) and
+        // polygons (mostly quads), as ufbx reads them.
+        ("humanoids/q_alien.fbx", 2468, 2511),
+        ("humanoids/q_female_dress.fbx", 903, 1022),
+        ("humanoids/q_robot.fbx", 1822, 2010),
+        ("humanoids/q_zombie.fbx", 1054, 2116),
         // gltfpack output: EXT_meshopt_compression, KHR_mesh_quantization.
         ("humanoids/valid_asian_m2_milit.glb", 32034, 58724),
         ("humanoids/valid_black_f1_medi.glb", 32044, 58724),
@@ -425,4 +431,95 @@ fn off_loads_like_the_obj_it_was_written_from() {
     assert_eq!(a.positions, b.positions);
     assert_eq!(a.triangles, vec![[0, 1, 2], [0, 2, 3]]);
     assert_eq!(a.triangles, b.triangles);
+}
+
+/// Signed volume of the triangles whose vertices all satisfy `keep` (positive for a closed
+/// surface wound outwards).
+fn signed_volume(m: &Mesh, keep: impl Fn(u32) -> bool) -> f64 {
+    let p = |i: u32| m.positions[i as usize].map(f64::from);
+    m.triangles
+        .iter()
+        .filter(|t| t.iter().all(|&i| keep(i)))
+        .map(|t| {
+            let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
+            (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+                + a[2] * (b[0] * c[1] - b[1] * c[0]))
+                / 6.0
+        })
+        .sum()
+}
+
+/// The hand-written ASCII FBX (`tests/data/box2.fbx`: a 2 × 3 × 4 cm box, Z up, centimetres,
+/// instanced twice, the second instance mirrored in X): metres and +Y up come out, each
+/// instance is one part and group, quads are triangulated, and the mirrored one is re-wound so
+/// both enclose their volume outwards.
+#[test]
+fn fbx_is_converted_to_metres_y_up_one_part_per_instance() {
+    let m = Mesh::load(data("box2.fbx")).unwrap();
+    let s = &m.source;
+    assert_eq!(s.format, Format::Fbx);
+    assert_eq!((s.units, s.up_axis), (Units::Meters, UpAxis::PlusY));
+    assert_eq!((s.file_vertices, s.file_faces), (16, 12));
+    assert_eq!((m.positions.len(), m.triangles.len()), (16, 24));
+    assert_eq!(s.parts.len(), 2);
+    assert_eq!(m.groups, ["Left", "Mirror"]);
+    assert_eq!(m.triangle_groups.len(), 24);
+    assert!(m.origins[8..].iter().all(|o| o.part == 1));
+    assert_eq!(m.origins[9].index, 1);
+    let (lo, hi) = m.bounding_box();
+    let want = ([-0.12, 0.0, -0.03], [0.12, 0.04, 0.0]);
+    for k in 0..3 {
+        // Height (file Z) becomes +Y; the file's Y depth is +-Z depending on its front axis.
+        let (wlo, whi) = if k == 2 && lo[2] > -0.015 {
+            (0.0, 0.03)
+        } else {
+            (want.0[k], want.1[k])
+        };
+        assert!(
+            (lo[k] - wlo).abs() < 1e-6 && (hi[k] - whi).abs() < 1e-6,
+            "axis {k}: {lo:?} {hi:?}"
+        );
+    }
+    for part in 0..2u32 {
+        let v = signed_volume(&m, |i| m.origins[i as usize].part == part);
+        assert!((v - 24e-6).abs() < 1e-9, "part {part}: volume {v}");
+    }
+    let c = clean(&m);
+    assert_eq!(c.positions.len(), 16);
+    assert_eq!(c.report.after.components, 2);
+}
+
+/// The Quaternius characters' FBX loads like the GLB Blender converted it to: the same welded
+/// vertex count and the same bounding box (within 1% of its size): Blender's FBX import applies
+/// the same axis and unit conversion.
+#[test]
+fn fbx_characters_load_like_their_blender_glb() {
+    for name in ["q_robot", "q_female_dress"] {
+        let (Some(fbx), Some(glb)) = (
+            shared(&format!("humanoids/{name}.fbx")),
+            shared(&format!("humanoids/{name}.glb")),
+        ) else {
+            return skip(
+                "fbx_characters_load_like_their_blender_glb",
+                "no shared data",
+            )
+            .unwrap_or(());
+        };
+        let (a, b) = (Mesh::load(&fbx).unwrap(), Mesh::load(&glb).unwrap());
+        let (ca, cb) = (clean(&a), clean(&b));
+        assert_eq!(
+            ca.positions.len(),
+            cb.positions.len(),
+            "{name}: welded vertices"
+        );
+        let (alo, ahi) = a.bounding_box();
+        let (blo, bhi) = b.bounding_box();
+        let size = (0..3).map(|k| bhi[k] - blo[k]).fold(0f32, f32::max);
+        for k in 0..3 {
+            assert!(
+                (alo[k] - blo[k]).abs() < 0.01 * size && (ahi[k] - bhi[k]).abs() < 0.01 * size,
+                "{name} axis {k}: fbx {alo:?}..{ahi:?}, glb {blo:?}..{bhi:?}"
+            );
+        }
+    }
 }

@@ -70,6 +70,11 @@ const PLY_HEAD: &str = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float 
 
 fn cases() -> Vec<Case> {
     let cesium = std::fs::read(data("CesiumMan.glb")).unwrap();
+    let fbx_box = std::fs::read(data("box2.fbx")).unwrap();
+    let no_objects = fbx_box.windows(9).position(|w| w == b"\nObjects:").unwrap();
+    let mut fbx_binary = b"Kaydara FBX Binary  \0\x1a\0".to_vec();
+    fbx_binary.extend(7400u32.to_le_bytes());
+    fbx_binary.extend([0x40, 0, 0, 0, 0, 0, 0, 0]);
     let mut garbage = Vec::new();
     let mut r = autorig::rng::Rng(99);
     for _ in 0..4096 {
@@ -284,6 +289,11 @@ fn cases() -> Vec<Case> {
         c("counts-past-file.off", b"OFF\n1000000 1 0\n0 0 0\n", "only 3 lines"),
         c("extra-data.off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 2\n", "data after"),
         c("bad-header.off", b"PLY\n3 1 0\n", "not an OFF file"),
+        c("empty.fbx", b"", "empty"),
+        c("garbage.fbx", &garbage, "not a valid FBX file"),
+        c("truncated.fbx", &fbx_box[..fbx_box.len() / 2], "FBX"),
+        c("truncated-binary.fbx", &fbx_binary, "not a valid FBX file"),
+        c("no-meshes.fbx", &fbx_box[..no_objects], "FBX scene contains no polygon meshes"),
         Case { name: "missing.obj", bytes: None, says: "no such file" },
         Case { name: "a-directory.obj", bytes: None, says: "directory" },
         c("mesh.xyz", b"v 0 0 0\n", "unknown mesh format"),
