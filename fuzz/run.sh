@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Fuzz one loader for a total wall time, restarting after each crash so one bug does not end the
-# session. Usage: fuzz/run.sh TARGET SECONDS   (TARGET: obj | gltf | ply | stl | off)
+# session. Usage: fuzz/run.sh TARGET SECONDS   (TARGET: obj | gltf | ply | stl | off | fbx)
 # Needs the nightly toolchain and cargo-fuzz (`cargo install cargo-fuzz`). The working corpus
 # grows in fuzz/corpus-work/TARGET (ignored); crashing inputs land in fuzz/artifacts/TARGET.
 # Afterwards, `cargo +nightly fuzz cmin TARGET fuzz/corpus-work/TARGET` and copy what is worth

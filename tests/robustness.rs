@@ -21,6 +21,7 @@ fn fuzz_corpus_and_regressions_load_without_panicking() {
             ("ply", [Format::Ply, Format::Ply]),
             ("stl", [Format::Stl, Format::Stl]),
             ("off", [Format::Off, Format::Off]),
+            ("fbx", [Format::Fbx, Format::Fbx]),
             ("gltf", [Format::Gltf, Format::Glb]),
         ] {
             let dir = fuzz_dir().join(kind).join(target);
