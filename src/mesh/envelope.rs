@@ -4,7 +4,9 @@
 //! Game characters, avatars and robots are built from pieces — a head, a torso, sleeves, hands,
 //! shoes, hair cards, plates that only touch or overlap — and the largest connected piece is
 //! then a fragment of the body (issue 18). The envelope is the boundary of the volume the pieces
-//! enclose together, found on a voxel grid:
+//! enclose together, found on a voxel grid laid along the parts' principal axes (so the envelope
+//! turns with the mesh: an axis-aligned grid moved the multi-part dev models' joints by up to 0.40
+//! of their size under oblique rotations):
 //!
 //! 1. **surface voxels**: every triangle is sampled at half a voxel's spacing and the voxels it
 //!    passes through are marked (the *wall*); parts that touch or overlap share voxels. The wall
@@ -213,6 +215,10 @@ pub fn build(
     if triangles.is_empty() || p.resolution < 4 {
         return None;
     }
+    // The grid is laid along the parts' principal axes, so the envelope turns with the mesh.
+    let frame = Frame::of(positions);
+    let local: Vec<[f32; 3]> = positions.iter().map(|&q| frame.to_local(q)).collect();
+    let positions = &local[..];
     let (lo, hi) = super::bounding_box(positions);
     let extent = (0..3).map(|k| hi[k] - lo[k]).fold(0.0f32, f32::max);
     if !(extent > 0.0 && extent.is_finite()) {
@@ -233,6 +239,9 @@ pub fn build(
         return None;
     }
     taubin(&mut vertices, &tris, p.smoothing);
+    for v in vertices.iter_mut() {
+        *v = frame.to_world(*v);
+    }
     let report = EnvelopeReport {
         grid: dims,
         voxel: h,
@@ -248,6 +257,108 @@ pub fn build(
         triangles: tris,
         report,
     })
+}
+
+/// An orthonormal frame at the vertices' centroid along their principal axes (largest variance
+/// first), each axis signed so the vertices' third moment along it is positive and the frame
+/// right-handed: it turns and moves with the mesh.
+struct Frame {
+    centre: glam::DVec3,
+    /// Rows: the axes.
+    axes: [glam::DVec3; 3],
+}
+
+impl Frame {
+    fn of(positions: &[[f32; 3]]) -> Frame {
+        use glam::DVec3;
+        let v = |q: [f32; 3]| DVec3::from(q.map(f64::from));
+        let n = positions.len().max(1) as f64;
+        let centre = positions.iter().map(|&q| v(q)).sum::<DVec3>() / n;
+        let mut c = [[0f64; 3]; 3];
+        for &q in positions {
+            let d = v(q) - centre;
+            for (i, row) in c.iter_mut().enumerate() {
+                for (j, x) in row.iter_mut().enumerate() {
+                    *x += d[i] * d[j] / n;
+                }
+            }
+        }
+        let (values, vectors) = jacobi3(c);
+        let mut order = [0, 1, 2];
+        order.sort_by(|&a, &b| values[b].total_cmp(&values[a]));
+        let mut axes = order.map(|k| DVec3::from(vectors[k]).normalize_or_zero());
+        for a in axes.iter_mut().take(2) {
+            let skew: f64 = positions
+                .iter()
+                .map(|&q| (v(q) - centre).dot(*a).powi(3))
+                .sum();
+            if skew < 0.0 {
+                *a = -*a;
+            }
+        }
+        axes[2] = axes[0].cross(axes[1]);
+        if axes
+            .iter()
+            .any(|a| !a.is_finite() || a.length_squared() < 0.5)
+        {
+            axes = [DVec3::X, DVec3::Y, DVec3::Z];
+        }
+        Frame { centre, axes }
+    }
+
+    fn to_local(&self, q: [f32; 3]) -> [f32; 3] {
+        let d = glam::DVec3::from(q.map(f64::from)) - self.centre;
+        self.axes.map(|a| a.dot(d) as f32)
+    }
+
+    fn to_world(&self, q: [f32; 3]) -> [f32; 3] {
+        let w = self.centre
+            + self.axes[0] * f64::from(q[0])
+            + self.axes[1] * f64::from(q[1])
+            + self.axes[2] * f64::from(q[2]);
+        [w.x as f32, w.y as f32, w.z as f32]
+    }
+}
+
+/// Eigenvalues and eigenvectors (as rows) of a symmetric 3 × 3 matrix by cyclic Jacobi
+/// rotations.
+fn jacobi3(mut a: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3]) {
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _sweep in 0..50 {
+        let off = a[0][1].powi(2) + a[0][2].powi(2) + a[1][2].powi(2);
+        let scale = a[0][0].powi(2) + a[1][1].powi(2) + a[2][2].powi(2);
+        if off <= 1e-30 * scale.max(f64::MIN_POSITIVE) {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            if a[p][q] == 0.0 {
+                continue;
+            }
+            let theta = 0.5 * (a[q][q] - a[p][p]) / a[p][q];
+            let sign = if theta >= 0.0 { 1.0 } else { -1.0 };
+            let t = sign / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for k in 0..3 {
+                let (akp, akq) = (a[k][p], a[k][q]);
+                a[k][p] = c * akp - s * akq;
+                a[k][q] = s * akp + c * akq;
+            }
+            for k in 0..3 {
+                let (apk, aqk) = (a[p][k], a[q][k]);
+                a[p][k] = c * apk - s * aqk;
+                a[q][k] = s * apk + c * aqk;
+            }
+            for row in v.iter_mut() {
+                let (vp, vq) = (row[p], row[q]);
+                row[p] = c * vp - s * vq;
+                row[q] = s * vp + c * vq;
+            }
+        }
+    }
+    // Columns of v are the eigenvectors; return them as rows.
+    let vectors = [0, 1, 2].map(|k| [v[0][k], v[1][k], v[2][k]]);
+    ([a[0][0], a[1][1], a[2][2]], vectors)
 }
 
 /// Marks every voxel a triangle passes through (samples at most half a voxel apart).
@@ -583,11 +694,11 @@ mod tests {
 
     #[test]
     fn a_closing_bridges_a_seam() {
-        // Two boxes 0.03 apart (more than a voxel of 2/96): two bodies without a closing,
+        // Two boxes 0.05 apart (more than two voxels of 2/96): two bodies without a closing,
         // one with a closing of two voxels.
         let (p, t) = merged(&[
             cube([0.0, 0.0, 0.0], [1.0, 1.0, 1.0]),
-            cube([1.03, 0.2, 0.2], [2.0, 0.8, 0.8]),
+            cube([1.05, 0.2, 0.2], [2.0, 0.8, 0.8]),
         ]);
         let open = build(&p, &t, &EnvelopeParams::default()).unwrap();
         assert!(open.report.detached_voxels > 0);
@@ -600,8 +711,9 @@ mod tests {
         let (c, sizes) = crate::mesh::clean::components(e.positions.len(), &e.triangles);
         assert_eq!(sizes.len(), 1, "{c:?}");
         let v = volume(&e.positions, &e.triangles);
-        // 1 + 0.36 × 0.97 plus the bridged seam, within the voxels' rounding.
-        assert!((v - 1.35).abs() < 0.12, "volume {v}");
+        // 1 + 0.36 × 0.95 plus the bridged seam; the grid follows the principal axes, which
+        // the off-centre bar tilts, so faces are rounded out by up to a voxel (area 8.4 × 2/96).
+        assert!(v > 1.3 && v < 1.34 + 0.18, "volume {v}");
         assert_eq!(e.report.detached_voxels, 0);
     }
 
@@ -630,6 +742,45 @@ mod tests {
         assert_closed_manifold(&e.triangles);
         let v = volume(&e.positions, &e.triangles);
         assert!(v > 0.85, "the box's inside is solid: volume {v}");
+    }
+
+    #[test]
+    fn jacobi_diagonalises_a_symmetric_matrix() {
+        let a = [[4.0, 1.0, -2.0], [1.0, 2.0, 0.5], [-2.0, 0.5, 3.0]];
+        let (values, vectors) = jacobi3(a);
+        for k in 0..3 {
+            let v = vectors[k];
+            for i in 0..3 {
+                let av: f64 = (0..3).map(|j| a[i][j] * v[j]).sum();
+                assert!((av - values[k] * v[i]).abs() < 1e-12, "A v = λ v");
+            }
+        }
+    }
+
+    #[test]
+    fn the_envelope_turns_with_the_mesh() {
+        // A bar and a box at an oblique angle: the envelope of the rotated mesh is the rotated
+        // envelope (the grid follows the principal axes).
+        let (p, t) = merged(&[
+            cube([0.0, 0.0, 0.0], [1.0, 1.0, 2.0]),
+            cube([0.8, 0.2, 0.2], [3.0, 0.6, 0.7]),
+        ]);
+        let rot = glam::DQuat::from_axis_angle(glam::DVec3::new(1.0, 2.0, 3.0).normalize(), 0.7);
+        let turned: Vec<[f32; 3]> = p
+            .iter()
+            .map(|&q| {
+                let r = rot * glam::DVec3::from(q.map(f64::from));
+                [r.x as f32, r.y as f32, r.z as f32]
+            })
+            .collect();
+        let a = build(&p, &t, &EnvelopeParams::default()).unwrap();
+        let b = build(&turned, &t, &EnvelopeParams::default()).unwrap();
+        assert_eq!(a.positions.len(), b.positions.len());
+        for (x, y) in a.positions.iter().zip(&b.positions) {
+            let r = rot * glam::DVec3::from(x.map(f64::from));
+            let d = (r - glam::DVec3::from(y.map(f64::from))).length();
+            assert!(d < 1e-4, "{d}");
+        }
     }
 
     #[test]
