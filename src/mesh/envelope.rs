@@ -574,32 +574,16 @@ fn boundary(solid: &Grid, origin: [f32; 3], h: f32) -> (Vec<[f32; 3]>, Vec<[u32;
 /// neighbours.
 fn taubin(positions: &mut [[f32; 3]], triangles: &[[u32; 3]], passes: usize) {
     let n = positions.len();
-    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 6);
-    for t in triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            edges.push((a, b));
-            edges.push((b, a));
-        }
-    }
-    edges.sort_unstable();
-    edges.dedup();
-    let mut start = vec![0usize; n + 1];
-    for &(a, _) in &edges {
-        start[a as usize + 1] += 1;
-    }
-    for i in 0..n {
-        start[i + 1] += start[i];
-    }
+    let adj = super::topology::VertexNeighbours::build(n, triangles);
     let step = |positions: &mut [[f32; 3]], factor: f32| {
         let old = positions.to_vec();
         for v in 0..n {
-            let nb = &edges[start[v]..start[v + 1]];
+            let nb = adj.of(v as u32);
             if nb.is_empty() {
                 continue;
             }
             let mut mean = [0f32; 3];
-            for &(_, u) in nb {
+            for &u in nb {
                 for k in 0..3 {
                     mean[k] += old[u as usize][k];
                 }

@@ -18,34 +18,18 @@ pub struct Graph {
 impl Graph {
     /// The edge graph of `triangles` over `positions`.
     pub fn new(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Graph {
-        let n = positions.len();
-        let mut edges: Vec<(u32, u32)> = Vec::with_capacity(triangles.len() * 6);
-        for t in triangles {
-            for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                edges.push((a, b));
-                edges.push((b, a));
-            }
-        }
-        edges.sort_unstable();
-        edges.dedup();
-        let mut ptr = vec![0u32; n + 1];
-        for &(a, _) in &edges {
-            ptr[a as usize + 1] += 1;
-        }
-        for i in 0..n {
-            ptr[i + 1] += ptr[i];
-        }
-        let nbr: Vec<u32> = edges.iter().map(|e| e.1).collect();
-        let len = edges
-            .iter()
-            .map(|&(a, b)| {
-                let (p, q) = (positions[a as usize], positions[b as usize]);
+        let adj = crate::mesh::topology::VertexNeighbours::build(positions.len(), triangles);
+        let len = (0..positions.len())
+            .flat_map(|a| adj.of(a as u32).iter().map(move |&b| (a, b as usize)))
+            .map(|(a, b)| {
+                let (p, q) = (positions[a], positions[b]);
                 (0..3)
                     .map(|c| (p[c] as f64 - q[c] as f64).powi(2))
                     .sum::<f64>()
                     .sqrt()
             })
             .collect();
+        let (ptr, nbr) = (adj.ptr, adj.idx);
         Graph { ptr, nbr, len }
     }
 
