@@ -14,7 +14,7 @@
 //! times its own local transform. A rigid part parented to a bone thus sits where the bone's
 //! rest pose puts it, not where the bone's stored (often animated) transform does.
 
-use super::{Format, Mesh, Part, SourceInfo, Units, UpAxis, VertexOrigin, MAX_ELEMENTS};
+use super::{Format, Mesh, Part, SceneBuilder, VertexOrigin, MAX_ELEMENTS};
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -32,27 +32,14 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
             add_instance(node, mesh, &placed, &mut out).map_err(err)?;
         }
     }
-    if out.triangles.is_empty() {
+    if out.scene.triangles.is_empty() {
         return Err(err("FBX scene contains no polygon meshes".into()));
     }
-    out.notes.push(declared_space(&scene.settings));
-    Ok(Mesh {
-        positions: out.positions,
-        triangles: out.triangles,
-        origins: out.origins,
-        groups: out.groups,
-        triangle_groups: out.triangle_groups,
-        source: SourceInfo {
-            path: path.to_path_buf(),
-            format: Format::Fbx,
-            file_vertices: out.file_vertices,
-            file_faces: out.file_faces,
-            units: Units::Meters,
-            up_axis: UpAxis::PlusY,
-            parts: out.parts,
-            notes: out.notes,
-        },
-    })
+    out.scene.notes.push(declared_space(&scene.settings));
+    let (file_vertices, file_faces) = (out.file_vertices, out.file_faces);
+    Ok(out
+        .scene
+        .into_mesh(path, Format::Fbx, file_vertices, file_faces))
 }
 
 /// Parses the file with ufbx, converting to +Y up, +Z front, metres; animation, embedded
@@ -149,13 +136,7 @@ fn bind_worlds(scene: &ufbx::Scene) -> Vec<ufbx::Matrix> {
 
 #[derive(Default)]
 struct Builder {
-    positions: Vec<[f32; 3]>,
-    triangles: Vec<[u32; 3]>,
-    origins: Vec<VertexOrigin>,
-    groups: Vec<String>,
-    triangle_groups: Vec<u32>,
-    parts: Vec<Part>,
-    notes: Vec<String>,
+    scene: SceneBuilder,
     file_vertices: usize,
     file_faces: usize,
 }
@@ -184,42 +165,44 @@ fn add_instance(
         return Err(format!("{label}: non-finite node transform"));
     }
     let nv = mesh.vertices.len();
-    if out.positions.len() + nv > MAX_ELEMENTS {
+    if out.scene.positions.len() + nv > MAX_ELEMENTS {
         return Err("more vertices than this tool accepts".into());
     }
-    let base = out.positions.len() as u32;
-    let part = out.parts.len() as u32;
+    let base = out.scene.positions.len() as u32;
+    let part = out.scene.parts.len() as u32;
     for (k, v) in mesh.vertices.iter().enumerate() {
         let p = [v.x, v.y, v.z];
         let q: [f32; 3] = std::array::from_fn(|r| {
             (m[r] * p[0] + m[4 + r] * p[1] + m[8 + r] * p[2] + m[12 + r]) as f32
         });
-        out.positions.push(q);
-        out.origins.push(VertexOrigin {
+        out.scene.positions.push(q);
+        out.scene.origins.push(VertexOrigin {
             part,
             index: k as u32,
         });
     }
     let flip = ufbx::matrix_determinant(placed) < 0.0;
-    let before = out.triangles.len();
+    let before = out.scene.triangles.len();
     let skipped = triangulate(mesh, base, flip, out).map_err(|e| format!("{label}: {e}"))?;
     if skipped > 0 {
-        out.notes.push(format!(
+        out.scene.notes.push(format!(
             "{label}: {skipped} point or line faces skipped (no area)"
         ));
     }
-    let group = out.groups.len() as u32;
+    let group = out.scene.groups.len() as u32;
     let name = [&node.element.name, &mesh.element.name]
         .into_iter()
         .find(|s| !s.is_empty())
         .map(|s| s.to_string())
         .unwrap_or_else(|| label.clone());
-    out.groups.push(name);
-    out.triangle_groups
-        .extend(std::iter::repeat_n(group, out.triangles.len() - before));
+    out.scene.groups.push(name);
+    out.scene.triangle_groups.extend(std::iter::repeat_n(
+        group,
+        out.scene.triangles.len() - before,
+    ));
     out.file_vertices += nv;
     out.file_faces += mesh.faces.len();
-    out.parts.push(Part {
+    out.scene.parts.push(Part {
         name: label,
         node: Some(node.element.typed_id as usize),
         mesh: Some(mesh.element.typed_id as usize),
@@ -230,7 +213,7 @@ fn add_instance(
     Ok(())
 }
 
-/// Triangulates every face of `mesh` into `out.triangles` (vertex indices offset by `base`,
+/// Triangulates every face of `mesh` into `out.scene.triangles` (vertex indices offset by `base`,
 /// reversed when `flip`); returns how many faces had fewer than 3 corners and were skipped.
 fn triangulate(
     mesh: &ufbx::Mesh,
@@ -276,9 +259,9 @@ fn triangulate(
             if flip {
                 tri.swap(1, 2);
             }
-            out.triangles.push(tri);
+            out.scene.triangles.push(tri);
         }
-        if out.triangles.len() > MAX_ELEMENTS {
+        if out.scene.triangles.len() > MAX_ELEMENTS {
             return Err("more faces than this tool accepts".into());
         }
     }

@@ -8,7 +8,7 @@
 //! is walked with a visited set, so a hostile file is refused rather than read out of bounds.
 
 use super::gltf_ext;
-use super::{Format, Mesh, Part, SourceInfo, Units, UpAxis, VertexOrigin, MAX_ELEMENTS};
+use super::{Format, Mesh, Part, SceneBuilder, VertexOrigin, MAX_ELEMENTS};
 use crate::error::{Error, Result};
 use glam::{Mat4, Vec3};
 use std::path::Path;
@@ -142,7 +142,7 @@ fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
     let err = |m: String| Error::parse(path, m);
     let (document, buffers) = document_and_buffers(bytes, path)?;
 
-    let mut out = Builder::default();
+    let mut out = SceneBuilder::default();
     let scene = document
         .default_scene()
         .or_else(|| document.scenes().next());
@@ -184,36 +184,8 @@ fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
     if out.positions.is_empty() {
         return Err(err("glTF scene contains no triangle meshes".into()));
     }
-    let file_vertices = out.positions.len();
-    let file_faces = out.triangles.len();
-    Ok(Mesh {
-        positions: out.positions,
-        triangles: out.triangles,
-        origins: out.origins,
-        groups: out.groups,
-        triangle_groups: out.triangle_groups,
-        source: SourceInfo {
-            path: path.to_path_buf(),
-            format,
-            file_vertices,
-            file_faces,
-            units: Units::Meters,
-            up_axis: UpAxis::PlusY,
-            parts: out.parts,
-            notes: out.notes,
-        },
-    })
-}
-
-#[derive(Default)]
-struct Builder {
-    positions: Vec<[f32; 3]>,
-    triangles: Vec<[u32; 3]>,
-    origins: Vec<VertexOrigin>,
-    groups: Vec<String>,
-    triangle_groups: Vec<u32>,
-    parts: Vec<Part>,
-    notes: Vec<String>,
+    let (file_vertices, file_faces) = (out.positions.len(), out.triangles.len());
+    Ok(out.into_mesh(path, format, file_vertices, file_faces))
 }
 
 struct Walk<'a> {
@@ -250,7 +222,7 @@ fn walk(
     parent: Mat4,
     ctx: &Walk,
     visited: &mut [bool],
-    out: &mut Builder,
+    out: &mut SceneBuilder,
 ) -> std::result::Result<(), String> {
     let i = node.index();
     if std::mem::replace(&mut visited[i], true) {
@@ -280,7 +252,7 @@ fn add_mesh(
     node: Option<&gltf::Node>,
     world: Mat4,
     buffers: &[gltf::buffer::Data],
-    out: &mut Builder,
+    out: &mut SceneBuilder,
 ) -> std::result::Result<(), String> {
     let flip = world.determinant() < 0.0;
     for prim in mesh.primitives() {

@@ -159,6 +159,49 @@ pub struct Mesh {
     pub source: SourceInfo,
 }
 
+/// A scene-space mesh as the glTF and FBX loaders assemble it, part by part: both place every
+/// instance in the scene (metres, +Y up) and record where each vertex came from.
+#[derive(Default)]
+pub(crate) struct SceneBuilder {
+    pub positions: Vec<[f32; 3]>,
+    pub triangles: Vec<[u32; 3]>,
+    pub origins: Vec<VertexOrigin>,
+    pub groups: Vec<String>,
+    pub triangle_groups: Vec<u32>,
+    pub parts: Vec<Part>,
+    pub notes: Vec<String>,
+}
+
+impl SceneBuilder {
+    /// The mesh read from `path`, in metres with +Y up; `file_vertices` / `file_faces` as the
+    /// file counts them.
+    pub fn into_mesh(
+        self,
+        path: &Path,
+        format: Format,
+        file_vertices: usize,
+        file_faces: usize,
+    ) -> Mesh {
+        Mesh {
+            positions: self.positions,
+            triangles: self.triangles,
+            origins: self.origins,
+            groups: self.groups,
+            triangle_groups: self.triangle_groups,
+            source: SourceInfo {
+                path: path.to_path_buf(),
+                format,
+                file_vertices,
+                file_faces,
+                units: Units::Meters,
+                up_axis: UpAxis::PlusY,
+                parts: self.parts,
+                notes: self.notes,
+            },
+        }
+    }
+}
+
 /// Largest vertex or face count any loader accepts before allocating (guards hostile headers).
 pub const MAX_ELEMENTS: usize = 1 << 28;
 
