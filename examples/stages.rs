@@ -80,7 +80,10 @@ fn main() -> Result<(), autorig::Error> {
         &triangles,
         &embedding,
         d,
-        Some([0.0, 1.0, 0.0]),
+        Some(autorig::skeleton::humanoid::DeclaredAxes {
+            up: [0.0, 1.0, 0.0],
+            front: [0.0, 0.0, 1.0],
+        }),
         &Default::default(),
         None,
     )?;

@@ -90,6 +90,17 @@ pub enum UpAxis {
     Unspecified,
 }
 
+impl UpAxis {
+    /// The declared (up, front) unit vectors: glTF's +Y up with the asset facing +Z (FBX is
+    /// converted to the same), or `None` when nothing is declared.
+    pub fn axes(self) -> Option<([f64; 3], [f64; 3])> {
+        match self {
+            UpAxis::PlusY => Some(([0.0, 1.0, 0.0], [0.0, 0.0, 1.0])),
+            UpAxis::Unspecified => None,
+        }
+    }
+}
+
 /// One part of the source file that contributed vertices: a glTF primitive instance (node ×
 /// mesh × primitive), or the whole file for the other formats.
 #[derive(Clone, Debug, serde::Serialize)]

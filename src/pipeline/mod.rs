@@ -328,8 +328,8 @@ fn envelope_body(cleaned: &Cleaned, progress: &dyn Progress) -> Option<Body> {
 
 /// The joints on the main body; for a character of several parts whose main body fails (the
 /// humanoid checks, or too small to rig), also on the envelope of all its parts, keeping the
-/// more confident of the two. A result below confidence 0.5 is refused unless `p.force`. The
-/// report lists each surface tried.
+/// more confident of the two. A result below [`humanoid::MIN_CONFIDENCE`] is refused unless
+/// `p.force`. The report lists each surface tried.
 fn body_and_joints(
     path: &Path,
     mesh: &Mesh,
@@ -352,7 +352,9 @@ fn body_and_joints(
         }
     }
     let confidence = |j: &Joints| j.humanoid.as_ref().map_or(1.0, |h| h.confidence);
-    let weak = first.as_ref().map_or(true, |j| confidence(j) < 0.5);
+    let weak = first
+        .as_ref()
+        .map_or(true, |j| confidence(j) < humanoid::MIN_CONFIDENCE);
     let mut tried = vec![Candidate::of("main body", &body, &first)];
     let mut best = (body, first);
     if weak && p.skeleton.is_none() && p.method == Method::Gps && has_parts(cleaned) {
@@ -380,7 +382,7 @@ fn body_and_joints(
     let (body, joints) = best;
     let mut joints = joints?;
     if let Some(h) = joints.humanoid.as_ref() {
-        if h.confidence < 0.5 && !p.force {
+        if h.confidence < humanoid::MIN_CONFIDENCE && !p.force {
             return Err(Error::InvalidMesh {
                 path: path.to_path_buf(),
                 message: format!(
@@ -547,17 +549,18 @@ fn gps_joints(
     let eigs_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
     let g = gps(&e, d);
-    let declared_up = match mesh.source.up_axis {
-        crate::mesh::UpAxis::PlusY => Some([0.0, 1.0, 0.0]),
-        crate::mesh::UpAxis::Unspecified => None,
-    };
+    let declared = mesh
+        .source
+        .up_axis
+        .axes()
+        .map(|(up, front)| humanoid::DeclaredAxes { up, front });
     progress.stage("segmentation and joints");
     let h = humanoid::skeleton(
         &body.mesh.positions,
         &body.mesh.triangles,
         &g,
         d,
-        declared_up,
+        declared,
         &p.humanoid,
         gpu,
     )?;

@@ -100,7 +100,7 @@ const TORSO: u32 = 1;
 /// What [`skeleton`] found besides the skeleton.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct HumanoidReport {
-    /// 0 (not a humanoid) ..= 1; below 0.5 the input is refused.
+    /// 0 (not a humanoid) ..= 1; below [`MIN_CONFIDENCE`] the input is refused.
     pub confidence: f64,
     /// Why the confidence is what it is (each failed check, with its figure).
     pub reasons: Vec<String>,
@@ -397,16 +397,30 @@ struct Torso {
 /// A joint to create: name, parent's name, position.
 type NamedJoint = (&'static str, Option<&'static str>, DVec3);
 
+/// Below this confidence a rig is refused (unless forced), and a character of parts is tried
+/// again on its envelope.
+pub const MIN_CONFIDENCE: f64 = 0.5;
+
+/// The axes a file declares ([`crate::mesh::UpAxis::axes`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DeclaredAxes {
+    /// Up.
+    pub up: [f64; 3],
+    /// Where the asset faces.
+    pub front: [f64; 3],
+}
+
 /// Rigs the main body (`positions`, `triangles`, its eigenpairs' GPS coordinates `gps`, #V × d
-/// row-major). The k-means steps run on `gpu` when given (else their CPU twins). `declared_up`
-/// is the file's up axis where the format states one (glTF: +Y): a
-/// head-to-feet axis far from it means the body is not standing, as for a quadruped.
+/// row-major). The k-means steps run on `gpu` when given (else their CPU twins). `declared`
+/// holds the file's axes where the format states them (glTF: +Y up, facing +Z): a head-to-feet
+/// axis far from up means the body is not standing, as for a quadruped; the front is a weak
+/// vote for feet without toes (many files face elsewhere).
 pub fn skeleton(
     positions: &[[f32; 3]],
     triangles: &[[u32; 3]],
     gps: &[f32],
     d: usize,
-    declared_up: Option<[f64; 3]>,
+    declared: Option<DeclaredAxes>,
     p: &HumanoidParams,
     gpu: Option<&GpuContext>,
 ) -> Result<Humanoid> {
@@ -415,12 +429,12 @@ pub fn skeleton(
         confidence: 1.0,
         reasons: Vec::new(),
     };
+    let declared_up = declared.map(|a| a.up);
     let x = find_extremities(
         &body,
         declared_up.map(|u| DVec3::from(u).normalize_or_zero()),
     );
-    // glTF declares +Y up and the asset facing +Z (a weak cue: many files face elsewhere).
-    let front = declared_up.map(|_| DVec3::Z);
+    let front = declared.map(|a| DVec3::from(a.front).normalize_or_zero());
     let frame = orient(&body, &x, front, &mut verdict);
     let checks = humanoid_checks(&x, &frame, declared_up, &mut verdict);
     if x.penalty >= LOOSE_PRIOR {
