@@ -671,12 +671,7 @@ fn main_body_results(
         // The refined body's first `n` vertices are the original ones.
         joints.segment.truncate(n);
         if let Some(h) = joints.humanoid.as_mut() {
-            let grid = NearestGrid::new(&body.positions[..n]);
-            for (e, p) in h.extremities.iter_mut().zip(&h.extremity_positions) {
-                if *e >= n {
-                    *e = grid.nearest(p.map(f64::from));
-                }
-            }
+            snap_extremities(h, &body.positions[..n], |e| e < n);
         }
     }
     let segment = &joints.segment;
@@ -715,17 +710,25 @@ fn envelope_results(cleaned: &Cleaned, envelope: &Submesh, joints: &mut Joints) 
         .map(|v| cleaned.positions[v])
         .collect();
     if let Some(h) = joints.humanoid.as_mut() {
-        let grid = (!main.is_empty()).then(|| NearestGrid::new(&main));
-        for (e, p) in h.extremities.iter_mut().zip(&h.extremity_positions) {
-            *e = grid
-                .as_ref()
-                .map_or(usize::MAX, |g| g.nearest(p.map(f64::from)));
-        }
+        snap_extremities(h, &main, |_| false);
     }
     let grid = NearestGrid::new(&envelope.positions);
     main.iter()
         .map(|p| joints.segment[grid.nearest(p.map(f64::from))])
         .collect()
+}
+
+/// Each of the report's extremities that `keep` rejects becomes the index of the point of
+/// `points` nearest to its position (`usize::MAX` when there are none).
+fn snap_extremities(h: &mut HumanoidReport, points: &[[f32; 3]], keep: impl Fn(usize) -> bool) {
+    let grid = (!points.is_empty()).then(|| NearestGrid::new(points));
+    for (e, p) in h.extremities.iter_mut().zip(&h.extremity_positions) {
+        if !keep(*e) {
+            *e = grid
+                .as_ref()
+                .map_or(usize::MAX, |g| g.nearest(p.map(f64::from)));
+        }
+    }
 }
 
 impl Rig {

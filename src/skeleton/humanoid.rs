@@ -554,7 +554,7 @@ fn find_extremities(b: &Body, up: Option<DVec3>) -> Extremities {
     chosen.sort_unstable();
     chosen.dedup();
     let at = |c: usize| chosen.iter().position(|&x| x == c).unwrap_or(0);
-    let x = Extremities {
+    Extremities {
         ext: chosen.iter().map(|&c| ext[c]).collect(),
         head: at(roles.head),
         feet: roles.feet.map(at),
@@ -565,8 +565,7 @@ fn find_extremities(b: &Body, up: Option<DVec3>) -> Extremities {
             .iter()
             .map(|&c| std::mem::take(&mut fields[c]))
             .collect(),
-    };
-    x
+    }
 }
 
 /// The cosine between the head-to-feet axis and the declared up axis below which a body is not
