@@ -340,9 +340,12 @@ fn body_and_joints(
     progress: &dyn Progress,
 ) -> Result<(Body, Joints)> {
     let mut first = joints(path, mesh, &body, p, gpu, progress);
+    let parts = has_parts(cleaned);
     let share = extent(&body.mesh.positions) / extent(&cleaned.positions).max(f64::MIN_POSITIVE);
     if let Some(h) = first.as_mut().ok().and_then(|j| j.humanoid.as_mut()) {
-        if share < MIN_EXTENT_SHARE {
+        // Only a character of parts has fragments: scan dust far from the body does not make
+        // the body one.
+        if parts && share < MIN_EXTENT_SHARE {
             h.confidence = (h.confidence - 0.6).max(0.0);
             h.reasons.push(format!(
                 "the largest part spans {:.0}% of the character's extent (a fragment of a \
@@ -357,7 +360,7 @@ fn body_and_joints(
         .map_or(true, |j| confidence(j) < humanoid::MIN_CONFIDENCE);
     let mut tried = vec![Candidate::of("main body", &body, &first)];
     let mut best = (body, first);
-    if weak && p.skeleton.is_none() && p.method == Method::Gps && has_parts(cleaned) {
+    if weak && p.skeleton.is_none() && p.method == Method::Gps && parts {
         if let Some(env) = envelope_body(cleaned, progress) {
             let second = joints(path, mesh, &env, p, gpu, progress);
             tried.push(Candidate::of("envelope of all parts", &env, &second));
@@ -399,9 +402,9 @@ fn body_and_joints(
     Ok((body, joints))
 }
 
-/// A main body whose bounding-box diagonal is below this share of the whole mesh's is a
-/// fragment (a limb, a head, a torso shell of a character made of parts): its rig loses 0.6
-/// of its confidence, so the envelope is tried.
+/// When the mesh has parts ([`has_parts`]), a main body whose bounding-box diagonal is below
+/// this share of the whole mesh's is a fragment (a limb, a head, a torso shell): its rig loses
+/// 0.6 of its confidence, so the envelope is tried.
 pub const MIN_EXTENT_SHARE: f64 = 0.9;
 
 /// The diagonal of the bounding box of `positions`.
