@@ -226,3 +226,128 @@ fn blender_imports_the_rigged_glb() {
     report(&format!("blender import: {line}"));
     assert!(ok, "{line}");
 }
+
+/// Writes a GLB of two tube parts, each under its own node (the second translated along +x to
+/// continue the first), so the rig is written with one skin per part node.
+fn two_part_glb(path: &std::path::Path) -> usize {
+    let (p, t) = tube(1.0, 0.1, 12, 10);
+    let mut bin = Vec::new();
+    for v in &p {
+        for c in v {
+            bin.extend(c.to_le_bytes());
+        }
+    }
+    let pos_len = bin.len();
+    for tri in &t {
+        for i in tri {
+            bin.extend(i.to_le_bytes());
+        }
+    }
+    let idx_len = bin.len() - pos_len;
+    let (lo, hi) = ([0.0, -0.1, -0.1], [1.0, 0.1, 0.1]);
+    let json = serde_json::json!({
+        "asset": {"version": "2.0"},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1]}],
+        "nodes": [
+            {"name": "first", "mesh": 0},
+            {"name": "second", "mesh": 0, "translation": [1.0, 0.0, 0.0]}
+        ],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": p.len(), "type": "VEC3", "min": lo, "max": hi},
+            {"bufferView": 1, "componentType": 5125, "count": t.len() * 3, "type": "SCALAR"}
+        ],
+        "bufferViews": [
+            {"buffer": 0, "byteOffset": 0, "byteLength": pos_len},
+            {"buffer": 0, "byteOffset": pos_len, "byteLength": idx_len}
+        ],
+        "buffers": [{"byteLength": bin.len()}]
+    });
+    let mut js = serde_json::to_vec(&json).unwrap();
+    while js.len() % 4 != 0 {
+        js.push(b' ');
+    }
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let mut glb = Vec::new();
+    glb.extend(b"glTF");
+    glb.extend(2u32.to_le_bytes());
+    glb.extend(((12 + 8 + js.len() + 8 + bin.len()) as u32).to_le_bytes());
+    glb.extend((js.len() as u32).to_le_bytes());
+    glb.extend(b"JSON");
+    glb.extend(&js);
+    glb.extend((bin.len() as u32).to_le_bytes());
+    glb.extend(b"BIN\0");
+    glb.extend(&bin);
+    std::fs::write(path, glb).unwrap();
+    2 * p.len()
+}
+
+/// Issue 19: a character made of parts is written with a skin per part node; reading the rig
+/// back (`autorig eval`, `preview --weights`) takes the weights of every part, not only of the
+/// first skin's: each vertex's weights sum to 1, and the far end of the second part follows
+/// the last joint.
+#[test]
+fn the_weights_of_every_part_are_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, skel, out) = (
+        dir.path().join("two.glb"),
+        dir.path().join("skel.json"),
+        dir.path().join("rig.glb"),
+    );
+    let vertices = two_part_glb(&mesh);
+    let joints = serde_json::json!({"joints": [
+        {"name": "a", "canonical": null, "parent": -1, "position": [0.0, 0.0, 0.0]},
+        {"name": "b", "canonical": null, "parent": 0, "position": [1.0, 0.0, 0.0]},
+        {"name": "c", "canonical": null, "parent": 1, "position": [2.0, 0.0, 0.0]}
+    ]});
+    std::fs::write(&skel, serde_json::to_vec(&joints).unwrap()).unwrap();
+    rig_cpu(&mesh, &out, &["--skeleton", skel.to_str().unwrap()]);
+    let doc: serde_json::Value = {
+        let b = std::fs::read(&out).unwrap();
+        let n = u32::from_le_bytes(b[12..16].try_into().unwrap()) as usize;
+        serde_json::from_slice(&b[20..20 + n]).unwrap()
+    };
+    assert_eq!(
+        doc["skins"].as_array().unwrap().len(),
+        2,
+        "a skin per part node"
+    );
+    let rig = autorig::skeleton::eval::load_rig(&out).unwrap();
+    let w = rig.weights.expect("the glb is skinned");
+    assert_eq!(w.len(), vertices);
+    for (v, list) in w.iter().enumerate() {
+        let s: f64 = list.iter().map(|x| x.1 as f64).sum();
+        assert!((s - 1.0).abs() <= 1e-5, "vertex {v}: {list:?}");
+    }
+    let (pos, _) = rig.mesh.expect("the mesh");
+    let names: Vec<&str> = rig
+        .skeleton
+        .joints
+        .iter()
+        .map(|j| j.name.as_str())
+        .collect();
+    let on = |v: usize| -> Vec<&str> { w[v].iter().map(|x| names[x.0 as usize]).collect() };
+    let by_x = |a: &usize, b: &usize| pos[*a][0].total_cmp(&pos[*b][0]);
+    let (near, far) = (
+        (0..pos.len()).min_by(by_x).unwrap(),
+        (0..pos.len()).max_by(by_x).unwrap(),
+    );
+    // The first part's near end follows the bone a → b alone; the second part's far end has
+    // nothing of it.
+    assert_eq!(on(near), ["a"], "{:?}", w[near]);
+    assert!(
+        !on(far).contains(&"a") && !on(far).is_empty(),
+        "{:?}",
+        w[far]
+    );
+    let e = eval_json(&out, &out);
+    assert_eq!(e["skin"]["l1_mean"].as_f64(), Some(0.0), "{}", e["skin"]);
+    report(&format!(
+        "two-part rig: {} skins, all {} vertices weighted when read back",
+        doc["skins"].as_array().unwrap().len(),
+        w.len()
+    ));
+}

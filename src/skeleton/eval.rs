@@ -357,8 +357,11 @@ fn skin_joints(doc: &gltf::Document, tree: &NodeTree, joint_nodes: &[usize]) -> 
 }
 
 /// Per vertex of `mesh` (the loader's order), the weights of the primitives skinned by `skin`
-/// (JOINTS_0 / WEIGHTS_0, joint indices through `remap`; a vertex of another part gets none),
-/// or `None` when no part has them. `joint_count` is the skin's joint count.
+/// or by another skin over the same joints in the same order (JOINTS_0 / WEIGHTS_0, joint
+/// indices through `remap`; a vertex of another part gets none), or `None` when no part has
+/// them. `joint_count` is the skin's joint count. A multi-part character has a skin per part
+/// node (each with its own inverse bind matrices, autorig's export among them): all of them
+/// count.
 fn skin_weights(
     doc: &gltf::Document,
     buffers: &[gltf::buffer::Data],
@@ -386,9 +389,10 @@ fn skin_weights(
     })
 }
 
-/// One part's weights, in its own vertex order: `None` unless its node is skinned by `skin`
-/// and its primitive has JOINTS_0 and WEIGHTS_0 for every vertex. Keeps the positive weights
-/// of joints inside the skin (`joint_count`), their indices mapped through `remap`.
+/// One part's weights, in its own vertex order: `None` unless its node is skinned by `skin` (or
+/// by a skin over the same joint nodes in the same order) and its primitive has JOINTS_0 and
+/// WEIGHTS_0 for every vertex. Keeps the positive weights of joints inside the skin
+/// (`joint_count`), their indices mapped through `remap`.
 fn part_weights(
     doc: &gltf::Document,
     buffers: &[gltf::buffer::Data],
@@ -400,7 +404,14 @@ fn part_weights(
     let prim = part
         .node
         .and_then(|nd| doc.nodes().nth(nd))
-        .filter(|nd| nd.skin().is_some_and(|s| s.index() == skin.index()))
+        .filter(|nd| {
+            nd.skin().is_some_and(|s| {
+                s.index() == skin.index()
+                    || s.joints()
+                        .map(|j| j.index())
+                        .eq(skin.joints().map(|j| j.index()))
+            })
+        })
         .zip(part.mesh.zip(part.primitive))
         .and_then(|(_, (m, p))| doc.meshes().nth(m)?.primitives().nth(p));
     prim.and_then(|prim| {
