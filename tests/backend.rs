@@ -1,6 +1,7 @@
 //! Issue 20, done-when 1: on a machine whose only adapter is a software one (lavapipe), the
 //! default backend is the CPU path, said in one notice line; `--backend gpu` still uses the
-//! software adapter; no driver noise reaches stderr in any command.
+//! software adapter; no driver noise reaches stderr in any command; `--report` says which
+//! stage ran where and what it moved.
 
 use crate::support::{data, report};
 use autorig::gpu::GpuContext;
@@ -102,6 +103,45 @@ fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
         "{}",
         v["method"]
     );
+    // The report's device object: the adapter, each compute stage with its backend and its
+    // traffic, the totals and the modelled floor (issue 20).
+    let d = &v["device"];
+    assert_eq!(d["adapter"].as_str(), Some(name.as_str()), "{d}");
+    let stages = d["stages"].as_array().expect("device.stages");
+    let stage = |s: &str| {
+        stages
+            .iter()
+            .find(|x| x["stage"] == s)
+            .unwrap_or_else(|| panic!("no stage {s} in {d}"))
+    };
+    for s in ["k-means", "bone-heat solve"] {
+        let x = stage(s);
+        assert_eq!(x["backend"], "gpu", "{x}");
+        for f in [
+            "upload_bytes",
+            "download_bytes",
+            "dispatches",
+            "bytes_moved",
+        ] {
+            assert!(x[f].as_u64().unwrap() > 0, "{s}: {f} {x}");
+        }
+    }
+    // The eigen-solve has no device twin in the rig yet: it says so.
+    assert_eq!(stage("eigen-solve")["backend"], "cpu");
+    let sum = |f: &str| stages.iter().map(|x| x[f].as_u64().unwrap()).sum::<u64>();
+    for f in [
+        "upload_bytes",
+        "download_bytes",
+        "dispatches",
+        "bytes_moved",
+    ] {
+        assert_eq!(d["total"][f].as_u64(), Some(sum(f)), "total.{f}");
+    }
+    let floor = d["modelled_h100_floor_s"].as_f64().unwrap();
+    assert!(
+        (floor - sum("bytes_moved") as f64 / 3.35e12).abs() <= 1e-12 + 1e-9 * floor,
+        "{floor}"
+    );
     // Every command that opens a device, without --quiet: nothing on stderr but our notices.
     for args in [
         vec!["--backend", "gpu", "info", cesium.to_str().unwrap()],
@@ -131,6 +171,7 @@ fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
         assert!(e.to_string().contains("software"), "{e}");
     }
     report(&format!(
-        "--backend gpu ran on {name}; no driver noise on stderr"
+        "--backend gpu ran on {name}; no driver noise on stderr; device traffic {}",
+        d["total"]
     ));
 }

@@ -72,6 +72,30 @@ pub struct BenchRow {
     pub skin_solver: String,
     /// The skinning solve's largest relative residual.
     pub skin_residual_max: f64,
+    /// GPU rows: the child report's `device` object in short.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device: Option<DeviceRow>,
+}
+
+/// A GPU row's device figures (from the child's `--report`, see `autorig::pipeline::DeviceReport`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DeviceRow {
+    /// Adapter name.
+    pub adapter: String,
+    /// Host → device bytes, all stages.
+    pub upload_bytes: u64,
+    /// Device → host bytes.
+    pub download_bytes: u64,
+    /// Compute dispatches.
+    pub dispatches: u64,
+    /// Bytes bound to the dispatches (the roofline model's traffic).
+    pub bytes_moved: u64,
+    /// A model: `bytes_moved` at an H100's 3.35 TB/s.
+    pub modelled_h100_floor_s: f64,
+    /// The stages that ran on the device (the others ran on the CPU).
+    pub gpu_stages: Vec<String>,
+    /// Their measured seconds, summed (upload and readback included).
+    pub gpu_seconds: f64,
 }
 
 /// What [`run`] returns.
@@ -330,7 +354,31 @@ fn row_from_report(file: &Path, backend: &str, wall_s: f64, v: &serde_json::Valu
         lanczos_applications: v["eigen"]["lanczos"]["applications"].as_u64().unwrap_or(0),
         skin_solver: v["skin"]["solver"].as_str().unwrap_or("").to_string(),
         skin_residual_max: f(&["skin", "relative_residual_max"]),
+        device: device_row(&v["device"]),
     }
+}
+
+fn device_row(d: &serde_json::Value) -> Option<DeviceRow> {
+    let total = |k: &str| d["total"][k].as_u64().unwrap_or(0);
+    let on_gpu = || {
+        d["stages"]
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|s| s["backend"] == "gpu")
+    };
+    Some(DeviceRow {
+        adapter: d["adapter"].as_str()?.to_string(),
+        upload_bytes: total("upload_bytes"),
+        download_bytes: total("download_bytes"),
+        dispatches: total("dispatches"),
+        bytes_moved: total("bytes_moved"),
+        modelled_h100_floor_s: d["modelled_h100_floor_s"].as_f64().unwrap_or(f64::NAN),
+        gpu_stages: on_gpu()
+            .filter_map(|s| s["stage"].as_str().map(str::to_string))
+            .collect(),
+        gpu_seconds: on_gpu().filter_map(|s| s["seconds"].as_f64()).sum(),
+    })
 }
 
 impl std::fmt::Display for BenchReport {
@@ -376,6 +424,38 @@ impl std::fmt::Display for BenchReport {
                 r.skin_solver,
                 r.skin_residual_max
             )?;
+        }
+        let gpu_rows: Vec<_> = self
+            .rows
+            .iter()
+            .filter_map(|r| r.device.as_ref().map(|d| (r, d)))
+            .collect();
+        if !gpu_rows.is_empty() {
+            writeln!(
+                f,
+                "\nDevice traffic of the GPU rows; the H100 floor is a model (bytes moved at 3.35 TB/s), not a measurement:"
+            )?;
+            writeln!(
+                f,
+                "| mesh | adapter | stages on the device | upload | download | dispatches | bytes moved | modelled H100 floor | measured device stages |"
+            )?;
+            writeln!(f, "|---|---|---|---|---|---|---|---|---|")?;
+            let mib = |b: u64| format!("{:.1} MiB", b as f64 / 1048576.0);
+            for (r, d) in gpu_rows {
+                writeln!(
+                    f,
+                    "| {} | {} | {} | {} | {} | {} | {} | {:.2} ms | {:.2} s |",
+                    r.mesh,
+                    d.adapter,
+                    d.gpu_stages.join(", "),
+                    mib(d.upload_bytes),
+                    mib(d.download_bytes),
+                    d.dispatches,
+                    mib(d.bytes_moved),
+                    d.modelled_h100_floor_s * 1e3,
+                    d.gpu_seconds
+                )?;
+            }
         }
         for s in &self.scaling {
             writeln!(

@@ -110,6 +110,90 @@ pub struct GpuContext {
     pub limits: wgpu::Limits,
     pipelines: std::sync::Mutex<std::collections::HashMap<&'static str, Arc<Kernel>>>,
     health: Arc<Health>,
+    counters: Counters,
+    stages: std::sync::Mutex<Vec<StageUse>>,
+}
+
+/// What the device was asked to move, counted by [`GpuContext`] as the work is recorded:
+/// bytes written to it from the host (buffer creation and queue writes), bytes read back,
+/// dispatches, and the **modelled** traffic of the dispatches — each dispatch counted as
+/// reading or writing every buffer bound to it once (a streaming kernel's traffic; a kernel
+/// that re-reads through its cache moves no more from memory, one that misses moves more).
+/// `bytes_moved` divided by a GPU's memory bandwidth is the physical floor of its time.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Traffic {
+    /// Host → device bytes.
+    pub upload_bytes: u64,
+    /// Device → host bytes.
+    pub download_bytes: u64,
+    /// Compute dispatches recorded.
+    pub dispatches: u64,
+    /// Σ over dispatches of the bytes of the buffers bound to each (the roofline model).
+    pub bytes_moved: u64,
+}
+
+impl Traffic {
+    /// The traffic between `before` (an earlier [`GpuContext::traffic`]) and `self`.
+    pub fn since(self, before: Traffic) -> Traffic {
+        Traffic {
+            upload_bytes: self.upload_bytes - before.upload_bytes,
+            download_bytes: self.download_bytes - before.download_bytes,
+            dispatches: self.dispatches - before.dispatches,
+            bytes_moved: self.bytes_moved - before.bytes_moved,
+        }
+    }
+}
+
+impl std::ops::AddAssign for Traffic {
+    fn add_assign(&mut self, o: Traffic) {
+        self.upload_bytes += o.upload_bytes;
+        self.download_bytes += o.download_bytes;
+        self.dispatches += o.dispatches;
+        self.bytes_moved += o.bytes_moved;
+    }
+}
+
+/// An NVIDIA H100 SXM's peak memory bandwidth, bytes per second (HBM3, 3.35 TB/s): what
+/// [`Traffic::bytes_moved`] is divided by for the modelled floor of a run's device time.
+pub const H100_BYTES_PER_S: f64 = 3.35e12;
+
+/// The counters behind [`Traffic`].
+#[derive(Default)]
+struct Counters {
+    upload: std::sync::atomic::AtomicU64,
+    download: std::sync::atomic::AtomicU64,
+    dispatches: std::sync::atomic::AtomicU64,
+    moved: std::sync::atomic::AtomicU64,
+}
+
+impl Counters {
+    fn add(c: &std::sync::atomic::AtomicU64, n: u64) {
+        c.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+/// One stage's use of the device, as [`with_fallback`] records it (runs of the same stage on
+/// the same backend are summed).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct StageUse {
+    /// The stage (`"k-means"`, `"bone heat"`, …).
+    pub stage: String,
+    /// `"gpu"`, or `"cpu"` where the stage fell back to its CPU twin.
+    pub backend: &'static str,
+    /// How many times the stage ran.
+    pub runs: u32,
+    /// The device traffic of those runs.
+    #[serde(flatten)]
+    pub traffic: Traffic,
+    /// Their wall-clock seconds.
+    pub seconds: f64,
+}
+
+/// A bind group with the bytes of the buffers bound to it (what a dispatch over it counts in
+/// [`Traffic::bytes_moved`]).
+pub struct Bound {
+    group: wgpu::BindGroup,
+    bytes: u64,
 }
 
 /// What went wrong on the device, shared with wgpu's callbacks, and the fallback policy.
@@ -139,18 +223,32 @@ pub fn with_fallback<T>(
     on_cpu: impl FnOnce() -> Result<T>,
 ) -> Result<T> {
     match gpu {
-        Some(g) if g.healthy() => match on_gpu(g).and_then(|t| {
-            g.check()?;
-            Ok(t)
-        }) {
-            Ok(t) => Ok(t),
-            Err(e @ Error::Gpu(_)) => {
-                g.fall_back(stage, e)?;
-                on_cpu()
+        Some(g) if g.healthy() => {
+            let (t0, before) = (std::time::Instant::now(), g.traffic());
+            match on_gpu(g).and_then(|t| {
+                g.check()?;
+                Ok(t)
+            }) {
+                Ok(t) => {
+                    g.record_stage(stage, "gpu", g.traffic().since(before), t0.elapsed());
+                    Ok(t)
+                }
+                Err(e @ Error::Gpu(_)) => {
+                    g.fall_back(stage, e)?;
+                    let out = on_cpu();
+                    g.record_stage(stage, "cpu", g.traffic().since(before), t0.elapsed());
+                    out
+                }
+                Err(e) => Err(e),
             }
-            Err(e) => Err(e),
-        },
-        _ => on_cpu(),
+        }
+        Some(g) => {
+            let t0 = std::time::Instant::now();
+            let out = on_cpu();
+            g.record_stage(stage, "cpu", Traffic::default(), t0.elapsed());
+            out
+        }
+        None => on_cpu(),
     }
 }
 
@@ -289,7 +387,61 @@ impl GpuContext {
             limits,
             pipelines: Default::default(),
             health,
+            counters: Counters::default(),
+            stages: Default::default(),
         })
+    }
+
+    /// The traffic counted so far ([`Traffic`]).
+    pub fn traffic(&self) -> Traffic {
+        let get = |c: &std::sync::atomic::AtomicU64| c.load(std::sync::atomic::Ordering::Relaxed);
+        let c = &self.counters;
+        Traffic {
+            upload_bytes: get(&c.upload),
+            download_bytes: get(&c.download),
+            dispatches: get(&c.dispatches),
+            bytes_moved: get(&c.moved),
+        }
+    }
+
+    /// Adds a run of `stage` on `backend` to the stage log ([`GpuContext::take_stage_uses`]).
+    pub fn record_stage(
+        &self,
+        stage: &str,
+        backend: &'static str,
+        traffic: Traffic,
+        took: std::time::Duration,
+    ) {
+        let mut log = self.stages.lock().unwrap();
+        match log
+            .iter_mut()
+            .find(|u| u.stage == stage && u.backend == backend)
+        {
+            Some(u) => {
+                u.runs += 1;
+                u.traffic += traffic;
+                u.seconds += took.as_secs_f64();
+            }
+            None => log.push(StageUse {
+                stage: stage.to_string(),
+                backend,
+                runs: 1,
+                traffic,
+                seconds: took.as_secs_f64(),
+            }),
+        }
+    }
+
+    /// The stages run since the last call, in the order they first ran.
+    pub fn take_stage_uses(&self) -> Vec<StageUse> {
+        std::mem::take(&mut *self.stages.lock().unwrap())
+    }
+
+    /// Writes `data` into `buffer` at `offset` through the queue (counted as an upload).
+    pub fn write<T: bytemuck::Pod>(&self, buffer: &wgpu::Buffer, offset: u64, data: &[T]) {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        Counters::add(&self.counters.upload, bytes.len() as u64);
+        self.queue.write_buffer(buffer, offset, bytes);
     }
 
     /// `--backend gpu`: GPU faults fail the run instead of falling back to the CPU.
@@ -475,6 +627,7 @@ impl GpuContext {
             mapped_at_creation: false,
         });
         if !bytes.is_empty() {
+            Counters::add(&self.counters.upload, bytes.len() as u64);
             let whole = bytes.len() / 4 * 4;
             self.queue.write_buffer(&buffer, 0, &bytes[..whole]);
             if whole < bytes.len() {
@@ -522,20 +675,13 @@ impl GpuContext {
         buffers: &[&wgpu::Buffer],
         invocations: usize,
     ) {
-        let group = self.bind(kernel, buffers);
-        let [x, y, z] = workgroups(invocations, kernel.desc.workgroup_size);
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
-            label: Some(kernel.desc.name),
-            timestamp_writes: None,
-        });
-        pass.set_pipeline(&kernel.pipeline);
-        pass.set_bind_group(0, &group, &[]);
-        pass.dispatch_workgroups(x, y, z);
+        let bound = self.bind(kernel, buffers);
+        self.pass(encoder, kernel.desc.name, &[(kernel, &bound, invocations)]);
     }
 
     /// A bind group of `kernel` over `buffers` (binding order), to record many times with
     /// [`GpuContext::pass`].
-    pub fn bind(&self, kernel: &Kernel, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+    pub fn bind(&self, kernel: &Kernel, buffers: &[&wgpu::Buffer]) -> Bound {
         assert_eq!(
             buffers.len(),
             kernel.desc.bindings.len(),
@@ -551,11 +697,15 @@ impl GpuContext {
                 resource: b.as_entire_binding(),
             })
             .collect();
-        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(kernel.desc.name),
             layout: &kernel.layout,
             entries: &entries,
-        })
+        });
+        Bound {
+            group,
+            bytes: buffers.iter().map(|b| b.size()).sum(),
+        }
     }
 
     /// Records the dispatches `(kernel, bind group, invocations)` in order in one compute pass
@@ -564,17 +714,19 @@ impl GpuContext {
         &self,
         encoder: &mut wgpu::CommandEncoder,
         label: &str,
-        work: &[(&Kernel, &wgpu::BindGroup, usize)],
+        work: &[(&Kernel, &Bound, usize)],
     ) {
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor {
             label: Some(label),
             timestamp_writes: None,
         });
-        for (kernel, group, invocations) in work {
+        for (kernel, bound, invocations) in work {
             let [x, y, z] = workgroups(*invocations, kernel.desc.workgroup_size);
             pass.set_pipeline(&kernel.pipeline);
-            pass.set_bind_group(0, *group, &[]);
+            pass.set_bind_group(0, &bound.group, &[]);
             pass.dispatch_workgroups(x, y, z);
+            Counters::add(&self.counters.dispatches, 1);
+            Counters::add(&self.counters.moved, bound.bytes);
         }
     }
 
@@ -619,6 +771,7 @@ impl GpuContext {
                     mapped_at_creation: false,
                 });
                 encoder.copy_buffer_to_buffer(buf, 0, &s, 0, bytes);
+                Counters::add(&self.counters.download, bytes);
                 (s, *len)
             })
             .collect();

@@ -109,6 +109,56 @@ pub struct RigReport {
     /// What the user should know although the rig was written (an eigen-solve that stopped
     /// short of its tolerance, say).
     pub warnings: Vec<String>,
+    /// The device's part, when the rig was given a GPU context.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device: Option<DeviceReport>,
+}
+
+/// The device's part in a rig ([`RigReport::device`]): each compute stage with the backend
+/// it ran on and its device traffic ([`crate::gpu::Traffic`]), and the modelled floor of the
+/// device time.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DeviceReport {
+    /// The adapter's name.
+    pub adapter: String,
+    /// wgpu's device type (`DiscreteGpu`, `IntegratedGpu`, `Cpu` for a software adapter, …).
+    pub device_type: String,
+    /// The compute stages in the order they ran; `backend` "cpu" for those without a device
+    /// twin in the rig yet and for fallbacks.
+    pub stages: Vec<crate::gpu::StageUse>,
+    /// The stages' traffic summed.
+    pub total: crate::gpu::Traffic,
+    /// A model, not a measurement: `total.bytes_moved` at an H100's memory bandwidth
+    /// ([`crate::gpu::H100_BYTES_PER_S`]), the least time the device stages could take there.
+    pub modelled_h100_floor_s: f64,
+}
+
+impl DeviceReport {
+    /// The report of `g`'s stage log (taken), after the CPU-only stages `cpu_first`.
+    fn take(g: &GpuContext, cpu_first: &[(&str, f64)]) -> DeviceReport {
+        let mut stages: Vec<crate::gpu::StageUse> = cpu_first
+            .iter()
+            .map(|&(stage, seconds)| crate::gpu::StageUse {
+                stage: stage.to_string(),
+                backend: "cpu",
+                runs: 1,
+                traffic: Default::default(),
+                seconds,
+            })
+            .collect();
+        stages.extend(g.take_stage_uses());
+        let mut total = crate::gpu::Traffic::default();
+        for s in &stages {
+            total += s.traffic;
+        }
+        DeviceReport {
+            adapter: g.info.name.clone(),
+            device_type: format!("{:?}", g.info.device_type),
+            stages,
+            modelled_h100_floor_s: total.bytes_moved as f64 / crate::gpu::H100_BYTES_PER_S,
+            total,
+        }
+    }
 }
 
 /// Seconds per step of [`rig`] (and, filled in by the caller, of loading and export).
@@ -204,10 +254,22 @@ pub fn rig(
     let proxy = working_copy(&cleaned, p.proxy.as_ref(), progress);
     let body = main_body(&cleaned, proxy.as_ref(), progress);
     let (body, joints) = body_and_joints(path, mesh, &cleaned, body, p, gpu, progress)?;
+    let cpu_stages = [
+        ("operators (L, M)", body.seconds),
+        ("eigen-solve", joints.eigs_s),
+    ];
     let mut rig = assemble(path, cleaned, clean_s, proxy, body, joints);
     if let Some(sp) = &p.skin {
         progress.stage("skinning (bone heat)");
         rig.skin(sp, gpu)?;
+    }
+    if let Some(g) = gpu {
+        let cpu = if rig.report.eigen.is_some() {
+            &cpu_stages[..]
+        } else {
+            &cpu_stages[..1]
+        };
+        rig.report.device = Some(DeviceReport::take(g, cpu));
     }
     Ok(rig)
 }
@@ -648,6 +710,7 @@ fn assemble(
         envelope: body.envelope,
         surfaces: joints.surfaces,
         warnings,
+        device: None,
     };
     Rig {
         skeleton: joints.skeleton,

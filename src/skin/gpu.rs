@@ -24,7 +24,7 @@
 //! adapter's storage-binding limit (lavapipe: 128 MiB, i.e. 1M vertices × 32 joints).
 
 use crate::error::Result;
-use crate::gpu::{Binding, GpuContext, Kernel, KernelDesc};
+use crate::gpu::{Binding, Bound, GpuContext, Kernel, KernelDesc};
 use crate::linalg::Csr;
 use rayon::prelude::*;
 
@@ -661,18 +661,18 @@ impl CgBuffers {
 /// `dir` are indexed by the one holding the current residual's r·z (`cur`), `red_rz` by the one
 /// it writes.
 struct CgBindings {
-    dot_rz: wgpu::BindGroup,
-    dot_rr: wgpu::BindGroup,
-    dot_pap: wgpu::BindGroup,
+    dot_rz: Bound,
+    dot_rr: Bound,
+    dot_pap: Bound,
     /// The reduction of r·z into `rz[0]`, `rz[1]`.
-    red_rz: [wgpu::BindGroup; 2],
-    red_rr: wgpu::BindGroup,
-    red_pap: wgpu::BindGroup,
-    spmm: wgpu::BindGroup,
+    red_rz: [Bound; 2],
+    red_rr: Bound,
+    red_pap: Bound,
+    spmm: Bound,
     /// The step with α from `rz[0]`, `rz[1]`.
-    step: [wgpu::BindGroup; 2],
+    step: [Bound; 2],
     /// The direction update with β = `rz[1]` / `rz[0]`, then `rz[0]` / `rz[1]`.
-    dir: [wgpu::BindGroup; 2],
+    dir: [Bound; 2],
 }
 
 impl CgBindings {
@@ -727,7 +727,7 @@ struct DeviceCg<'a> {
 }
 
 /// One dispatch: kernel, bind group, invocations.
-type Work<'a> = (&'a Kernel, &'a wgpu::BindGroup, usize);
+type Work<'a> = (&'a Kernel, &'a Bound, usize);
 
 impl DeviceCg<'_> {
     /// Invocations of `heat_dot`.
@@ -817,7 +817,7 @@ impl DeviceCg<'_> {
                 .map(|(t, &v)| v * inv_host[t % n])
                 .collect();
             cl.correct(&r, &mut z, nc);
-            g.queue.write_buffer(&self.b.z, 0, bytemuck::cast_slice(&z));
+            g.write(&self.b.z, 0, &z);
             let mut enc = g.encoder("heat.dir");
             g.pass(&mut enc, "heat.dir", &self.dir_work(cur));
             g.submit_wait(enc)?;

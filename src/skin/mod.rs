@@ -559,6 +559,9 @@ struct Solved {
     ordering_reused: bool,
 }
 
+/// The heat solve's name in the device report ([`GpuContext::take_stage_uses`]).
+const HEAT_STAGE: &str = "bone-heat solve";
+
 /// Solves (L + diag(`mh`)) W = B (`rhs`, `nj` columns) on a healthy `gpu` when one is given and
 /// its solve converges, else with the CPU Cholesky (reusing `symbolic` when it fits).
 fn solve_heat(
@@ -572,9 +575,14 @@ fn solve_heat(
 ) -> Result<Solved> {
     let mut gpu_note = None;
     let mut pcg = None;
+    let (t0, before) = (std::time::Instant::now(), gpu.map(|g| g.traffic()));
     if let Some(g) = gpu.filter(|g| g.healthy()) {
         match solve_on_gpu(g, l, mh, rhs, p)? {
-            GpuOutcome::Solved(solved) => return Ok(solved),
+            GpuOutcome::Solved(solved) => {
+                let traffic = g.traffic().since(before.unwrap_or_default());
+                g.record_stage(HEAT_STAGE, "gpu", traffic, t0.elapsed());
+                return Ok(solved);
+            }
             GpuOutcome::Declined { note, pcg: info } => {
                 gpu_note = Some(note);
                 pcg = info;
@@ -582,6 +590,9 @@ fn solve_heat(
         }
     }
     let mut solved = solve_on_cpu(l, mh, rhs, nj, symbolic)?;
+    if let (Some(g), Some(b)) = (gpu, before) {
+        g.record_stage(HEAT_STAGE, "cpu", g.traffic().since(b), t0.elapsed());
+    }
     solved.gpu_note = gpu_note;
     solved.pcg = pcg;
     Ok(solved)
