@@ -152,14 +152,185 @@ pub fn glb(
     weights: Option<&[Vec<(u32, f32)>]>,
     names: Names,
 ) -> Vec<u8> {
-    let mut bin: Vec<u8> = Vec::new();
-    for p in positions {
-        for c in p {
-            bin.extend_from_slice(&c.to_le_bytes());
+    let surface = Surface {
+        positions: positions.to_vec(),
+        primitives: vec![Primitive {
+            triangles: triangles.to_vec(),
+            material: None,
+        }],
+        ..Default::default()
+    };
+    glb_surface(&surface, skeleton, weights, names)
+}
+
+/// A mesh as [`glb_surface`] writes it: vertices with their attributes, and triangles grouped
+/// into primitives by material. Texture coordinates are glTF's (origin at the top left).
+#[derive(Clone, Debug, Default)]
+pub struct Surface {
+    /// #V × 3 positions.
+    pub positions: Vec<[f32; 3]>,
+    /// #V unit normals, or empty.
+    pub normals: Vec<[f32; 3]>,
+    /// #V texture coordinates (TEXCOORD_0), or empty.
+    pub texcoords: Vec<[f32; 2]>,
+    /// #V linear RGBA colours (COLOR_0; written as VEC3 when every alpha is 1), or empty.
+    pub colors: Vec<[f32; 4]>,
+    /// The triangle lists, one glTF primitive each, sharing the vertices.
+    pub primitives: Vec<Primitive>,
+    /// The materials the primitives name.
+    pub materials: Vec<crate::mesh::Material>,
+}
+
+/// One primitive of a [`Surface`].
+#[derive(Clone, Debug, Default)]
+pub struct Primitive {
+    /// #F × 3 vertex indices.
+    pub triangles: Vec<[u32; 3]>,
+    /// Index into [`Surface::materials`], or `None` for glTF's default material.
+    pub material: Option<usize>,
+}
+
+impl Surface {
+    /// The surface the output writes for a loaded mesh with an [`Appearance`](crate::mesh::Appearance):
+    /// the file's corners (split at texture and normal seams) with their attributes, the
+    /// triangles that survived cleaning (`cleaned.triangle_source`), wound as the cleaned mesh
+    /// winds them, one primitive per material used (in the file's material order, triangles
+    /// without one last). Returns the surface and, per vertex, its cleaned vertex (for its
+    /// weights). Unused corners are left out; V is flipped to glTF's convention.
+    pub fn of_appearance(
+        mesh: &crate::mesh::Mesh,
+        a: &crate::mesh::Appearance,
+        cleaned: &crate::mesh::clean::Cleaned,
+    ) -> (Surface, Vec<u32>) {
+        use crate::mesh::NO_MATERIAL;
+        let clean_of = |k: u32| cleaned.raw_to_clean[a.vertex[k as usize] as usize];
+        let mut by_material: std::collections::BTreeMap<u32, Vec<[u32; 3]>> = Default::default();
+        for (t, &src) in cleaned.triangles.iter().zip(&cleaned.triangle_source) {
+            let corners = a.triangles[src as usize];
+            let mapped = corners.map(clean_of);
+            let same = (0..3).any(|r| (0..3).all(|i| mapped[(i + r) % 3] == t[i]));
+            let corners = if same {
+                corners
+            } else {
+                [corners[0], corners[2], corners[1]]
+            };
+            let m = a
+                .triangle_material
+                .get(src as usize)
+                .copied()
+                .unwrap_or(NO_MATERIAL);
+            by_material.entry(m).or_default().push(corners);
         }
+        // Keep the corners the triangles use, in their order.
+        let mut new_index = vec![u32::MAX; a.vertex.len()];
+        let mut kept = Vec::new();
+        for tris in by_material.values() {
+            for &k in tris.iter().flatten() {
+                if new_index[k as usize] == u32::MAX {
+                    new_index[k as usize] = 0;
+                }
+            }
+        }
+        for (k, slot) in new_index.iter_mut().enumerate() {
+            if *slot == 0 {
+                *slot = kept.len() as u32;
+                kept.push(k);
+            }
+        }
+        let pick = |v: &[[f32; 3]]| -> Vec<[f32; 3]> { kept.iter().map(|&k| v[k]).collect() };
+        let positions: Vec<[f32; 3]> = kept
+            .iter()
+            .map(|&k| mesh.positions[a.vertex[k] as usize])
+            .collect();
+        let normals = if a.normals.is_empty() {
+            Vec::new()
+        } else {
+            pick(&a.normals)
+        };
+        let texcoords = kept
+            .iter()
+            .filter(|_| !a.texcoords.is_empty())
+            .map(|&k| [a.texcoords[k][0], 1.0 - a.texcoords[k][1]])
+            .collect();
+        let colors = kept
+            .iter()
+            .filter(|_| !a.colors.is_empty())
+            .map(|&k| a.colors[a.vertex[k] as usize])
+            .collect();
+        let mut materials = Vec::new();
+        let primitives = by_material
+            .into_iter()
+            .map(|(m, tris)| Primitive {
+                triangles: tris
+                    .into_iter()
+                    .map(|t| t.map(|k| new_index[k as usize]))
+                    .collect(),
+                material: a.materials.get(m as usize).map(|mat| {
+                    materials.push(mat.clone());
+                    materials.len() - 1
+                }),
+            })
+            .collect();
+        let clean: Vec<u32> = kept.iter().map(|&k| clean_of(k as u32)).collect();
+        (
+            Surface {
+                positions,
+                normals,
+                texcoords,
+                colors,
+                primitives,
+                materials,
+            },
+            clean,
+        )
     }
+}
+
+/// Appends `data` to `bin` (4-aligned) as a buffer view (with `target`, if any) pushed onto
+/// `views`; returns the view's index.
+fn append_view(
+    bin: &mut Vec<u8>,
+    views: &mut Vec<serde_json::Value>,
+    data: &[u8],
+    target: Option<u32>,
+) -> usize {
+    while bin.len() % 4 != 0 {
+        bin.push(0);
+    }
+    let mut v = json!({"buffer": 0, "byteOffset": bin.len(), "byteLength": data.len()});
+    if let Some(t) = target {
+        v["target"] = json!(t);
+    }
+    bin.extend_from_slice(data);
+    views.push(v);
+    views.len() - 1
+}
+
+/// Little-endian bytes of `f32` rows.
+fn f32_bytes<const N: usize>(rows: &[[f32; N]]) -> Vec<u8> {
+    rows.iter()
+        .flatten()
+        .flat_map(|x| x.to_le_bytes())
+        .collect()
+}
+
+/// The GLB bytes of `surface` and `skeleton`; with `weights` (per vertex of the surface, up to
+/// 4 (joint, weight) pairs summing to 1) the mesh is skinned to the joints. A surface of one
+/// material-less primitive and positions only is written exactly as [`glb`] always wrote it.
+pub fn glb_surface(
+    surface: &Surface,
+    skeleton: &Skeleton,
+    weights: Option<&[Vec<(u32, f32)>]>,
+    names: Names,
+) -> Vec<u8> {
+    let positions = &surface.positions;
+    let first_tris: &[[u32; 3]] = surface
+        .primitives
+        .first()
+        .map_or(&[], |p| p.triangles.as_slice());
+    let mut bin: Vec<u8> = f32_bytes(positions);
     let idx_offset = bin.len();
-    for t in triangles {
+    for t in first_tris {
         for i in t {
             bin.extend_from_slice(&i.to_le_bytes());
         }
@@ -175,45 +346,32 @@ pub fn glb(
     let mut accessors = vec![
         json!({"bufferView": 0, "componentType": 5126, "count": positions.len(), "type": "VEC3",
                "min": lo, "max": hi}),
-        json!({"bufferView": 1, "componentType": 5125, "count": triangles.len() * 3, "type": "SCALAR"}),
+        json!({"bufferView": 1, "componentType": 5125, "count": first_tris.len() * 3, "type": "SCALAR"}),
     ];
     let mut attributes = json!({"POSITION": 0});
     let mut skins = Vec::new();
     if let Some(w) = weights {
         assert_eq!(w.len(), positions.len(), "one weight list per vertex");
-        let view = |bin: &Vec<u8>, start: usize, target: Option<u32>| {
-            let mut v = json!({"buffer": 0, "byteOffset": start, "byteLength": bin.len() - start});
-            if let Some(t) = target {
-                v["target"] = json!(t);
-            }
-            v
-        };
-        let start = bin.len();
+        let mut jb = Vec::with_capacity(8 * w.len());
+        let mut wb = Vec::with_capacity(16 * w.len());
         for list in w {
             for k in 0..4 {
-                let j = list.get(k).map_or(0, |x| x.0) as u16;
-                bin.extend_from_slice(&j.to_le_bytes());
+                let (j, x) = list.get(k).copied().unwrap_or((0, 0.0));
+                jb.extend_from_slice(&(j as u16).to_le_bytes());
+                wb.extend_from_slice(&x.to_le_bytes());
             }
         }
-        views.push(view(&bin, start, Some(34962)));
-        accessors.push(json!({"bufferView": views.len() - 1, "componentType": 5123,
+        let v = append_view(&mut bin, &mut views, &jb, Some(34962));
+        accessors.push(json!({"bufferView": v, "componentType": 5123,
                               "count": positions.len(), "type": "VEC4"}));
-        let start = bin.len();
-        for list in w {
-            for k in 0..4 {
-                let x = list.get(k).map_or(0.0, |x| x.1);
-                bin.extend_from_slice(&x.to_le_bytes());
-            }
-        }
-        views.push(view(&bin, start, Some(34962)));
-        accessors.push(json!({"bufferView": views.len() - 1, "componentType": 5126,
+        let v = append_view(&mut bin, &mut views, &wb, Some(34962));
+        accessors.push(json!({"bufferView": v, "componentType": 5126,
                               "count": positions.len(), "type": "VEC4"}));
         attributes["JOINTS_0"] = json!(accessors.len() - 2);
         attributes["WEIGHTS_0"] = json!(accessors.len() - 1);
-        let start = bin.len();
-        bin.extend_from_slice(&inverse_binds(skeleton, glam::Mat4::IDENTITY));
-        views.push(view(&bin, start, None));
-        accessors.push(json!({"bufferView": views.len() - 1, "componentType": 5126,
+        let ib = inverse_binds(skeleton, glam::Mat4::IDENTITY);
+        let v = append_view(&mut bin, &mut views, &ib, None);
+        accessors.push(json!({"bufferView": v, "componentType": 5126,
                               "count": js.len(), "type": "MAT4"}));
         skins.push(json!({
             "inverseBindMatrices": accessors.len() - 1,
@@ -222,6 +380,70 @@ pub fn glb(
         }));
         nodes[0]["skin"] = json!(0);
     }
+    let n = positions.len();
+    if !surface.normals.is_empty() {
+        assert_eq!(surface.normals.len(), n, "one normal per vertex");
+        let v = append_view(
+            &mut bin,
+            &mut views,
+            &f32_bytes(&surface.normals),
+            Some(34962),
+        );
+        accessors.push(json!({"bufferView": v, "componentType": 5126, "count": n, "type": "VEC3"}));
+        attributes["NORMAL"] = json!(accessors.len() - 1);
+    }
+    if !surface.texcoords.is_empty() {
+        assert_eq!(
+            surface.texcoords.len(),
+            n,
+            "one texture coordinate per vertex"
+        );
+        let v = append_view(
+            &mut bin,
+            &mut views,
+            &f32_bytes(&surface.texcoords),
+            Some(34962),
+        );
+        accessors.push(json!({"bufferView": v, "componentType": 5126, "count": n, "type": "VEC2"}));
+        attributes["TEXCOORD_0"] = json!(accessors.len() - 1);
+    }
+    if !surface.colors.is_empty() {
+        assert_eq!(surface.colors.len(), n, "one colour per vertex");
+        let opaque = surface.colors.iter().all(|c| c[3] == 1.0);
+        let bytes = if opaque {
+            let rgb: Vec<[f32; 3]> = surface.colors.iter().map(|c| [c[0], c[1], c[2]]).collect();
+            f32_bytes(&rgb)
+        } else {
+            f32_bytes(&surface.colors)
+        };
+        let v = append_view(&mut bin, &mut views, &bytes, Some(34962));
+        let ty = if opaque { "VEC3" } else { "VEC4" };
+        accessors.push(json!({"bufferView": v, "componentType": 5126, "count": n, "type": ty}));
+        attributes["COLOR_0"] = json!(accessors.len() - 1);
+    }
+    let mut primitives = Vec::new();
+    for (k, p) in surface.primitives.iter().enumerate() {
+        let indices = if k == 0 {
+            1
+        } else {
+            let bytes: Vec<u8> = p
+                .triangles
+                .iter()
+                .flatten()
+                .flat_map(|i| i.to_le_bytes())
+                .collect();
+            let v = append_view(&mut bin, &mut views, &bytes, Some(34963));
+            accessors.push(json!({"bufferView": v, "componentType": 5125,
+                                  "count": p.triangles.len() * 3, "type": "SCALAR"}));
+            accessors.len() - 1
+        };
+        let mut prim = json!({"attributes": attributes, "indices": indices, "mode": 4});
+        if let Some(m) = p.material {
+            prim["material"] = json!(m);
+        }
+        primitives.push(prim);
+    }
+    let (materials, textures, images) = material_json(&surface.materials, &mut bin, &mut views);
     nodes.extend(joint_nodes(skeleton, first_joint, names));
     let roots: Vec<usize> = std::iter::once(0)
         .chain(scene_roots(&mut nodes, skeleton, first_joint))
@@ -231,7 +453,7 @@ pub fn glb(
         "scene": 0,
         "scenes": [{"nodes": roots}],
         "nodes": nodes,
-        "meshes": [{"name": "body", "primitives": [{"attributes": attributes, "indices": 1, "mode": 4}]}],
+        "meshes": [{"name": "body", "primitives": primitives}],
         "buffers": [{"byteLength": bin.len().next_multiple_of(4)}],
         "bufferViews": views,
         "accessors": accessors,
@@ -239,7 +461,61 @@ pub fn glb(
     if !skins.is_empty() {
         doc["skins"] = json!(skins);
     }
+    if !materials.is_empty() {
+        doc["materials"] = json!(materials);
+    }
+    if !images.is_empty() {
+        doc["images"] = json!(images);
+        doc["textures"] = json!(textures);
+        doc["samplers"] =
+            json!([{"magFilter": 9729, "minFilter": 9987, "wrapS": 10497, "wrapT": 10497}]);
+    }
     pack_glb(&doc, bin)
+}
+
+/// glTF materials, textures and images for `materials`; each distinct texture file is
+/// embedded once, as it is (a buffer view with its MIME type).
+fn material_json(
+    materials: &[crate::mesh::Material],
+    bin: &mut Vec<u8>,
+    views: &mut Vec<serde_json::Value>,
+) -> (
+    Vec<serde_json::Value>,
+    Vec<serde_json::Value>,
+    Vec<serde_json::Value>,
+) {
+    let mut images: Vec<serde_json::Value> = Vec::new();
+    let mut textures: Vec<serde_json::Value> = Vec::new();
+    let mut seen: Vec<&crate::mesh::Texture> = Vec::new();
+    let out = materials
+        .iter()
+        .map(|m| {
+            let mut pbr = json!({
+                "baseColorFactor": m.base_color,
+                "metallicFactor": m.metallic,
+                "roughnessFactor": m.roughness,
+            });
+            if let Some(t) = &m.texture {
+                let index = match seen.iter().position(|s| *s == t) {
+                    Some(i) => i,
+                    None => {
+                        let v = append_view(bin, views, &t.bytes, None);
+                        images.push(json!({"name": t.name, "bufferView": v, "mimeType": t.mime}));
+                        textures.push(json!({"source": images.len() - 1, "sampler": 0}));
+                        seen.push(t);
+                        textures.len() - 1
+                    }
+                };
+                pbr["baseColorTexture"] = json!({"index": index});
+            }
+            let mut mat = json!({"name": m.name, "pbrMetallicRoughness": pbr});
+            if m.base_color[3] < 1.0 {
+                mat["alphaMode"] = json!("BLEND");
+            }
+            mat
+        })
+        .collect();
+    (out, textures, images)
 }
 
 /// The input glTF/GLB written back with the rig: every node, mesh, primitive, material,

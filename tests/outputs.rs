@@ -34,7 +34,7 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "27d73aa2b1053e14348d58745acad85472904eaec0afc3b7d44543ea1e75c2b7",
+                "0e8c936ecc99429f36082e120715728aeb43c7ec71c10b761704f8a1451c619f",
             ),
             (
                 "rig.png",

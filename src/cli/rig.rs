@@ -103,6 +103,12 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
     let spinner = Spinner::new(g.quiet);
     spinner.stage("loading");
     let (mesh, load_s) = load_timed(g, &a.mesh)?;
+    // What the file carries but the output cannot (a missing texture, say).
+    for n in mesh.appearance.iter().flat_map(|ap| &ap.notices) {
+        if !g.quiet {
+            spinner.0.suspend(|| eprintln!("notice: {n}"));
+        }
+    }
     let params = RigParams {
         method: a.method,
         humanoid: autorig::skeleton::humanoid::HumanoidParams {

@@ -168,6 +168,94 @@ pub struct Mesh {
     pub triangle_groups: Vec<u32>,
     /// What the file declared.
     pub source: SourceInfo,
+    /// What the file carries beyond its shape (texture coordinates, normals, materials, vertex
+    /// colours), kept for the output; `None` when it has none of them or its loader keeps none
+    /// (the glTF input is written back from the file itself). The rig never reads it.
+    pub appearance: Option<Appearance>,
+}
+
+/// A file's surface attributes as the output writes them. Its vertices are the file's own
+/// corners: a loaded vertex on a texture or normal seam appears once per distinct (texture
+/// coordinate, normal) pair, each mapping back to it through [`Appearance::vertex`] (and through
+/// `Cleaned::raw_to_clean` to the rig's vertex, for its weights).
+#[derive(Clone, Debug, Default)]
+pub struct Appearance {
+    /// Per output vertex: the loaded vertex (index into [`Mesh::positions`]) it is a copy of.
+    pub vertex: Vec<u32>,
+    /// Per output vertex: its texture coordinate as the file stores it (OBJ: V up, origin at
+    /// the bottom left), or empty when the file has none.
+    pub texcoords: Vec<[f32; 2]>,
+    /// Per output vertex: its unit normal, or empty when the file has none (a zero or missing
+    /// normal where others are given is replaced by the area-weighted normal of its faces).
+    pub normals: Vec<[f32; 3]>,
+    /// Per loaded vertex (index as [`Mesh::positions`]): its linear RGBA colour (the file's
+    /// sRGB values decoded), or empty when the file has none.
+    pub colors: Vec<[f32; 4]>,
+    /// Per loaded triangle (parallel to [`Mesh::triangles`], same winding): its corners as
+    /// output vertices.
+    pub triangles: Vec<[u32; 3]>,
+    /// Per loaded triangle: its material (index into `materials`), or [`NO_MATERIAL`]; empty
+    /// when the file has no materials.
+    pub triangle_material: Vec<u32>,
+    /// The materials the triangles use, in the file's order.
+    pub materials: Vec<Material>,
+    /// What could not be kept (a missing material library or texture, an image format glTF
+    /// cannot carry), one line each; also among [`SourceInfo::notes`].
+    pub notices: Vec<String>,
+}
+
+/// [`Appearance::triangle_material`] of a triangle with no material.
+pub const NO_MATERIAL: u32 = u32::MAX;
+
+/// A material as the output writes it (glTF metallic-roughness terms).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    /// Its name in the file.
+    pub name: String,
+    /// Linear RGBA base colour factor (multiplies the texture, as OBJ's `Kd` multiplies
+    /// `map_Kd`).
+    pub base_color: [f32; 4],
+    /// Metallic factor in [0, 1].
+    pub metallic: f32,
+    /// Roughness factor in [0, 1].
+    pub roughness: f32,
+    /// The base colour texture, if the file names one that could be read.
+    pub texture: Option<Texture>,
+}
+
+/// An image file, embedded in the output as it is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Texture {
+    /// The file's name (for the image's name in the output).
+    pub name: String,
+    /// `image/png` or `image/jpeg`, from the bytes' signature.
+    pub mime: &'static str,
+    /// The file's bytes.
+    pub bytes: Vec<u8>,
+}
+
+impl Texture {
+    /// The glTF image MIME type of `bytes` (PNG or JPEG, by signature), or `None` for any other
+    /// format (glTF 2.0 carries no other without an extension).
+    pub fn mime_of(bytes: &[u8]) -> Option<&'static str> {
+        if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+            Some("image/png")
+        } else if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+            Some("image/jpeg")
+        } else {
+            None
+        }
+    }
+}
+
+/// The linear value of an sRGB-encoded colour component in [0, 1].
+pub fn srgb_to_linear(c: f32) -> f32 {
+    let c = c.clamp(0.0, 1.0);
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
 }
 
 /// A scene-space mesh as the glTF and FBX loaders assemble it, part by part: both place every
@@ -209,6 +297,7 @@ impl SceneBuilder {
                 parts: self.parts,
                 notes: self.notes,
             },
+            appearance: None,
         }
     }
 }
@@ -256,6 +345,7 @@ impl Mesh {
                 }],
                 notes,
             },
+            appearance: None,
         }
     }
 
@@ -337,6 +427,20 @@ impl Mesh {
             self.triangle_groups.is_empty() || self.triangle_groups.len() == self.triangles.len(),
             "triangle_groups is empty or has one entry per triangle"
         );
+        if let Some(a) = &self.appearance {
+            let nv = a.vertex.len();
+            assert!(
+                a.triangles.len() == self.triangles.len()
+                    && a.triangles.iter().flatten().all(|&k| (k as usize) < nv)
+                    && a.vertex.iter().all(|&v| (v as u64) < n)
+                    && (a.texcoords.is_empty() || a.texcoords.len() == nv)
+                    && (a.normals.is_empty() || a.normals.len() == nv)
+                    && (a.colors.is_empty() || a.colors.len() == self.positions.len())
+                    && (a.triangle_material.is_empty()
+                        || a.triangle_material.len() == self.triangles.len()),
+                "the appearance matches the mesh"
+            );
+        }
         Ok(())
     }
 

@@ -1,12 +1,13 @@
 //! Stanford PLY: ASCII, binary little- and big-endian; `face` lists (any polygon, fan-triangulated)
 //! and `tristrips` lists (`-1` restarts a strip, orientation alternates, degenerate stitching
-//! triangles are skipped). Other elements and properties are parsed and ignored.
+//! triangles are skipped). Vertex colours (`red`, `green`, `blue`, optional `alpha`, any type)
+//! are kept for the output. Other elements and properties are parsed and ignored.
 //!
 //! Hand-written rather than taken from a crate because the available PLY crates neither read
 //! triangle strips nor bound the counts a header claims before allocating for them.
 
 use super::MAX_ELEMENTS;
-use super::{fan, Format, Mesh};
+use super::{fan, srgb_to_linear, Appearance, Format, Mesh};
 use crate::error::{Error, Result};
 use std::path::Path;
 
@@ -35,6 +36,18 @@ impl Scalar {
             "double" | "float64" => Scalar::F64,
             _ => return None,
         })
+    }
+    /// The value that stands for full intensity in a colour of this type (1 for floats).
+    fn full_scale(self) -> f64 {
+        match self {
+            Scalar::I8 => 127.0,
+            Scalar::U8 => 255.0,
+            Scalar::I16 => 32767.0,
+            Scalar::U16 => 65535.0,
+            Scalar::I32 => 2147483647.0,
+            Scalar::U32 => 4294967295.0,
+            Scalar::F32 | Scalar::F64 => 1.0,
+        }
     }
     fn size(self) -> usize {
         match self {
@@ -157,49 +170,43 @@ impl Values for Binary<'_> {
 
 pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
     let err = |m: String| Error::parse(path, m);
-    let (encoding, elements, body) = parse_header(bytes).map_err(err)?;
-    let mut positions: Vec<[f32; 3]> = Vec::new();
-    let mut triangles: Vec<[u32; 3]> = Vec::new();
-    let mut file_faces = 0usize;
+    let (encoding, elements, data) = parse_header(bytes).map_err(err)?;
+    let mut body = Body::default();
     let mut notes = Vec::new();
     let result = match encoding {
         Encoding::Ascii => {
-            let mut v = Ascii { text: body, at: 0 };
-            read_body(
-                &elements,
-                &mut v,
-                &mut positions,
-                &mut triangles,
-                &mut file_faces,
-            )
+            let mut v = Ascii { text: data, at: 0 };
+            read_body(&elements, &mut v, &mut body)
         }
         Encoding::Le | Encoding::Be => {
             let mut v = Binary {
-                data: body,
+                data,
                 at: 0,
                 big: encoding == Encoding::Be,
             };
-            read_body(
-                &elements,
-                &mut v,
-                &mut positions,
-                &mut triangles,
-                &mut file_faces,
-            )
+            read_body(&elements, &mut v, &mut body)
         }
     };
     result.map_err(err)?;
     if elements.iter().any(|e| e.name == "tristrips") {
         notes.push("triangle strips decoded (stitching triangles skipped)".to_string());
     }
-    Ok(Mesh::single_part(
-        path,
-        Format::Ply,
+    let Body {
         positions,
         triangles,
+        colors,
         file_faces,
-        notes,
-    ))
+    } = body;
+    // Vertex colours are kept for the output: its vertices are the file's.
+    let appearance = (!colors.is_empty()).then(|| Appearance {
+        vertex: (0..positions.len() as u32).collect(),
+        triangles: triangles.clone(),
+        colors,
+        ..Default::default()
+    });
+    let mut mesh = Mesh::single_part(path, Format::Ply, positions, triangles, file_faces, notes);
+    mesh.appearance = appearance;
+    Ok(mesh)
 }
 
 fn parse_header(bytes: &[u8]) -> std::result::Result<(Encoding, Vec<Element>, &[u8]), String> {
@@ -287,13 +294,44 @@ fn find(hay: &[u8], needle: &[u8]) -> Option<usize> {
     hay.windows(needle.len()).position(|w| w == needle)
 }
 
+/// What the body of a PLY file holds: positions, triangles, and per-vertex colours (linear
+/// RGBA, decoded from the file's sRGB values; empty when the vertices have none).
+#[derive(Default)]
+struct Body {
+    positions: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    colors: Vec<[f32; 4]>,
+    file_faces: usize,
+}
+
+/// The vertex element's colour properties: (red, green, blue, alpha) indices and types.
+fn color_props(el: &Element) -> Option<[Option<(usize, Scalar)>; 4]> {
+    let find = |names: &[&str]| {
+        el.props.iter().enumerate().find_map(|(k, p)| match p {
+            Property::Scalar { name, ty } if names.contains(&name.as_str()) => Some((k, *ty)),
+            _ => None,
+        })
+    };
+    let c = [
+        find(&["red", "diffuse_red", "r"]),
+        find(&["green", "diffuse_green", "g"]),
+        find(&["blue", "diffuse_blue", "b"]),
+        find(&["alpha", "diffuse_alpha", "a"]),
+    ];
+    (c[0].is_some() && c[1].is_some() && c[2].is_some()).then_some(c)
+}
+
 fn read_body(
     elements: &[Element],
     v: &mut dyn Values,
-    positions: &mut Vec<[f32; 3]>,
-    triangles: &mut Vec<[u32; 3]>,
-    file_faces: &mut usize,
+    body: &mut Body,
 ) -> std::result::Result<(), String> {
+    let Body {
+        positions,
+        triangles,
+        colors,
+        file_faces,
+    } = body;
     let mut corners: Vec<i64> = Vec::new();
     let mut seen_vertex = false;
     for el in elements {
@@ -325,9 +363,14 @@ fn read_body(
                 let (Some(ix), Some(iy), Some(iz)) = (idx("x"), idx("y"), idx("z")) else {
                     return Err("vertex element lacks x, y or z".into());
                 };
+                let color = color_props(el);
                 positions.reserve(el.count);
+                if color.is_some() {
+                    colors.reserve(el.count);
+                }
                 for _ in 0..el.count {
                     let mut p = [0f32; 3];
+                    let mut rgba = [1f32; 4];
                     for (k, prop) in el.props.iter().enumerate() {
                         let vals = read_prop(prop, v, &mut corners)?;
                         if let Some(x) = vals {
@@ -338,9 +381,20 @@ fn read_body(
                             } else if k == iz {
                                 p[2] = x as f32;
                             }
+                            for (c, slot) in color.iter().flatten().enumerate() {
+                                if let Some((at, ty)) = slot {
+                                    if *at == k {
+                                        let x = (x / ty.full_scale()).clamp(0.0, 1.0) as f32;
+                                        rgba[c] = if c < 3 { srgb_to_linear(x) } else { x };
+                                    }
+                                }
+                            }
                         }
                     }
                     positions.push(p);
+                    if color.is_some() {
+                        colors.push(rgba);
+                    }
                 }
             }
             "face" | "tristrips" => {

@@ -831,13 +831,25 @@ impl Rig {
             (crate::mesh::Format::Gltf | crate::mesh::Format::Glb, Some(w)) => {
                 crate::export::rewrite_gltf(mesh, &self.cleaned.raw_to_clean, &skeleton, &w, names)
             }
-            (_, w) => Ok(crate::export::glb(
-                self.positions(),
-                self.triangles(),
-                &skeleton,
-                w.as_deref().map(Vec::as_slice),
-                names,
-            )),
+            // What the file carries beyond its shape is written on the file's own vertices
+            // (split at UV and normal seams), each weighted as its cleaned vertex.
+            (_, w) => Ok(match &mesh.appearance {
+                Some(a) => {
+                    let (surface, clean) =
+                        crate::export::Surface::of_appearance(mesh, a, &self.cleaned);
+                    let w = w.map(|w| -> Vec<_> {
+                        clean.iter().map(|&c| w[c as usize].clone()).collect()
+                    });
+                    crate::export::glb_surface(&surface, &skeleton, w.as_deref(), names)
+                }
+                None => crate::export::glb(
+                    self.positions(),
+                    self.triangles(),
+                    &skeleton,
+                    w.as_deref().map(Vec::as_slice),
+                    names,
+                ),
+            }),
         }
     }
 
