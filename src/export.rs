@@ -15,6 +15,8 @@ use crate::skeleton::Skeleton;
 use serde_json::json;
 use std::path::Path;
 
+pub mod vrm;
+
 /// The name of the node that holds a forest's joint trees (not a joint itself).
 pub const ARMATURE: &str = "Armature";
 
@@ -932,6 +934,28 @@ fn reroot_skinned_nodes(
         }
         add_root(doc, scene_index, nd);
     }
+}
+
+/// The JSON document and binary chunk of a GLB this module wrote (`None` for other bytes).
+fn split_glb(bytes: &[u8]) -> Option<(serde_json::Value, Vec<u8>)> {
+    let u32_at = |o: usize| {
+        bytes
+            .get(o..o + 4)
+            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")) as usize)
+    };
+    if bytes.get(..4) != Some(b"glTF") || bytes.get(16..20) != Some(b"JSON") {
+        return None;
+    }
+    let jlen = u32_at(12)?;
+    let doc = serde_json::from_slice(bytes.get(20..20 + jlen)?).ok()?;
+    let at = 20 + jlen;
+    let bin = match u32_at(at) {
+        Some(blen) if bytes.get(at + 4..at + 8) == Some(b"BIN\0") => {
+            bytes.get(at + 8..at + 8 + blen)?.to_vec()
+        }
+        _ => Vec::new(),
+    };
+    Some((doc, bin))
 }
 
 /// A GLB container around `doc` and `bin`.

@@ -22,3 +22,4 @@ mod skin;
 mod spectral;
 mod support;
 mod textured;
+mod vrm;

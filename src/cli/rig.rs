@@ -15,9 +15,16 @@ use std::path::{Path, PathBuf};
 pub struct Args {
     /// Mesh file.
     mesh: PathBuf,
-    /// Output: .glb (the mesh skinned to the joint tree) or .json (the skeleton alone).
+    /// Output: .glb (the mesh skinned to the joint tree), .vrm (the same as a VRM 1.0
+    /// avatar: humanoid bones, meta, stood at the origin facing +Z in metres) or .json (the
+    /// skeleton alone).
     #[arg(short, long)]
     output: PathBuf,
+    /// With a .vrm output: the VRM meta fields (JSON: name, authors, version, licence terms
+    /// by their VRM 1.0 names) over the defaults (the input's name, authors ["unknown"], the
+    /// most restrictive terms).
+    #[arg(long, value_name = "FILE")]
+    vrm_meta: Option<PathBuf>,
     /// Also write the report (checks, confidence, timings) as JSON here.
     #[arg(long)]
     report: Option<PathBuf>,
@@ -71,6 +78,7 @@ pub struct Args {
 pub fn run(g: &super::Global, a: &Args) -> Result<()> {
     let started = std::time::Instant::now();
     let glb = check(a)?;
+    let vrm = vrm_meta(a)?;
     // Read the clip first: a bad clip is refused before minutes of rigging.
     let clip = match &a.bvh {
         Some(b) => Some(autorig::motion::bvh::Bvh::load(b)?),
@@ -79,6 +87,7 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
     let mut inputs = vec![a.mesh.as_path()];
     inputs.extend(a.skeleton.as_deref());
     inputs.extend(a.bvh.as_deref());
+    inputs.extend(a.vrm_meta.as_deref());
     let mut outputs = vec![a.output.as_path()];
     outputs.extend(a.report.as_deref());
     outputs.extend(a.preview.as_deref());
@@ -95,6 +104,11 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
         }
         None => (None, None),
     };
+    // A given skeleton VRM cannot carry is refused before any work, naming its file.
+    if let (Some(_), Some((s, _)), Some(file)) = (&vrm, &given, &a.skeleton) {
+        autorig::export::vrm::human_bones(s)
+            .map_err(|e| autorig::Error::parse(file, e.to_string()))?;
+    }
     let names = a.names.unwrap_or(if given.is_some() {
         Names::Source
     } else {
@@ -142,7 +156,21 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
     let export_started = std::time::Instant::now();
     let bytes = if glb {
         spinner.stage("writing the glTF");
-        r.glb_of(&mesh, names, order.as_deref())?
+        match &vrm {
+            Some(meta) => {
+                let (bytes, notes) =
+                    r.vrm_of(&mesh, names, order.as_deref(), meta)
+                        .map_err(|e| match e {
+                            autorig::Error::Argument(m) => {
+                                autorig::Error::argument(format!("{}: {m}", a.output.display()))
+                            }
+                            e => e,
+                        })?;
+                r.report.warnings.extend(notes);
+                bytes
+            }
+            None => r.glb_of(&mesh, names, order.as_deref())?,
+        }
     } else {
         let skeleton = match &order {
             Some(slot) => std::borrow::Cow::Owned(r.skeleton.in_order(slot)),
@@ -198,11 +226,11 @@ fn check(a: &Args) -> Result<bool> {
         );
     }
     let glb = match a.output.extension().and_then(|e| e.to_str()) {
-        Some(e) if e.eq_ignore_ascii_case("glb") => true,
+        Some(e) if e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("vrm") => true,
         Some(e) if e.eq_ignore_ascii_case("json") => false,
         _ => {
             return Err(autorig::Error::argument(format!(
-                "{}: unknown output format (expected .glb or .json)",
+                "{}: unknown output format (expected .glb, .vrm or .json)",
                 a.output.display()
             ))
             .into())
@@ -247,6 +275,39 @@ fn check(a: &Args) -> Result<bool> {
         }
     }
     Ok(glb)
+}
+
+/// With a .vrm output, its meta (the defaults under `--vrm-meta`'s fields), read before any
+/// work; `None` for other outputs. Refuses what a VRM cannot be.
+fn vrm_meta(a: &Args) -> Result<Option<autorig::export::vrm::Meta>> {
+    let is_vrm = a
+        .output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("vrm"));
+    let refuse = |m: &str| Err(autorig::Error::argument(m.to_string()).into());
+    if !is_vrm {
+        return match a.vrm_meta {
+            Some(_) => refuse("--vrm-meta describes a VRM avatar: it needs a .vrm output"),
+            None => Ok(None),
+        };
+    }
+    if a.method == Method::Ncv && a.skeleton.is_none() {
+        return refuse("--method ncv gives unnamed joints: a .vrm needs the named humanoid joints of --method gps");
+    }
+    if a.bvh.is_some() {
+        return refuse(
+            "--bvh writes an animation, which VRM 1.0 does not use: write a .glb for it",
+        );
+    }
+    let stem = a
+        .mesh
+        .file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+    let meta = autorig::export::vrm::Meta::defaults(&stem);
+    Ok(Some(match &a.vrm_meta {
+        Some(f) => meta.with_file(f)?,
+        None => meta,
+    }))
 }
 
 /// The summary on stdout: joints, checks, skinning and repairs; seconds per stage; the preview.

@@ -853,6 +853,28 @@ impl Rig {
         }
     }
 
+    /// The rig as a VRM 1.0 avatar ([`crate::export::vrm`]): [`Rig::glb_of`] with the
+    /// `VRMC_vrm` extension (the humanoid bones of the named joints, `meta`) and a root node
+    /// that stands the figure as VRM asks (+Y up, facing +Z, metres, feet at Y = 0, hips above
+    /// the origin). Returns the bytes and what the user should know (a guessed unit, a rest
+    /// pose that is not a T-pose). Fails, writing nothing, when a required bone is missing.
+    pub fn vrm_of(
+        &self,
+        mesh: &Mesh,
+        names: crate::export::Names,
+        order: Option<&[usize]>,
+        meta: &crate::export::vrm::Meta,
+    ) -> Result<(Vec<u8>, Vec<String>)> {
+        let skeleton = match order {
+            Some(slot) => std::borrow::Cow::Owned(self.skeleton.in_order(slot)),
+            None => std::borrow::Cow::Borrowed(&self.skeleton),
+        };
+        // The bone map first: a rig VRM cannot carry costs no export.
+        crate::export::vrm::human_bones(&skeleton)?;
+        let glb = self.glb_of(mesh, names, order)?;
+        crate::export::vrm::from_glb(&glb, &skeleton, self.positions(), mesh.source.units, meta)
+    }
+
     /// A preview picture of the rig (see [`crate::preview`]), drawn on `gpu` or the CPU.
     pub fn preview(
         &self,
