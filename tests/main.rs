@@ -21,3 +21,5 @@ mod skeleton;
 mod skin;
 mod spectral;
 mod support;
+mod textured;
+mod vrm;
