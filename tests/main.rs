@@ -21,3 +21,4 @@ mod skeleton;
 mod skin;
 mod spectral;
 mod support;
+mod web;
