@@ -1,6 +1,7 @@
 //! Integration tests, compiled as one binary (see DESIGN: one link instead of many).
 
 mod backend;
+mod batch;
 mod bench;
 mod cli;
 mod devset;

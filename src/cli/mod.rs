@@ -4,6 +4,7 @@
 
 mod animate;
 mod args;
+mod batch;
 mod bench;
 mod dims;
 mod emit;

@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 /// `autorig rig`'s arguments.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Mesh file.
+    /// Mesh file, or a folder of them: then -o names the output folder, and --report and
+    /// --preview folders for each file's report and picture (see --jobs, --shard, --ext).
     mesh: PathBuf,
     /// Output: .glb (the mesh skinned to the joint tree) or .json (the skeleton alone).
     #[arg(short, long)]
@@ -65,10 +66,17 @@ pub struct Args {
     /// (as `autorig animate` does, at the clip's own frame rate).
     #[arg(long, value_name = "CLIP.bvh")]
     bvh: Option<PathBuf>,
+    #[command(flatten)]
+    batch: super::batch::BatchArgs,
 }
 
 /// `autorig rig`.
 pub fn run(g: &super::Global, a: &Args) -> Result<()> {
+    if a.mesh.is_dir() {
+        let (report, preview) = (a.report.as_deref(), a.preview.as_deref());
+        return a.batch.run(g, &a.mesh, &a.output, report, preview);
+    }
+    a.batch.refuse_for_a_file()?;
     let started = std::time::Instant::now();
     let glb = check(a)?;
     // Read the clip first: a bad clip is refused before minutes of rigging.

@@ -17,6 +17,7 @@ pub mod envelope;
 mod fbx;
 pub(crate) mod gltf_ext;
 pub(crate) mod gltf_load;
+pub mod library;
 mod obj;
 mod off;
 mod ply;
