@@ -13,6 +13,7 @@ mod malformed;
 mod motion;
 mod operators;
 mod outputs;
+mod parity;
 mod poses;
 mod preview;
 mod proxy;
