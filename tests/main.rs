@@ -1,6 +1,7 @@
 //! Integration tests, compiled as one binary (see DESIGN: one link instead of many).
 
 mod backend;
+mod batch;
 mod bench;
 mod cli;
 mod devset;
@@ -12,6 +13,7 @@ mod malformed;
 mod motion;
 mod operators;
 mod outputs;
+mod parity;
 mod poses;
 mod preview;
 mod proxy;
@@ -23,3 +25,4 @@ mod spectral;
 mod support;
 mod textured;
 mod vrm;
+mod web;
