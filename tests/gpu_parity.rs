@@ -235,71 +235,18 @@ fn block_axpy_matches_its_twin() {
     }
 }
 
-#[test]
-fn cheb_step_matches_its_twin() {
-    let Some(g) = gpu("cheb_step_matches_its_twin") else {
-        return;
-    };
-    use autorig::spectral::cheb_step;
-    for n in [3usize, 63, 64, 65, 1000, 100_000] {
-        let (p, f) = mesh_with(n);
-        let (l, m, _) = laplacian_and_mass(&p, &f);
-        let vals = l.values_f32();
-        let inv: Vec<f32> = m.iter().map(|&v| (1.0 / v) as f32).collect();
-        let (x, prev) = (noise(n, 31), noise(n, 32));
-        let coefs = (-0.37f32, 1.25f32, -1.0f32);
-        let dev = GpuCsr::upload(g, &l.row_ptr, &l.col, &vals).unwrap();
-        let (row_ptr, col, val) = dev.buffers();
-        let bufs = [
-            g.storage_from("inv", &inv).unwrap(),
-            g.storage_from("x", &x).unwrap(),
-            g.storage_from("prev", &prev).unwrap(),
-            g.storage_zeroed::<f32>("out", n).unwrap(),
-        ];
-        let k = g.kernel(&cheb_step::KERNEL).unwrap();
-        let params = g
-            .uniform(
-                "p",
-                &cheb_step::Params {
-                    n_rows: n as u32,
-                    alpha: coefs.0,
-                    beta: coefs.1,
-                    gamma: coefs.2,
-                },
-            )
-            .unwrap();
-        let mut enc = g.encoder("cheb_step");
-        g.dispatch(
-            &mut enc,
-            &k,
-            &[
-                &params, row_ptr, col, val, &bufs[0], &bufs[1], &bufs[2], &bufs[3],
-            ],
-            n,
-        );
-        let got = g
-            .submit_and_read::<f32>("cheb_step", enc, &[(&bufs[3], n)])
-            .unwrap()
-            .remove(0);
-        let mut twin = vec![0f32; n];
-        cheb_step::cpu(&l.row_ptr, &l.col, &vals, &inv, &x, &prev, coefs, &mut twin);
-        let e = max_rel(&got, &twin);
-        report(&format!(
-            "gpu parity [{}]: cheb_step n={n}: max rel |Δ| vs twin {e:.2e}",
-            g.info.name
-        ));
-        assert!(e <= 1e-6, "n={n}: {e}");
-    }
-}
-
-/// The GPU eigensolver against the CPU reference on the main body of `path`: eigenvalues,
-/// residuals and the spans of matching eigenvalue clusters (issue 3's acceptance figures).
+/// The GPU eigensolver against the CPU reference on the main body of `path` (issue 20,
+/// done-when 3): k = 10, every pair's relative residual ≤ 1e-5, eigenvalues within 1e-6
+/// relative of the CPU path's, and the spans of matching eigenvalue clusters.
 fn check_eigensolver(g: &autorig::gpu::GpuContext, name: &str, path: &std::path::Path) {
     use autorig::spectral::{clusters, eigs, gpu::eigs_gpu, principal_angles, EigenParams};
     let mesh = autorig::Mesh::load(path).unwrap();
     let body = autorig::geometry::main_body(path, &mesh).unwrap();
     let (l, m) = (&body.laplacian, &body.mass);
-    let p = EigenParams::default();
+    let p = EigenParams {
+        k: 10,
+        ..Default::default()
+    };
     let cpu = eigs(l, m, &p).unwrap();
     let t = std::time::Instant::now();
     let dev = eigs_gpu(g, l, m, &p).unwrap();
@@ -316,10 +263,11 @@ fn check_eigensolver(g: &autorig::gpu::GpuContext, name: &str, path: &std::path:
         .into_iter()
         .fold(0.0, f64::max);
     report(&format!(
-        "gpu parity [{}]: eigensolver {name} ({} vertices) k=20: max rel Δλ {rel:.2e}, max residual {res:.2e}, largest principal angle {angle:.2e} rad, orthogonality loss (f32 basis) {:.1e}; device {:.1} s, host refinement {:.2} s, total {secs:.1} s; {}",
-        g.info.name, l.n, dev.info.lanczos.orthogonality_loss, dev.info.iterate_s, dev.info.refine_s, dev.info.method
+        "gpu parity [{}]: eigensolver {name} ({} vertices) k=10: max rel Δλ {rel:.2e}, max residual {res:.2e}, largest principal angle {angle:.2e} rad; {} operator applications, device {:.1} s, total {secs:.1} s; {}",
+        g.info.name, l.n, dev.info.lanczos.applications, dev.info.iterate_s, dev.info.method
     ));
-    assert!(rel <= 1e-4 && res <= 1e-4 && angle <= 1e-2, "{name}");
+    assert_eq!(dev.values.len(), 10, "{name}");
+    assert!(rel <= 1e-6 && res <= 1e-5 && angle <= 1e-2, "{name}");
 }
 
 #[test]
@@ -330,32 +278,15 @@ fn gpu_eigensolver_matches_the_cpu_on_cesium_man() {
     check_eigensolver(g, "CesiumMan", &crate::support::data("CesiumMan.glb"));
 }
 
-/// The larger acceptance meshes take minutes on a software GPU (MakeHuman body 3 min, Armadillo
-/// 5 min on lavapipe), so they run when asked for: `AUTORIG_GPU_LONG=1` runs both, a
-/// comma-separated list (`makehuman`, `armadillo`) runs those; otherwise they report themselves
-/// skipped. CI runs the MakeHuman one.
-fn long(test: &str, key: &str) -> bool {
-    let v = std::env::var("AUTORIG_GPU_LONG").unwrap_or_default();
-    let on = v == "1" || v.split(',').any(|k| k.trim() == key);
-    if !on {
-        report(&format!(
-            "SKIPPED {test}: minutes on a software GPU; set AUTORIG_GPU_LONG=1 or ={key}"
-        ));
-    }
-    on
-}
-
 #[test]
 fn gpu_eigensolver_matches_the_cpu_on_the_makehuman_body() {
     let name = "gpu_eigensolver_matches_the_cpu_on_the_makehuman_body";
     let Some(g) = gpu(name) else { return };
-    if long(name, "makehuman") {
-        check_eigensolver(
-            g,
-            "MakeHuman body",
-            &crate::support::data("makehuman-base.obj"),
-        );
-    }
+    check_eigensolver(
+        g,
+        "MakeHuman body",
+        &crate::support::data("makehuman-base.obj"),
+    );
 }
 
 #[test]
@@ -368,9 +299,7 @@ fn gpu_eigensolver_matches_the_cpu_on_the_armadillo() {
         ));
         return;
     };
-    if long(name, "armadillo") {
-        check_eigensolver(g, "Armadillo", &path);
-    }
+    check_eigensolver(g, "Armadillo", &path);
 }
 
 /// GPS-like points: a few blobs in d dimensions, with area-like weights.
@@ -556,7 +485,7 @@ fn skin_pcg_kernels_match_their_twins() {
     let Some(g) = gpu("skin_pcg_kernels_match_their_twins") else {
         return;
     };
-    use autorig::skin::gpu::{solve, PcgParams};
+    use autorig::linalg::pcg::{solve, PcgParams};
     let (pos, tri) = autorig::testing::icosphere(3);
     let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&pos, &tri);
     let n = l.n;

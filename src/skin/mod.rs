@@ -41,7 +41,7 @@
 //! Output: weights below 0.025 dropped and those up to 0.05 faded in (Blender's limits), the
 //! `max_influences` (4) largest per vertex kept, renormalised to sum to 1.
 
-pub mod gpu;
+use crate::linalg::pcg as gpu;
 pub mod transfer;
 
 use crate::error::{Error, Result};

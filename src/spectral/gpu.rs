@@ -1,236 +1,22 @@
-//! The GPU eigensolver: Chebyshev-filtered Lanczos on the device in f32, then a host f64
-//! refinement.
+//! The GPU eigensolver: LOBPCG from prolongated coarse pairs, preconditioned on the device.
 //!
-//! 1. On the device, the Lanczos driver ([`super::lanczos`]) runs on T = p(A), A = M⁻¹L, where
-//!    p is the Chebyshev polynomial of degree d that is bounded by 1 on [a, b] and grows fast
-//!    below a: the wanted low eigenvalues get the largest p(λ). b bounds the spectrum
-//!    (Gershgorin: maxᵢ Σⱼ|Lᵢⱼ|/Mᵢ); a comes from Weyl's law (λⱼ ≈ 4πj/area), doubled, and is
-//!    doubled again if the result shows λ_k too close to it. Vectors stay on the device: the
-//!    filter is d `cheb_step` dispatches, inner products are `mdot` with an on-device reduction,
-//!    updates are `block_axpy`; only the small Gram–Schmidt coefficients come back.
-//! 2. f32 vectors limit the relative residual to about ε₃₂·λ_max/λ (measured λ_max/λ₁: 9e4 on
-//!    CesiumMan, 1.3e7 on the MakeHuman body), far above 1e-4. So the k + 2 Ritz vectors are
-//!    read back once and polished on the host in f64 by LOBPCG with a Jacobi (diag L)
-//!    preconditioner (`refine`): the device's error is rounding noise, largest on the vertices
-//!    with tiny mass, which the diagonal scaling removes locally in a few steps (16 on
-//!    CesiumMan, 0.3 s; the global smoothing x ← x − M⁻¹Lx/λ_max used before took 3 025 steps).
+//! The first device solver ran Chebyshev-filtered Lanczos in f32 on the device with a host f64
+//! polish: the filter's degree grows with √(λ_max/λ₁) (9e4 on CesiumMan, 1.3e7 on the MakeHuman
+//! body), which took degree-254 filters and over 300 s on lavapipe for a 17k-vertex scan. This
+//! one ([`eigs_gpu`]) needs few operator applications whatever that ratio: the start is the
+//! coarse space's own eigenvectors, and the preconditioner is an approximate inverse of the
+//! operator (two-level PCG on the device), so LOBPCG converges in a handful of steps (6 on
+//! CesiumMan and on armadillo-100k, 7 on the MakeHuman body, measured). The Rayleigh–Ritz
+//! steps and the residuals are f64 on the host; f32 on the device limits only how good the
+//! preconditioner is, not the accuracy.
 
-use super::cheb_step;
-use super::lanczos::{self, KrylovBackend, LanczosParams};
+use super::lanczos::LanczosInfo;
 use super::{residuals, EigenInfo, EigenParams, Eigenpairs};
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
-use crate::linalg::{block_axpy, mdot, spmv::GpuCsr, Csr};
+use crate::linalg::Csr;
 use faer::Mat;
 use std::time::Instant;
-
-/// The filtered operator on the device.
-struct FilteredGpu<'a> {
-    gpu: &'a GpuContext,
-    n: usize,
-    a: GpuCsr,
-    inv_mass: wgpu::Buffer,
-    mass: wgpu::Buffer,
-    ones: wgpu::Buffer,
-    /// Every entry −1/ΣM: deflation adds this times ⟨1, x⟩_M without a readback.
-    neg_inv_total: wgpu::Buffer,
-    /// Filter degree, and the `cheb_step` params of its first and of its later steps.
-    degree: usize,
-    first_step: wgpu::Buffer,
-    next_step: wgpu::Buffer,
-}
-
-impl<'a> FilteredGpu<'a> {
-    /// Uploads L (f32), M, 1/M and the constant vectors once; [`Self::set_filter`] chooses the
-    /// polynomial.
-    fn new(gpu: &'a GpuContext, l: &Csr, mass: &[f64]) -> Result<Self> {
-        let n = l.n;
-        let total: f64 = mass.iter().sum();
-        let inv: Vec<f32> = mass.iter().map(|&m| (1.0 / m) as f32).collect();
-        let m32: Vec<f32> = mass.iter().map(|&m| m as f32).collect();
-        let placeholder = gpu.uniform("cheb.params", &cheb_step::Params::default())?;
-        Ok(FilteredGpu {
-            gpu,
-            n,
-            a: GpuCsr::upload(gpu, &l.row_ptr, &l.col, &l.values_f32())?,
-            inv_mass: gpu.storage_from("inv_mass", &inv)?,
-            mass: gpu.storage_from("mass", &m32)?,
-            ones: gpu.storage_from("ones", &vec![1f32; n])?,
-            neg_inv_total: gpu.storage_from("neg_inv_total", &vec![(-1.0 / total) as f32; n])?,
-            degree: 1,
-            first_step: placeholder.clone(),
-            next_step: placeholder,
-        })
-    }
-
-    /// The Chebyshev filter of degree `degree` for the interval [cut, b]: with centre c and
-    /// half-width e, y₁ = (c x − A x)/e and y_{j+1} = 2(c y_j − A y_j)/e − y_{j−1}.
-    fn set_filter(&mut self, cut: f64, b: f64, degree: usize) {
-        let (c, e) = ((b + cut) / 2.0, (b - cut) / 2.0);
-        let params = |alpha: f64, beta: f64, gamma: f32| cheb_step::Params {
-            n_rows: self.n as u32,
-            alpha: alpha as f32,
-            beta: beta as f32,
-            gamma,
-        };
-        self.first_step = Self::must(
-            self.gpu
-                .uniform("cheb.first", &params(-1.0 / e, c / e, 0.0)),
-        );
-        self.next_step = Self::must(
-            self.gpu
-                .uniform("cheb.next", &params(-2.0 / e, 2.0 * c / e, -1.0)),
-        );
-        self.degree = degree;
-    }
-
-    fn coef(&self, values: &[f32]) -> Result<wgpu::Buffer> {
-        self.gpu.storage_from("coef", values)
-    }
-
-    fn must<T>(r: Result<T>) -> T {
-        // The trait has no error channel: device failures surface as a panic caught by
-        // `eigs_gpu`, which turns them into Error::Gpu.
-        r.unwrap_or_else(|e| std::panic::panic_any(e.to_string()))
-    }
-}
-
-impl KrylovBackend for FilteredGpu<'_> {
-    type Vector = wgpu::Buffer;
-
-    fn n(&self) -> usize {
-        self.n
-    }
-
-    fn start(&mut self, seed: u64) -> wgpu::Buffer {
-        let mut r = crate::rng::Rng(seed);
-        let v: Vec<f32> = (0..self.n).map(|_| r.next_f32() - 0.5).collect();
-        Self::must(self.gpu.storage_from("v", &v))
-    }
-
-    fn apply(&mut self, xs: &[&wgpu::Buffer]) -> Vec<wgpu::Buffer> {
-        let g = self.gpu;
-        let k = Self::must(g.kernel(&cheb_step::KERNEL));
-        let (row_ptr, col, val) = self.a.buffers();
-        xs.iter()
-            .map(|x| {
-                let bufs: Vec<wgpu::Buffer> = (0..3)
-                    .map(|_| Self::must(g.storage_zeroed::<f32>("cheb", self.n)))
-                    .collect();
-                let mut enc = g.encoder("cheb");
-                let step = |enc: &mut wgpu::CommandEncoder,
-                            x: &wgpu::Buffer,
-                            prev: &wgpu::Buffer,
-                            out: &wgpu::Buffer,
-                            first: bool| {
-                    let p = if first {
-                        &self.first_step
-                    } else {
-                        &self.next_step
-                    };
-                    g.dispatch(
-                        enc,
-                        &k,
-                        &[p, row_ptr, col, val, &self.inv_mass, x, prev, out],
-                        self.n,
-                    );
-                };
-                step(&mut enc, x, &self.ones, &bufs[0], true);
-                // Rotation: (prev, cur) → next, over the three buffers and the input.
-                let mut prev_idx: Option<usize> = None; // None = the input x
-                let mut cur = 0usize;
-                for _ in 1..self.degree {
-                    let next = (0..3).find(|&i| i != cur && Some(i) != prev_idx).unwrap();
-                    let prev_buf: &wgpu::Buffer = match prev_idx {
-                        Some(i) => &bufs[i],
-                        None => x,
-                    };
-                    step(&mut enc, &bufs[cur], prev_buf, &bufs[next], false);
-                    prev_idx = Some(cur);
-                    cur = next;
-                }
-                g.queue.submit([enc.finish()]);
-                bufs.into_iter().nth(cur).unwrap()
-            })
-            .collect()
-    }
-
-    fn deflate(&mut self, x: &mut wgpu::Buffer) {
-        // x ← x − (⟨1, x⟩_M / ΣM)·1, all on the device: the inner product lands in `mean` and
-        // is the coefficient of the constant vector −1/ΣM.
-        let g = self.gpu;
-        let mean = Self::must(g.storage_zeroed::<f32>("deflate.mean", 1));
-        let mut enc = g.encoder("deflate");
-        Self::must(mdot::record(
-            g, &mut enc, &self.ones, x, &self.mass, self.n, 1, &mean, 0,
-        ));
-        Self::must(block_axpy::record(
-            g,
-            &mut enc,
-            &self.neg_inv_total,
-            &mean,
-            x,
-            self.n,
-            1,
-            1,
-            1.0,
-        ));
-        g.queue.submit([enc.finish()]);
-    }
-
-    fn dots(&mut self, basis: &[wgpu::Buffer], w: &wgpu::Buffer) -> Vec<f64> {
-        let g = self.gpu;
-        let out = Self::must(g.storage_zeroed::<f32>("dots", basis.len()));
-        let mut enc = g.encoder("dots");
-        for (i, v) in basis.iter().enumerate() {
-            Self::must(mdot::record(
-                g, &mut enc, v, w, &self.mass, self.n, 1, &out, i,
-            ));
-        }
-        let r = Self::must(g.submit_and_read::<f32>("dots", enc, &[(&out, basis.len())]));
-        r[0].iter().map(|&x| x as f64).collect()
-    }
-
-    fn subtract(&mut self, basis: &[wgpu::Buffer], c: &[f64], w: &mut wgpu::Buffer) {
-        let g = self.gpu;
-        let mut enc = g.encoder("subtract");
-        for (v, &ci) in basis.iter().zip(c) {
-            let coef = Self::must(self.coef(&[-ci as f32]));
-            Self::must(block_axpy::record(
-                g, &mut enc, v, &coef, w, self.n, 1, 1, 1.0,
-            ));
-        }
-        g.queue.submit([enc.finish()]);
-    }
-
-    fn scale(&mut self, a: f64, x: &mut wgpu::Buffer) {
-        let g = self.gpu;
-        let coef = Self::must(self.coef(&[0.0]));
-        let mut enc = g.encoder("scale");
-        Self::must(block_axpy::record(
-            g, &mut enc, &self.ones, &coef, x, self.n, 0, 1, a as f32,
-        ));
-        g.queue.submit([enc.finish()]);
-    }
-
-    fn combine(&mut self, basis: &[wgpu::Buffer], y: &Mat<f64>) -> Vec<wgpu::Buffer> {
-        let g = self.gpu;
-        (0..y.ncols())
-            .map(|c| {
-                let out = Self::must(g.storage_zeroed::<f32>("combine", self.n));
-                let mut enc = g.encoder("combine");
-                for (i, v) in basis.iter().enumerate() {
-                    let coef = Self::must(self.coef(&[y[(i, c)] as f32]));
-                    Self::must(block_axpy::record(
-                        g, &mut enc, v, &coef, &out, self.n, 1, 1, 1.0,
-                    ));
-                }
-                g.queue.submit([enc.finish()]);
-                out
-            })
-            .collect()
-    }
-}
 
 /// `L·Xⱼ` for every column of `x`.
 fn apply_l(l: &Csr, x: &Mat<f64>) -> Mat<f64> {
@@ -272,36 +58,34 @@ fn m_orthonormalize(s: &Mat<f64>, mass: &[f64]) -> Mat<f64> {
     s
 }
 
-/// Host f64 refinement of a subspace by LOBPCG with a Jacobi preconditioner: each step, the
-/// Rayleigh–Ritz of L in span{X, W, P} (W = D⁻¹(LX − MXΘ), D = diag L, P the previous update),
-/// until the k lowest relative residuals are ≤ `tol` or `max_steps` steps. The diagonal
-/// preconditioner is what makes this work where the f32 device vectors stop: their error is
-/// rounding noise concentrated on the few vertices with tiny mass and large stiffness, which
-/// D⁻¹ scales down locally, while a global step (1/λ_max) barely moves the rest.
-/// Returns (values ascending, vectors, steps).
-fn refine(
+/// LOBPCG for the k lowest non-zero pairs of L φ = λ M φ, in f64 on the host, from the columns
+/// of `start` (#V × p, p ≥ k, kept M-orthogonal to the constant): each step, the Rayleigh–Ritz
+/// of L in span{X, W, P} with W = T(LX − MXΘ) (`precond` is T; the mesh is connected: its one
+/// zero mode, the constant, is projected out of W) and P the previous update, until the k
+/// lowest relative residuals are ≤ `tol` or `max_steps` steps. Returns (values ascending,
+/// vectors, steps).
+fn lobpcg(
     l: &Csr,
     mass: &[f64],
-    x: Vec<Vec<f64>>,
+    start: Mat<f64>,
     k: usize,
     tol: f64,
     max_steps: usize,
-) -> (Vec<f64>, Vec<Vec<f64>>, usize) {
+    precond: &mut dyn FnMut(&Mat<f64>) -> Result<Mat<f64>>,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>, usize)> {
     let n = l.n;
-    let diag: Vec<f64> = (0..n)
-        .map(|i| {
-            let (c, v) = l.row(i);
-            let d = c
-                .iter()
-                .zip(v)
-                .find(|(&j, _)| j as usize == i)
-                .map_or(0.0, |(_, &v)| v);
-            d.max(1e-300)
-        })
-        .collect();
     let total: f64 = mass.iter().sum();
-    let p = x.len();
-    let mut basis = Mat::from_fn(n, p, |i, j| x[j][i]);
+    let deflate = |w: &mut Mat<f64>| {
+        for j in 0..w.ncols() {
+            let c: f64 = (0..n).map(|i| mass[i] * w[(i, j)]).sum::<f64>() / total;
+            for i in 0..n {
+                w[(i, j)] -= c;
+            }
+        }
+    };
+    let p = start.ncols();
+    let mut basis = start;
+    deflate(&mut basis);
     let mut prev: Option<Mat<f64>> = None;
     let mut steps = 0;
     loop {
@@ -311,19 +95,19 @@ fn refine(
         let h = s.transpose() * &ls;
         let eig = h
             .self_adjoint_eigen(faer::Side::Lower)
-            .expect("small symmetric eigenproblem");
+            .map_err(|_| Error::numerical("LOBPCG: the Rayleigh–Ritz eigenproblem failed"))?;
         let (ev, u) = (eig.S().column_vector(), eig.U());
         let take = p.min(s.ncols());
         let u_p = Mat::from_fn(s.ncols(), take, |i, j| u[(i, j)]);
         let xs = &s * &u_p;
         let lxs = &ls * &u_p;
         let theta: Vec<f64> = (0..take).map(|j| ev[j]).collect();
-        let vecs: Vec<Vec<f64>> = (0..k)
+        let vecs: Vec<Vec<f64>> = (0..k.min(take))
             .map(|j| xs.col(j).iter().copied().collect())
             .collect();
-        let res = residuals(l, mass, &theta[..k], &vecs);
-        if res.iter().all(|&r| r <= tol) || steps >= max_steps {
-            return (theta[..k].to_vec(), vecs, steps);
+        let res = residuals(l, mass, &theta[..vecs.len()], &vecs);
+        if (vecs.len() == k && res.iter().all(|&r| r <= tol)) || steps >= max_steps {
+            return Ok((theta[..vecs.len()].to_vec(), vecs, steps));
         }
         steps += 1;
         // The update direction: the part of the new X that did not come from the old X.
@@ -332,16 +116,11 @@ fn refine(
             let mx = Mat::from_fn(n, take, |i, j| mass[i] * xs[(i, j)]);
             prev = Some(&xs - old * (old.transpose() * &mx));
         }
-        let mut w = Mat::from_fn(n, take, |i, j| {
-            (lxs[(i, j)] - theta[j] * mass[i] * xs[(i, j)]) / diag[i]
+        let r = Mat::from_fn(n, take, |i, j| {
+            lxs[(i, j)] - theta[j] * mass[i] * xs[(i, j)]
         });
-        // Keep the search space M-orthogonal to the constant (the zero mode, deflated).
-        for j in 0..take {
-            let c: f64 = (0..n).map(|i| mass[i] * w[(i, j)]).sum::<f64>() / total;
-            for i in 0..n {
-                w[(i, j)] -= c;
-            }
-        }
+        let mut w = precond(&r)?;
+        deflate(&mut w);
         let mut cols = take + w.ncols() + prev.as_ref().map_or(0, |q| q.ncols());
         cols = cols.min(n);
         let mut next = Mat::<f64>::zeros(n, cols);
@@ -356,87 +135,102 @@ fn refine(
     }
 }
 
-/// The k smallest non-zero eigenpairs of L φ = λ M φ with the device doing the Krylov work (see
-/// the module docs). `l`, `mass` as for [`super::eigs`]; the mesh must be connected (the
-/// spectral stage embeds the main body).
+/// Conjugate-gradient iterations per application of the device preconditioner, at most.
+const PRECOND_ITERATIONS: usize = 30;
+/// Its stopping rule: ‖r‖ ≤ this × ‖b‖ per column (an approximate inverse is all LOBPCG needs).
+const PRECOND_TOL: f64 = 1e-2;
+
+/// The k smallest non-zero eigenpairs of L φ = λ M φ, the device doing the operator work:
+///
+/// 1. **start**: the pairs of the Galerkin problem on a smoothed-aggregation coarse space
+///    (`linalg::aggregation`, about n/12 unknowns: Pᵀ L P with the lumped mass Pᵀ M), solved on
+///    the host by the CPU path and prolongated (k + extra vectors);
+/// 2. **LOBPCG** in f64 on the host (Rayleigh–Ritz, residuals), preconditioned by
+///    T ≈ (L + σM)⁻¹ with σ half the coarse λ₁: a few two-level PCG iterations on the device in
+///    f32 for all the block's columns at once ([`crate::linalg::pcg::solve`]) — an approximate
+///    inverse makes the step count independent of λ_max/λ₁, which the Chebyshev filter's degree
+///    was not, and f32 is enough for a preconditioner while the f64 residuals set the accuracy.
+///
+/// `l`, `mass` as for [`super::eigs`]; the mesh must be connected (the spectral stage embeds
+/// the main body). `info.lanczos.applications` counts operator applications (SpMV × vectors):
+/// the device's PCG iterations × columns plus the host's Rayleigh–Ritz products.
 pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
+    use crate::linalg::aggregation::{galerkin, prolongation};
+    use crate::linalg::pcg;
     let n = l.n;
     let k = p.k;
-    let area: f64 = mass.iter().sum();
-    let b = (0..n)
-        .map(|i| l.row(i).1.iter().map(|v| v.abs()).sum::<f64>() / mass[i])
-        .fold(0.0, f64::max);
-    let extra = (k / 2).max(5);
-    let mut cut = 2.0 * 4.0 * std::f64::consts::PI * (k + extra) as f64 / area;
-    let t0 = Instant::now();
-    let mut backend = FilteredGpu::new(gpu, l, mass)?;
-    for _attempt in 0..4 {
-        let t = ((b + cut) / (b - cut)).acosh();
-        // Capped: past a few hundred steps a stronger filter costs more device time than the
-        // Lanczos restarts it saves, and the host polish absorbs the rest. Measured on the
-        // MakeHuman body (uncapped degree > 2000): cap 2000 → 251 s on the device, 400 → 158 s,
-        // 150 → 241 s, all meeting the residual target.
-        let degree = ((12.0 / t).ceil() as usize).clamp(4, 400);
-        backend.set_filter(cut, b, degree);
-        let params = LanczosParams {
-            k: k + 2,
-            tol: 1e-5,
-            ..Default::default()
-        };
-        let run = crate::error::quiet_catch(|| {
-            let (_, vecs, info) = lanczos::lanczos(&mut backend, &params);
-            let host: Result<Vec<Vec<f64>>> = vecs
-                .iter()
-                .map(|v| {
-                    let enc = gpu.encoder("readback");
-                    gpu.submit_and_read::<f32>("ritz", enc, &[(v, n)])
-                        .map(|r| r[0].iter().map(|&x| x as f64).collect())
-                })
-                .collect();
-            (host, info)
-        });
-        let (host, linfo) = match run {
-            Ok((h, i)) => (h?, i),
-            Err(e) => {
-                let msg = e
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .unwrap_or_else(|| "device failure".into());
-                return Err(Error::Gpu(msg));
-            }
-        };
-        let iterate_s = t0.elapsed().as_secs_f64();
-        let t1 = Instant::now();
-        let (values, vectors, steps) = refine(l, mass, host, k, 1e-5, 500);
-        let refine_s = t1.elapsed().as_secs_f64();
-        if values[k - 1] > 0.8 * cut {
-            cut *= 2.0; // the filter's cut was too low for the wanted pairs: widen and redo
-            continue;
-        }
-        let res = residuals(l, mass, &values, &vectors);
-        return Ok(Eigenpairs {
-            values,
-            vectors,
-            zero_modes: 1,
-            symbolic: None,
-            info: EigenInfo {
-                method: format!(
-                    "gpu ({}): Chebyshev-filtered Lanczos in f32 (degree {degree}, cut {cut:.3e}, bound {b:.3e}), then {steps} host f64 Jacobi-preconditioned LOBPCG steps",
-                    gpu.info.name
-                ),
-                shift: 0.0,
-                factor_nnz: 0,
-                residuals: res,
-                lanczos: linfo,
-                factor_s: 0.0,
-                refine_s,
-                iterate_s,
-            },
-        });
+    let block = k + (k / 2).max(4);
+    if n <= block + 1 {
+        return Err(Error::numerical(format!(
+            "cannot compute {k} eigenpairs of a mesh with {n} vertices on the GPU"
+        )));
     }
-    Err(Error::numerical(
-        "GPU eigensolver: the filter cut could not be placed above the wanted eigenvalues",
-    ))
+    let t0 = Instant::now();
+    let pr = prolongation(l, (n / 12).max(4 * block));
+    let lc = galerkin(l, &pr);
+    let mc = pr.restrict(mass);
+    let coarse = super::eigs(
+        &lc,
+        &mc,
+        &EigenParams {
+            k: block.min(pr.nc.saturating_sub(2)),
+            tol: 1e-8,
+            ..Default::default()
+        },
+    )?;
+    let cols: Vec<Vec<f64>> = coarse.vectors.iter().map(|y| pr.apply(y)).collect();
+    let start = Mat::from_fn(n, cols.len(), |i, j| cols[j][i]);
+    let sigma = 0.5 * coarse.values[0];
+    let shift: Vec<f64> = mass.iter().map(|&m| sigma * m).collect();
+    let params = pcg::PcgParams {
+        tol: PRECOND_TOL,
+        max_iter: PRECOND_ITERATIONS,
+        coarse_from: 2_000,
+    };
+    let (mut device_applications, mut host_applications, mut device_s) = (0usize, 0usize, 0.0);
+    let mut precond = |r: &Mat<f64>| -> Result<Mat<f64>> {
+        let t = Instant::now();
+        let nc = r.ncols();
+        let rhs: Vec<f64> = (0..nc).flat_map(|j| r.col(j).iter().copied()).collect();
+        let x0 = vec![0f64; rhs.len()];
+        let (w, info) = pcg::solve(Some(gpu), l, &shift, &rhs, &x0, &params)?;
+        device_applications += info.iterations * nc;
+        host_applications += 3 * nc; // LX, MX for the residual and the Rayleigh–Ritz of W
+        device_s += t.elapsed().as_secs_f64();
+        Ok(Mat::from_fn(n, nc, |i, j| w[j * n + i]))
+    };
+    let start_s = t0.elapsed().as_secs_f64();
+    let (values, vectors, steps) = lobpcg(l, mass, start, k, 1e-5, 200, &mut precond)?;
+    let res = residuals(l, mass, &values, &vectors);
+    let converged = res.iter().all(|&r| r <= 1e-5);
+    let total_s = t0.elapsed().as_secs_f64();
+    Ok(Eigenpairs {
+        values,
+        vectors,
+        zero_modes: 1,
+        symbolic: None,
+        info: EigenInfo {
+            method: format!(
+                "gpu ({}): LOBPCG from {} prolongated coarse pairs ({} coarse unknowns, {start_s:.2} s), {steps} steps preconditioned by (L + σM)⁻¹ ≈ at most {PRECOND_ITERATIONS} two-level PCG iterations on the device ({device_s:.2} s), Rayleigh–Ritz in f64 on the host",
+                gpu.info.name,
+                cols.len(),
+                pr.nc,
+            ),
+            shift: sigma,
+            factor_nnz: 0,
+            residuals: res,
+            lanczos: LanczosInfo {
+                applications: device_applications + host_applications,
+                passes: steps,
+                block,
+                converged,
+                ..Default::default()
+            },
+            factor_s: start_s,
+            refine_s: total_s - start_s - device_s,
+            iterate_s: device_s,
+        },
+    })
 }
 
 #[cfg(test)]
@@ -444,11 +238,11 @@ mod tests {
     use super::*;
     use crate::geometry::laplacian::laplacian_and_mass;
 
-    /// The host polish recovers f64-accurate pairs from f32-rounded, noisy vectors on a mesh
-    /// made ill-conditioned on purpose (a few vertices pushed next to a neighbour), where the
-    /// noise sits on the tiny-mass vertices as it does after the device solve.
+    /// LOBPCG with a Jacobi preconditioner recovers f64-accurate pairs from f32-rounded, noisy
+    /// vectors on a mesh made ill-conditioned on purpose (a few vertices pushed next to a
+    /// neighbour), where the noise sits on the tiny-mass vertices.
     #[test]
-    fn refine_reaches_f64_residuals_from_noisy_f32_vectors() {
+    fn lobpcg_reaches_f64_residuals_from_noisy_f32_vectors() {
         let (mut p, f) = crate::testing::icosphere(3);
         for a in [20usize, 100, 300, 500] {
             // Move vertex a 99.9% of the way towards one of its neighbours.
@@ -479,7 +273,13 @@ mod tests {
             })
             .collect();
         let before = crate::spectral::residuals(&l, &mass, &vals[1..k + 1], &x[..k]);
-        let (got, v, steps) = refine(&l, &mass, x, k, 1e-7, 200);
+        let n = l.n;
+        let diag: Vec<f64> = (0..n).map(|i| l.get(i, i)).collect();
+        let mut jacobi = |r: &Mat<f64>| -> Result<Mat<f64>> {
+            Ok(Mat::from_fn(n, r.ncols(), |i, j| r[(i, j)] / diag[i]))
+        };
+        let start = Mat::from_fn(n, x.len(), |i, j| x[j][i]);
+        let (got, v, steps) = lobpcg(&l, &mass, start, k, 1e-7, 200, &mut jacobi).unwrap();
         let after = crate::spectral::residuals(&l, &mass, &got, &v);
         for i in 0..k {
             let rel = (got[i] - vals[i + 1]).abs() / vals[i + 1];
@@ -498,7 +298,7 @@ mod tests {
             "residual {worst:.1e} after {steps} steps (from {first:.1e})"
         );
         eprintln!(
-            "refine: residual {first:.1e} -> {worst:.1e} in {steps} steps, λmax/λ1 {ratio:.1e}"
+            "lobpcg: residual {first:.1e} -> {worst:.1e} in {steps} steps, λmax/λ1 {ratio:.1e}"
         );
     }
 }

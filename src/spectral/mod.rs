@@ -7,7 +7,6 @@
 //!   M^{-1/2} L M^{-1/2}.
 //! - [`gps`]: GPSᵢ(p) = φᵢ(p)/√λᵢ over the first d non-zero eigenpairs.
 
-pub mod cheb_step;
 pub mod gpu;
 pub mod lanczos;
 

@@ -1,5 +1,6 @@
-//! The bone-heat solve on the GPU: preconditioned conjugate gradients for every joint's column at
-//! once, (L + D) W = B, in f32.
+//! (L + D) X = B on the GPU, D diagonal: preconditioned conjugate gradients for many columns at
+//! once, in f32. The bone-heat solve (every joint's column, D = MH) and the GPU eigensolver's
+//! preconditioner (D = σM, [`crate::spectral::gpu`]) use it.
 //!
 //! Plain Jacobi sweeps (what the user first asked for) need O(n) sweeps on a large mesh; CG with
 //! the Jacobi preconditioner is built from the same pieces (a pass over the matrix, a diagonal
@@ -59,8 +60,8 @@ pub struct DotParams {
 /// `heat_spmm`: Y = (L + diag(d)) X, column-major blocks, one invocation per row.
 pub const HEAT_SPMM: KernelDesc = KernelDesc {
     name: "heat_spmm",
-    path: "shaders/skin/heat_spmm.wgsl",
-    source: include_str!("../../shaders/skin/heat_spmm.wgsl"),
+    path: "shaders/linalg/heat_spmm.wgsl",
+    source: include_str!("../../shaders/linalg/heat_spmm.wgsl"),
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -77,8 +78,8 @@ pub const HEAT_SPMM: KernelDesc = KernelDesc {
 /// `heat_dot`: per-column partial inner products.
 pub const HEAT_DOT: KernelDesc = KernelDesc {
     name: "heat_dot",
-    path: "shaders/skin/heat_dot.wgsl",
-    source: include_str!("../../shaders/skin/heat_dot.wgsl"),
+    path: "shaders/linalg/heat_dot.wgsl",
+    source: include_str!("../../shaders/linalg/heat_dot.wgsl"),
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -106,8 +107,8 @@ pub struct ReduceParams {
 /// `heat_reduce`: the per-column totals of `heat_dot`'s partials.
 pub const HEAT_REDUCE: KernelDesc = KernelDesc {
     name: "heat_reduce",
-    path: "shaders/skin/heat_reduce.wgsl",
-    source: include_str!("../../shaders/skin/heat_reduce.wgsl"),
+    path: "shaders/linalg/heat_reduce.wgsl",
+    source: include_str!("../../shaders/linalg/heat_reduce.wgsl"),
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -120,8 +121,8 @@ pub const HEAT_REDUCE: KernelDesc = KernelDesc {
 /// `pcg_step`: x += αp, r −= αAp, z = r / diag(A).
 pub const PCG_STEP: KernelDesc = KernelDesc {
     name: "pcg_step",
-    path: "shaders/skin/pcg_step.wgsl",
-    source: include_str!("../../shaders/skin/pcg_step.wgsl"),
+    path: "shaders/linalg/pcg_step.wgsl",
+    source: include_str!("../../shaders/linalg/pcg_step.wgsl"),
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -140,8 +141,8 @@ pub const PCG_STEP: KernelDesc = KernelDesc {
 /// `pcg_dir`: p = z + βp.
 pub const PCG_DIR: KernelDesc = KernelDesc {
     name: "pcg_dir",
-    path: "shaders/skin/pcg_dir.wgsl",
-    source: include_str!("../../shaders/skin/pcg_dir.wgsl"),
+    path: "shaders/linalg/pcg_dir.wgsl",
+    source: include_str!("../../shaders/linalg/pcg_dir.wgsl"),
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
