@@ -126,8 +126,20 @@ fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
             assert!(x[f].as_u64().unwrap() > 0, "{s}: {f} {x}");
         }
     }
-    // The eigen-solve has no device twin in the rig yet: it says so.
-    assert_eq!(stage("eigen-solve")["backend"], "cpu");
+    // --backend gpu puts the eigen-solve on the device too; L and M are assembled on the host.
+    assert_eq!(stage("eigen-solve")["backend"], "gpu");
+    assert_eq!(stage("operators (L, M)")["backend"], "cpu");
+    // The same rig as the CPU path's: joints within 1e-3 of the bounding box, weights within
+    // 1e-3 per entry (issue 20, done-when 2, on CesiumMan).
+    let cpu_out = dir.path().join("cpu.glb");
+    crate::support::rig_cpu(&cesium, &cpu_out, &[]);
+    let e = crate::support::eval_json(&out, &cpu_out);
+    let joints = e["cd_j2j"].as_f64().unwrap();
+    let weights = e["skin"]["max_abs_diff"].as_f64().unwrap();
+    assert!(
+        joints <= 1e-3 && weights <= 1e-3,
+        "joints {joints:.1e}, weights {weights:.1e}"
+    );
     let sum = |f: &str| stages.iter().map(|x| x[f].as_u64().unwrap()).sum::<u64>();
     for f in [
         "upload_bytes",
@@ -171,7 +183,7 @@ fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
         assert!(e.to_string().contains("software"), "{e}");
     }
     report(&format!(
-        "--backend gpu ran on {name}; no driver noise on stderr; device traffic {}",
+        "--backend gpu ran on {name}; no driver noise on stderr; device traffic {}; against the CPU rig: CD-J2J {joints:.1e}, weights max |Δ| {weights:.1e}",
         d["total"]
     ));
 }

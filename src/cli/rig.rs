@@ -150,6 +150,7 @@ pub fn run(g: &super::Global, a: &Args) -> Result<()> {
             }
             sp
         }),
+        device_eigen: g.backend == autorig::BackendChoice::Gpu,
     };
     let backend = backend(g)?;
     let mut r = autorig::pipeline::rig(&mesh, &params, backend.gpu.as_ref(), &spinner)?;

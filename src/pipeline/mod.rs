@@ -56,6 +56,10 @@ pub struct RigParams {
     pub proxy: Option<ProxyParams>,
     /// Bone-heat skinning of every vertex; `None` finds the skeleton only.
     pub skin: Option<SkinParams>,
+    /// With a GPU context: the eigen-solve on the device too ([`crate::spectral::gpu`]), as
+    /// `--backend gpu` asks. Off by default: `--backend auto` keeps it on the CPU until a
+    /// real GPU has been measured against the CPU path.
+    pub device_eigen: bool,
 }
 
 impl Default for RigParams {
@@ -67,6 +71,7 @@ impl Default for RigParams {
             skeleton: None,
             proxy: Some(ProxyParams::default()),
             skin: Some(SkinParams::default()),
+            device_eigen: false,
         }
     }
 }
@@ -134,10 +139,13 @@ pub struct DeviceReport {
 }
 
 impl DeviceReport {
-    /// The report of `g`'s stage log (taken), after the CPU-only stages `cpu_first`.
+    /// The report of `g`'s stage log (taken), after the CPU-only stages `cpu_first` (those the
+    /// log does not name: a stage that can run on the device is logged when it does).
     fn take(g: &GpuContext, cpu_first: &[(&str, f64)]) -> DeviceReport {
+        let logged = g.take_stage_uses();
         let mut stages: Vec<crate::gpu::StageUse> = cpu_first
             .iter()
+            .filter(|(stage, _)| !logged.iter().any(|u| u.stage == *stage))
             .map(|&(stage, seconds)| crate::gpu::StageUse {
                 stage: stage.to_string(),
                 backend: "cpu",
@@ -146,7 +154,7 @@ impl DeviceReport {
                 seconds,
             })
             .collect();
-        stages.extend(g.take_stage_uses());
+        stages.extend(logged);
         let mut total = crate::gpu::Traffic::default();
         for s in &stages {
             total += s.traffic;
@@ -599,17 +607,27 @@ fn gps_joints(
         body.mesh.positions.len()
     ));
     let t = Instant::now();
-    let e = eigs(
-        &body.laplacian,
-        &body.mass,
-        &EigenParams {
-            k: d,
-            ..Default::default()
+    let ep = EigenParams {
+        k: d,
+        ..Default::default()
+    };
+    let (l, m) = (&body.laplacian, &body.mass);
+    let on_cpu = || eigs(l, m, &ep);
+    let e = match gpu.filter(|_| p.device_eigen) {
+        Some(g) => crate::gpu::with_fallback(
+            Some(g),
+            "eigen-solve",
+            |g| crate::spectral::gpu::eigs_gpu(g, l, m, &ep),
+            on_cpu,
+        ),
+        None => on_cpu(),
+    }
+    .map_err(|e| match e {
+        e @ Error::Gpu(_) => e,
+        e => Error::InvalidMesh {
+            path: path.to_path_buf(),
+            message: format!("the eigen-solve failed: {e}"),
         },
-    )
-    .map_err(|e| Error::InvalidMesh {
-        path: path.to_path_buf(),
-        message: format!("the eigen-solve failed: {e}"),
     })?;
     let eigs_s = t.elapsed().as_secs_f64();
     let t = Instant::now();
