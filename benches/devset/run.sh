@@ -4,6 +4,7 @@
 #
 #   benches/devset/run.sh              # table to stdout and bench-out/devset/table.md (+ .json)
 #   benches/devset/run.sh --gallery    # also docs/gallery/<model>.png (800×450) and its README
+#                                      (and <model>-weights.png for multi-part characters)
 #   MODELS="CesiumMan q_robot" benches/devset/run.sh    # a subset
 #   AUTORIG_BIN=path/to/autorig benches/devset/run.sh   # that binary, no cargo build
 #
@@ -80,6 +81,12 @@ for m in $models; do
       mkdir -p "$gallery"
       run small "$bin" --backend cpu --quiet preview "$dir/$scored.glb" -o "$gallery/$m.png" \
         --width 800 --height 450
+      # A character written with a skin per part: one joint's weights read back from the file,
+      # across all its parts (issue 19).
+      if python3 -c 'import json,struct,sys; b=open(sys.argv[1],"rb").read(); n=struct.unpack_from("<I",b,12)[0]; sys.exit(len(json.loads(b[20:20+n]).get("skins",[]))<2)' "$dir/$scored.glb"; then
+        run weights "$bin" --backend cpu --quiet preview "$dir/$scored.glb" \
+          -o "$gallery/$m-weights.png" --weights left_upper_leg --width 800 --height 450 --no-skeleton
+      fi
     fi
   fi
   run skel "$bin" --backend cpu --quiet rig "$mesh" --skeleton "$gt" -o "$dir/skel.glb"

@@ -245,7 +245,12 @@ def gallery_readme(rows, gdir):
             continue
         ev = r.get("eval") or {}
         what = "rigged" if r["status"] == "rigged" else f"{r['status']}, shown **forced** (`--force`)"
-        lines.append(f"- [`{r['model']}`]({png}): {what}, CD-J2J {f4(ev.get('cd_j2j'))}")
+        line = f"- [`{r['model']}`]({png}): {what}, CD-J2J {f4(ev.get('cd_j2j'))}"
+        wpng = f"{r['model']}-weights.png"
+        if os.path.exists(os.path.join(gdir, wpng)):
+            line += (f"; [its left upper leg's weights]({wpng}) on every part, read back "
+                     "from the file (`autorig preview --weights left_upper_leg`)")
+        lines.append(line)
     with open(os.path.join(gdir, "README.md"), "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
 
