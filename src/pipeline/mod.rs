@@ -367,7 +367,7 @@ fn has_parts(cleaned: &Cleaned) -> bool {
 }
 
 /// The share of vertices outside the largest component above which a mesh counts as made of
-/// parts ([`has_parts`]).
+/// parts (`has_parts`).
 pub const PARTS_SHARE: f64 = 0.02;
 
 /// The envelope of every part of the cleaned mesh as the body ([`crate::mesh::envelope`]),
@@ -472,7 +472,7 @@ fn body_and_joints(
     Ok((body, joints))
 }
 
-/// When the mesh has parts ([`has_parts`]), a main body whose bounding-box diagonal is below
+/// When the mesh has parts (`has_parts`), a main body whose bounding-box diagonal is below
 /// this share of the whole mesh's is a fragment (a limb, a head, a torso shell): its rig loses
 /// 0.6 of its confidence, so the envelope is tried.
 pub const MIN_EXTENT_SHARE: f64 = 0.9;
