@@ -187,3 +187,68 @@ fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
         d["total"]
     ));
 }
+
+/// Issue 20, done-when 2 (the parts that hold so far): `rig --backend gpu --proxy 0` on the
+/// MakeHuman file runs every compute stage on the device — only the assembly of L and M stays
+/// on the host — and gives the CPU path's rig: joints within 1e-3 of the bounding box, weights
+/// within 1e-3 per entry. (The upload bound, ≤ 1.5× the input, does not hold yet: the report's
+/// figure is printed.)
+#[test]
+fn the_whole_rig_runs_on_the_device_and_matches_the_cpu() {
+    let Some(g) = crate::support::gpu("the_whole_rig_runs_on_the_device_and_matches_the_cpu")
+    else {
+        return;
+    };
+    let mh = data("makehuman-base.obj");
+    let dir = tempfile::tempdir().unwrap();
+    let (out, rep, cpu) = (
+        dir.path().join("gpu.glb"),
+        dir.path().join("r.json"),
+        dir.path().join("cpu.glb"),
+    );
+    let (code, _, err) = run(&[
+        "--backend",
+        "gpu",
+        "-q",
+        "rig",
+        mh.to_str().unwrap(),
+        "--proxy",
+        "0",
+        "-o",
+        out.to_str().unwrap(),
+        "--report",
+        rep.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    crate::support::rig_cpu(&mh, &cpu, &["--proxy", "0"]);
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    let d = &v["device"];
+    for s in d["stages"].as_array().unwrap() {
+        let want = if s["stage"] == "operators (L, M)" {
+            "cpu"
+        } else {
+            "gpu"
+        };
+        assert_eq!(s["backend"], want, "{s}");
+    }
+    let e = crate::support::eval_json(&out, &cpu);
+    let joints = e["cd_j2j"].as_f64().unwrap();
+    let weights = e["skin"]["max_abs_diff"].as_f64().unwrap();
+    assert!(
+        joints <= 1e-3 && weights <= 1e-3,
+        "joints {joints:.1e}, weights {weights:.1e}"
+    );
+    report(&format!(
+        "whole rig on {}: MakeHuman --proxy 0, stages {}, against the CPU rig CD-J2J {joints:.1e}, weights max |Δ| {weights:.1e}; uploads {} bytes",
+        g.info.name,
+        d["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| format!("{} {}", s["stage"].as_str().unwrap(), s["backend"].as_str().unwrap()))
+            .collect::<Vec<_>>()
+            .join(", "),
+        d["total"]["upload_bytes"]
+    ));
+}
