@@ -351,3 +351,65 @@ fn the_weights_of_every_part_are_read_back() {
         w.len()
     ));
 }
+
+/// Issue 19, done-when 2's measure: `part_agreement` is the share of vertices whose strongest
+/// joint is on the artist's body part. The canonical joints fall into the six parts, and a rig
+/// that gives one of two arm vertices to the other arm agrees on half of them.
+#[test]
+fn body_part_agreement_counts_vertices_weighted_across_parts() {
+    use autorig::skeleton::eval::{body_part, evaluate_rigs, Rig};
+    let mut parts: Vec<&str> = autorig::skeleton::CANONICAL
+        .iter()
+        .map(|c| body_part(Some(c)))
+        .collect();
+    parts.sort();
+    parts.dedup();
+    assert_eq!(
+        parts,
+        [
+            "head",
+            "left arm",
+            "left leg",
+            "right arm",
+            "right leg",
+            "torso"
+        ]
+    );
+    assert_eq!(body_part(Some("left_shoulder")), "torso");
+    assert_eq!(body_part(Some("right_hand")), "right arm");
+    assert_eq!(body_part(Some("left_toes")), "left leg");
+    let named = |name: &str, canonical: &str, parent: Option<usize>, x: f32| Joint {
+        name: name.into(),
+        canonical: Some(canonical.into()),
+        parent,
+        position: [x, 1.0, 0.0],
+    };
+    let skeleton = Skeleton {
+        joints: vec![
+            named("hips", "hips", None, 0.0),
+            named("l", "left_upper_arm", Some(0), 1.0),
+            named("r", "right_upper_arm", Some(0), -1.0),
+        ],
+    };
+    let mesh = Some((
+        vec![[1.5f32, 1.0, 0.0], [-1.5, 1.0, 0.0]],
+        vec![[0u32, 1, 0]],
+    ));
+    let rig = |w: Vec<Vec<(u32, f32)>>| Rig {
+        skeleton: skeleton.clone(),
+        mesh: mesh.clone(),
+        bbox_max_dim: Some(3.0),
+        weights: Some(w),
+        poses: Vec::new(),
+    };
+    let reference = rig(vec![vec![(1, 1.0)], vec![(2, 1.0)]]);
+    let pred = rig(vec![vec![(1, 0.9), (2, 0.1)], vec![(1, 0.6), (2, 0.4)]]);
+    let s = evaluate_rigs(&pred, &reference).skin.unwrap();
+    assert!(
+        (s.part_agreement - 0.5).abs() < 1e-12,
+        "{}",
+        s.part_agreement
+    );
+    let s = evaluate_rigs(&reference, &reference).skin.unwrap();
+    assert_eq!(s.part_agreement, 1.0);
+}

@@ -105,7 +105,7 @@ def model_row(out, data, m):
         if se and se.get("skin"):
             k = se["skin"]
             row["skin"] = {x: k.get(x) for x in ("l1_mean", "precision", "recall", "matched_by",
-                                                   "vertices", "max_abs_diff")}
+                                                   "vertices", "max_abs_diff", "part_agreement")}
             d = k.get("deformation")
             if d:
                 row["deformation"] = {x: d.get(x) for x in ("mean", "max", "poses",
@@ -138,9 +138,9 @@ def cell(text):
 def table(rows):
     out = []
     out.append("| model | vertices | rigged / refused (reason) | confidence | CD-J2J | named mean "
-               "| named max (joint) | inside | skin L1 (GT skeleton) | skin P / R "
+               "| named max (joint) | inside | skin L1 (GT skeleton) | skin P / R | same body part "
                "| deform mean / max (GT skeleton) | time |")
-    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     notes = []
     for r in rows:
         ev = r.get("eval") or {}
@@ -164,7 +164,9 @@ def table(rows):
         if k:
             l1 = f"{k['l1_mean']:.3f}"
             pr = f"{k['precision']:.2f} / {k['recall']:.2f}"
+            pa = "–" if k.get("part_agreement") is None else f"{100 * k['part_agreement']:.1f}%"
         else:
+            pa = "–"
             l1 = "refused: " + short(r.get("skeleton_reason", "not run"), 60)
             pr = "–"
             notes.append(f"- `{r['model']}` --skeleton: {r.get('skeleton_reason', 'not run')}")
@@ -183,10 +185,12 @@ def table(rows):
         t = "–" if r.get("time_s") is None else f"{r['time_s']:.2f} s"
         out.append("| " + " | ".join(cell(c) for c in (
             r["model"], verts, status, conf, f4(ev.get("cd_j2j")), f4(ev.get("named_mean")),
-            nmax, inside, l1, pr, deform, t)) + " |")
+            nmax, inside, l1, pr, pa, deform, t)) + " |")
     rig = [r for r in rows if r["status"] == "rigged"]
     ev = lambda rs, k: mean([(r.get("eval") or {}).get(k) for r in rs])
     skin = mean([(r.get("skin") or {}).get("l1_mean") for r in rows])
+    parts = [(r.get("skin") or {}).get("part_agreement") for r in rows]
+    parts = [x for x in parts if x is not None]
     deformed = [r["deformation"] for r in rows if r.get("deformation")]
     summary = {
         "models": len(rows),
@@ -200,6 +204,7 @@ def table(rows):
         "mean_cd_j2j_rigged": ev(rig, "cd_j2j"),
         "mean_named_mean_rigged": ev(rig, "named_mean"),
         "mean_skin_l1": skin,
+        "min_part_agreement": min(parts, default=None),
         "deformation_models": len(deformed),
         "mean_deformation_mean": mean([d["mean"] for d in deformed]),
         "max_deformation_max": max((d["max"] for d in deformed), default=None),
@@ -217,7 +222,9 @@ def table(rows):
         f"CD-J2J {f4(summary['mean_cd_j2j_all'])}, named mean {f4(summary['mean_named_mean_all'])}; "
         f"over the {len(rig)} rigged: CD-J2J {f4(summary['mean_cd_j2j_rigged'])}, "
         f"named mean {f4(summary['mean_named_mean_rigged'])}; "
-        f"skin L1 with the GT skeleton {'–' if skin is None else f'{skin:.3f}'} (mean over those skinned); "
+        f"skin L1 with the GT skeleton {'–' if skin is None else f'{skin:.3f}'} (mean over those skinned), "
+        f"strongest bone on the artist's body part for at least "
+        f"{'–' if not parts else f'{100 * min(parts):.1f}%'} of each model's vertices; "
         f"deformation error with the GT skeleton in the gt poses (our weights against the artist's, "
         f"of the bbox) over the {len(deformed)} with poses: mean {f4(summary['mean_deformation_mean'])}, "
         f"largest max {f4(summary['max_deformation_max'])}."

@@ -532,6 +532,10 @@ pub struct SkinScores {
     pub threshold: f64,
     /// Each joint's (or canonical group's) share of `l1_mean`, largest first.
     pub l1_by_joint: Vec<(String, f64)>,
+    /// Of the reference vertices, the fraction whose strongest predicted joint is on the same
+    /// body part (head, torso, either arm, either leg: [`body_part`]) as their strongest
+    /// reference joint (issue 19: no vertex weighted by a bone of another body part).
+    pub part_agreement: f64,
     /// The deformation error in the reference's poses ([`super::deformation`]), when the
     /// reference has poses and every weighted predicted joint has a partner.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -578,6 +582,49 @@ fn joint_groups(sk: &Skeleton, by_name: bool, groups: &mut Vec<String>) -> Vec<u
         .collect()
 }
 
+/// The body part of a canonical joint: `head`, `torso` (hips, spine, chest, neck, the
+/// shoulders), `left arm` / `right arm` (upper and lower arm, hand), `left leg` / `right leg`
+/// (upper and lower leg, foot, toes). A joint without a canonical ancestor-or-self (an armature
+/// root above the hips) counts as torso.
+pub fn body_part(canonical: Option<&str>) -> &'static str {
+    let Some(c) = canonical else { return "torso" };
+    let side = |s: &'static str, limb: &'static str| -> Option<&'static str> {
+        c.strip_prefix(s).map(|rest| match (s, limb, rest) {
+            (_, _, "shoulder") => "torso",
+            ("left_", "arm", _) => "left arm",
+            ("right_", "arm", _) => "right arm",
+            ("left_", _, _) => "left leg",
+            _ => "right leg",
+        })
+    };
+    match c {
+        "head" => "head",
+        "hips" | "spine" | "chest" | "neck" => "torso",
+        _ => {
+            let limb = if c.ends_with("arm") || c.ends_with("hand") {
+                "arm"
+            } else {
+                "leg"
+            };
+            side("left_", limb)
+                .or_else(|| side("right_", limb))
+                .unwrap_or("torso")
+        }
+    }
+}
+
+/// [`body_part`] of joint `j` of `sk`: that of its nearest canonical ancestor-or-self.
+fn joint_body_part(sk: &Skeleton, j: usize) -> &'static str {
+    let mut k = Some(j);
+    while let Some(i) = k {
+        if let Some(c) = &sk.joints[i].canonical {
+            return body_part(Some(c));
+        }
+        k = sk.joints[i].parent;
+    }
+    body_part(None)
+}
+
 fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
     let (pw, rw) = (pred.weights.as_ref()?, reference.weights.as_ref()?);
     let (pv, rv) = (&pred.mesh.as_ref()?.0, &reference.mesh.as_ref()?.0);
@@ -599,6 +646,16 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
     let mut groups = Vec::new();
     let gp = joint_groups(&pred.skeleton, by_name, &mut groups);
     let gr = joint_groups(&reference.skeleton, by_name, &mut groups);
+    // Each group's body part: the reference joints' where the group has one, else (a
+    // predicted canonical group the reference lacks) its own.
+    let mut group_part: Vec<&'static str> = groups
+        .iter()
+        .map(|g| body_part(super::CANONICAL.iter().find(|c| **c == g.as_str()).copied()))
+        .collect();
+    for (j, &g) in gr.iter().enumerate() {
+        group_part[g] = joint_body_part(&reference.skeleton, j);
+    }
+    let mut same_part = 0usize;
     let near = nearest_vertices(rv, pv);
     let norm = if dim > 0.0 { dim } else { 1.0 };
     let (mut l1, mut offset, mut worst) = (0.0, 0f64, 0f64);
@@ -616,6 +673,15 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
         }
         for &(j, w) in &rw[r] {
             b[gr[j as usize]] += w as f64;
+        }
+        // An unweighted vertex agrees with nothing.
+        let strongest = |w: &[f64]| {
+            (0..w.len())
+                .max_by(|&i, &k| w[i].total_cmp(&w[k]))
+                .filter(|&i| w[i] > 0.0)
+        };
+        if let (Some(x), Some(y)) = (strongest(&a), strongest(&b)) {
+            same_part += (group_part[x] == group_part[y]) as usize;
         }
         for (g, (x, y)) in a.iter().zip(&b).enumerate() {
             l1 += (x - y).abs();
@@ -646,6 +712,7 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
             v.sort_by(|a, b| b.1.total_cmp(&a.1));
             v
         },
+        part_agreement: same_part as f64 / rv.len() as f64,
         deformation_absent: deformed.as_ref().err().cloned(),
         deformation: deformed.ok(),
     })
