@@ -20,6 +20,12 @@
 //! (half the parent bone's length if it never does), so the hand's vertices follow the hand
 //! joint, not the forearm, and the whole head follows the head.
 //!
+//! A root's segment mostly outside the body — the surface's generalized winding number ≤ ½ at
+//! most of its sample points — is left out: an armature root on the floor whose bone runs up
+//! between the legs to the pelvis is not a bone of the body, and the inner legs, which see it
+//! through the gap, took its weights (m2m_sintel with its artist skeleton: the strongest bone
+//! on the artist's body part for 88.5 % of the vertices with it, 94.1 % without).
+//!
 //! Visibility: the segment from the vertex to the nearest point of the bone is ray-cast against
 //! the vertex's own connected component through a BVH (`obvhs`); bones are tried nearest first.
 //! Other components do not block (eyes, teeth and helper geometry inside a head would otherwise
@@ -491,11 +497,35 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
         .sqrt()
         .max(1e-30);
     let caster = Caster::new(positions, triangles, component);
-    let segs = segments(skeleton, |o, dir| {
+    let mut segs = segments(skeleton, |o, dir| {
         caster
             .first_hit(o.as_vec3a(), dir.as_vec3a(), (1e-6 * diag) as f32)
             .map(f64::from)
     });
+    // A root's bone mostly outside the body is an armature bone, not one of the body's: a root
+    // on the floor whose bone runs up between the legs to the pelvis. Heat from it would pull
+    // the inner legs, which see it through the gap, onto it. Outside: the generalized winding
+    // number of the surface (robust to the holes of a body cut away under its clothes) ≤ ½ at
+    // most of the segment's sample points. Kept when it is all there is.
+    let outside = |s: &Segment| {
+        let inside = (0..INSIDE_SAMPLES)
+            .filter(|&k| {
+                let t = (k as f64 + 0.5) / INSIDE_SAMPLES as f64;
+                let q = s.a + t * (s.b - s.a);
+                crate::skeleton::eval::winding_number(q.as_vec3().to_array(), positions, triangles)
+                    > 0.5
+            })
+            .count();
+        2 * inside < INSIDE_SAMPLES
+    };
+    let kept: Vec<Segment> = segs
+        .iter()
+        .filter(|s| skeleton.joints[s.joint].parent.is_some() || !outside(s))
+        .copied()
+        .collect();
+    if !kept.is_empty() {
+        segs = kept;
+    }
     let heat = visible_heat(positions, component, &caster, &segs, diag);
     let unseen_vertices = heat.seen.iter().filter(|&&s| !s).count();
     let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
@@ -512,6 +542,9 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
         unseen_components,
     }
 }
+
+/// Points along a bone segment tested for being inside the body (see [`bones_and_heat`]).
+const INSIDE_SAMPLES: usize = 9;
 
 /// The joint of the bone segment nearest to the vertex at `position`, visible or not.
 fn nearest_joint(position: [f32; 3], segs: &[Segment]) -> u32 {
