@@ -505,14 +505,16 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     // A root's bone mostly outside the body is an armature bone, not one of the body's: a root
     // on the floor whose bone runs up between the legs to the pelvis. Heat from it would pull
     // the inner legs, which see it through the gap, onto it. Outside: the generalized winding
-    // number of the surface (robust to the holes of a body cut away under its clothes) ≤ ½ at
-    // most of the segment's sample points. Kept when it is all there is.
+    // number of the surface (robust to the holes of a body cut away under its clothes; its sign
+    // ignored, for an inside-out file) ≤ ½ at most of the segment's sample points. Kept when it
+    // is all there is.
     let outside = |s: &Segment| {
         let inside = (0..INSIDE_SAMPLES)
             .filter(|&k| {
                 let t = (k as f64 + 0.5) / INSIDE_SAMPLES as f64;
                 let q = s.a + t * (s.b - s.a);
                 crate::skeleton::eval::winding_number(q.as_vec3().to_array(), positions, triangles)
+                    .abs()
                     > 0.5
             })
             .count();
