@@ -802,3 +802,36 @@ fn skeleton_json_is_read_parents_first_with_its_weights() {
     );
     assert_eq!(rig.skeleton.roots(), [0, 2]);
 }
+
+/// Issue 22: an FBX's own skin is readable by `autorig eval` as a reference rig — its bones at
+/// their bind-pose positions and its clusters' weights (Quaternius' zombie, whose ground truth
+/// was extracted from the same rig: the same joints and weights); a file without a skin is
+/// refused in one line.
+#[test]
+fn eval_reads_an_fbx_skin_as_a_reference_rig() {
+    let Some(fbx) = crate::support::shared("humanoids/q_zombie.fbx") else {
+        crate::support::report(
+            "SKIPPED eval_reads_an_fbx_skin_as_a_reference_rig: ../shared/data is not here",
+        );
+        return;
+    };
+    let gt = crate::support::shared("gt/q_zombie.json").unwrap();
+    let e = crate::support::eval_json(&fbx, &gt);
+    let (cd, l1) = (
+        e["cd_j2j"].as_f64().unwrap(),
+        e["skin"]["l1_mean"].as_f64().unwrap(),
+    );
+    assert_eq!(e["predicted_joints"], e["reference_joints"], "{e}");
+    assert!(cd < 1e-4 && l1 < 1e-3, "CD-J2J {cd:.1e}, skin L1 {l1:.1e}");
+    let (code, _, err) = crate::support::autorig(&[
+        "eval",
+        crate::support::data("box2.fbx").to_str().unwrap(),
+        gt.to_str().unwrap(),
+    ]);
+    assert_ne!(code, 0);
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(err.contains("box2.fbx") && err.contains("no skin"), "{err}");
+    crate::support::report(&format!(
+        "eval of q_zombie.fbx's own skin against its gt: CD-J2J {cd:.1e}, skin L1 {l1:.1e}"
+    ));
+}

@@ -267,3 +267,122 @@ fn triangulate(
     }
     Ok(skipped)
 }
+
+/// The skin an FBX file carries (ignored for rigging, read by `autorig eval` as a reference):
+/// every bone node a skin cluster names, with its nearest bone ancestor and its bind-pose world
+/// position, and per [`Part`] of [`load`] (in its order) the weights of its vertices — a
+/// skinned mesh's from its clusters (each vertex's normalised to sum to 1), a rigid mesh under
+/// a bone's weight 1 on that bone.
+pub struct FbxSkin {
+    /// (name, parent index into this list, bind-pose world position).
+    pub bones: Vec<(String, Option<usize>, [f32; 3])>,
+    /// Per part: `None` when its mesh has no skin, else per vertex of the part its (bone,
+    /// weight) pairs.
+    pub weights: Vec<Option<PartWeights>>,
+}
+
+/// Per vertex of one part, its (bone index into [`FbxSkin::bones`], weight) pairs.
+pub type PartWeights = Vec<Vec<(u32, f32)>>;
+
+/// [`FbxSkin`] of the file's bytes; `None` when no mesh has a skin deformer.
+pub(super) fn skin(bytes: &[u8], path: &Path) -> Result<Option<FbxSkin>> {
+    let scene = read_scene(bytes).map_err(|m| Error::parse(path, m))?;
+    let worlds = bind_worlds(&scene);
+    let n = scene.nodes.len();
+    let mut is_bone = vec![false; n];
+    for node in scene.nodes.iter() {
+        for d in node.mesh.iter().flat_map(|m| m.skin_deformers.iter()) {
+            for c in d.clusters.iter() {
+                if let Some(b) = &c.bone_node {
+                    is_bone[b.element.typed_id as usize] = true;
+                }
+            }
+        }
+    }
+    if !is_bone.iter().any(|&b| b) {
+        return Ok(None);
+    }
+    // Bones in node order; each one's parent is its nearest ancestor that is a bone.
+    let slot: Vec<Option<usize>> = {
+        let mut k = 0;
+        is_bone
+            .iter()
+            .map(|&b| {
+                b.then(|| {
+                    k += 1;
+                    k - 1
+                })
+            })
+            .collect()
+    };
+    let mut bones = Vec::new();
+    for (i, node) in scene.nodes.iter().enumerate() {
+        if !is_bone[i] {
+            continue;
+        }
+        let mut parent = None;
+        let mut up = node.parent.as_ref().map(|p| p.element.typed_id as usize);
+        while let Some(p) = up {
+            if let Some(s) = slot[p] {
+                parent = Some(s);
+                break;
+            }
+            up = scene.nodes[p]
+                .parent
+                .as_ref()
+                .map(|q| q.element.typed_id as usize);
+        }
+        let w = &worlds[i];
+        let name = node.element.name.to_string();
+        bones.push((name, parent, [w.m03 as f32, w.m13 as f32, w.m23 as f32]));
+    }
+    let mut weights = Vec::new();
+    for node in scene.nodes.iter() {
+        let Some(mesh) = &node.mesh else { continue };
+        let mut per: Vec<Vec<(u32, f32)>> = vec![Vec::new(); mesh.vertices.len()];
+        let mut any = false;
+        for d in mesh.skin_deformers.iter() {
+            for c in d.clusters.iter() {
+                let Some(b) = c
+                    .bone_node
+                    .as_ref()
+                    .and_then(|b| slot[b.element.typed_id as usize])
+                else {
+                    continue;
+                };
+                for (&v, &w) in c.vertices.iter().zip(c.weights.iter()) {
+                    if let Some(row) = per.get_mut(v as usize) {
+                        if w > 0.0 {
+                            row.push((b as u32, w as f32));
+                            any = true;
+                        }
+                    }
+                }
+            }
+        }
+        for row in per.iter_mut() {
+            let s: f32 = row.iter().map(|x| x.1).sum();
+            if s > 0.0 {
+                row.iter_mut().for_each(|x| x.1 /= s);
+            }
+        }
+        if !any {
+            // A rigid part parented to a bone (a robot's plate, a prop in a hand) moves with
+            // that bone: weight 1 on its nearest bone ancestor.
+            let mut up = node.parent.as_ref().map(|p| p.element.typed_id as usize);
+            while let Some(p) = up {
+                if let Some(b) = slot[p] {
+                    per.iter_mut().for_each(|row| *row = vec![(b as u32, 1.0)]);
+                    any = true;
+                    break;
+                }
+                up = scene.nodes[p]
+                    .parent
+                    .as_ref()
+                    .map(|q| q.element.typed_id as usize);
+            }
+        }
+        weights.push(any.then_some(per));
+    }
+    Ok(Some(FbxSkin { bones, weights }))
+}

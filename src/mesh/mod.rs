@@ -15,6 +15,7 @@ pub mod body;
 pub mod clean;
 pub mod envelope;
 mod fbx;
+pub use fbx::{FbxSkin, PartWeights};
 pub(crate) mod gltf_ext;
 pub(crate) mod gltf_load;
 pub mod library;
@@ -368,6 +369,14 @@ impl Mesh {
         }
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
         Self::from_bytes(&bytes, format, path)
+    }
+
+    /// The skin an FBX file carries ([`FbxSkin`]: its bones and, per part of [`Mesh::load`],
+    /// their weights); `None` when no mesh in it is skinned. Rigging ignores it; `autorig eval`
+    /// reads it as a reference rig.
+    pub fn fbx_skin(path: &Path) -> Result<Option<FbxSkin>> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
+        fbx::skin(&bytes, path)
     }
 
     /// Parses a mesh from bytes already in memory; `path` is used for messages and, for `.gltf`,

@@ -150,10 +150,11 @@ pub fn load_rig_and_order(path: &Path) -> Result<(Rig, Vec<usize>)> {
     let (rig, remap) = match ext.as_str() {
         "json" => load_json_rig(path)?,
         "glb" | "gltf" => load_gltf_rig(path)?,
+        "fbx" => load_fbx_rig(path)?,
         _ => {
             return Err(Error::parse(
                 path,
-                "unknown rig format (expected .json, .glb or .gltf)",
+                "unknown rig format (expected .json, .glb, .gltf or .fbx)",
             ))
         }
     };
@@ -244,6 +245,55 @@ fn load_gltf_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
     let (lo, hi) = mesh.bounding_box();
     let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
     let weights = skin_weights(&doc, &buffers, &skin, &mesh, &remap, joint_nodes.len());
+    let rig = Rig {
+        skeleton,
+        mesh: Some((mesh.positions, mesh.triangles)),
+        bbox_max_dim: Some(dim),
+        weights,
+        poses: Vec::new(),
+    };
+    Ok((rig, remap))
+}
+
+/// Reads an FBX's own skin ([`crate::mesh::Mesh::fbx_skin`]): its bones at their bind-pose
+/// positions (sorted parents first), the mesh as the loader places it, and each vertex's
+/// weights; also `remap` (bone slot → new index).
+fn load_fbx_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
+    let parse = |m: String| Error::parse(path, m);
+    let skin = crate::mesh::Mesh::fbx_skin(path)?
+        .ok_or_else(|| parse("the file has no skin (no skeleton to evaluate)".into()))?;
+    let joints = skin
+        .bones
+        .iter()
+        .map(|(name, parent, position)| Joint {
+            canonical: canonical_name(name).map(str::to_string),
+            name: name.clone(),
+            parent: *parent,
+            position: *position,
+        })
+        .collect();
+    let (skeleton, remap) = Skeleton { joints }.parents_first().map_err(parse)?;
+    let mesh = crate::mesh::Mesh::load(path)?;
+    let (lo, hi) = mesh.bounding_box();
+    let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
+    let weighted = skin.weights.iter().any(Option::is_some);
+    let weights = weighted.then(|| {
+        mesh.origins
+            .iter()
+            .map(|o| {
+                skin.weights
+                    .get(o.part as usize)
+                    .and_then(Option::as_ref)
+                    .and_then(|w| w.get(o.index as usize))
+                    .map(|row| {
+                        row.iter()
+                            .map(|&(j, w)| (remap[j as usize] as u32, w))
+                            .collect()
+                    })
+                    .unwrap_or_default()
+            })
+            .collect()
+    });
     let rig = Rig {
         skeleton,
         mesh: Some((mesh.positions, mesh.triangles)),
