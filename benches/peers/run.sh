@@ -54,7 +54,12 @@ fi
 if [ "$what" = all ] || [ "$what" = skin ]; then
   gt="$root/../shared/data/gt"
   if [ -d "$gt" ]; then
-    python3 "$here/skin.py" "$bin" "$out/peers-skin" "$gt/CesiumMan.json" "$gt/makehuman_cmu.json"
+    # Every rig of the dev set (issue 19: below Blender on every model), or SKIN_RIGS="A B".
+    rigs=()
+    for m in ${SKIN_RIGS:-$(cd "$gt" && ls *.json | sed 's/\.json$//' | LC_ALL=C sort)}; do
+      rigs+=("$gt/$m.json")
+    done
+    python3 "$here/skin.py" "$bin" "$out/peers-skin" "${rigs[@]}"
   else
     echo "skin: ../shared/data/gt is not here; skipped" >&2
   fi

@@ -20,7 +20,9 @@ here = os.path.dirname(os.path.abspath(__file__))
 
 def score(binary, pred, gt):
     out = subprocess.run([binary, "eval", pred, gt, "--json"], check=True, capture_output=True, text=True)
-    return json.loads(out.stdout)["skin"]
+    # None when the prediction carries no weights (Blender's Automatic Weights can fail on
+    # every vertex: "Bone Heat Weighting: failed to find solution for one or more bones").
+    return json.loads(out.stdout).get("skin")
 
 
 def main():
@@ -53,17 +55,24 @@ def main():
                            check=True, capture_output=True)
             b = score(binary, bl, gt)
             info = json.load(open(bl))["blender"]
-            row["blender"] = {"l1": b["l1_mean"], "precision": b["precision"], "recall": b["recall"],
-                              "seconds": info["automatic_weights_s"], "version": info["version"],
+            row["blender"] = {"seconds": info["automatic_weights_s"], "version": info["version"],
                               "vertices_without_weights": info["vertices_without_weights"]}
+            if b:
+                row["blender"].update({"l1": b["l1_mean"], "precision": b["precision"],
+                                       "recall": b["recall"]})
         rows.append(row)
     print("| rig | vertices | joints | autorig L1 | Blender L1 | autorig precision / recall | "
           "Blender precision / recall | autorig skinning | Blender Automatic Weights |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         a, b = r["autorig"], r.get("blender")
-        bl = (f"{b['l1']:.3f}", f"{b['precision']:.3f} / {b['recall']:.3f}", f"{b['seconds']:.2f} s") if b \
-            else ("n/a (no blender)",) * 3
+        if b and "l1" in b:
+            bl = (f"{b['l1']:.3f}", f"{b['precision']:.3f} / {b['recall']:.3f}", f"{b['seconds']:.2f} s")
+        elif b:
+            bl = (f"no weights ({b['vertices_without_weights']} vertices without)", "–",
+                  f"{b['seconds']:.2f} s")
+        else:
+            bl = ("n/a (no blender)",) * 3
         print(f"| {r['rig']} | {r['vertices']} | {r['joints']} | {a['l1']:.3f} | {bl[0]} | "
               f"{a['precision']:.3f} / {a['recall']:.3f} | {bl[1]} | {a['seconds']:.2f} s | {bl[2]} |")
     json.dump(rows, open(os.path.join(out_dir, "skin.json"), "w"), indent=1)
