@@ -66,7 +66,7 @@ pub struct BenchRow {
     pub peak_memory_bytes: Option<u64>,
     /// Largest relative eigen-residual ‖Lφ − λMφ‖ / (|λ|·‖Mφ‖).
     pub eigen_residual_max: f64,
-    /// Lanczos operator applications.
+    /// Eigen-solve operator applications (Lanczos on the CPU, LOBPCG with its device PCG on the GPU).
     pub lanczos_applications: u64,
     /// The skinning solver (Cholesky, or the GPU's CG with its iterations).
     pub skin_solver: String,
@@ -390,7 +390,7 @@ impl std::fmt::Display for BenchReport {
         )?;
         writeln!(
             f,
-            "| mesh | vertices | backend | load | clean | proxy | operators | eigs | skeleton | skin | export | total | peak memory | eigen residual | Lanczos applications | skin solve |"
+            "| mesh | vertices | backend | load | clean | proxy | operators | eigs | skeleton | skin | export | total | peak memory | eigen residual | operator applications | skin solve |"
         )?;
         writeln!(
             f,
