@@ -242,14 +242,20 @@ pub fn with_fallback<T>(
                 Err(e) => Err(e),
             }
         }
-        Some(g) => {
-            let t0 = std::time::Instant::now();
-            let out = on_cpu();
-            g.record_stage(stage, "cpu", Traffic::default(), t0.elapsed());
-            out
-        }
-        None => on_cpu(),
+        _ => cpu_stage(gpu, stage, on_cpu),
     }
+}
+
+/// Runs `stage` on the CPU; with a GPU context, logs it there as a "cpu" stage (a stage with no
+/// device twin in this run, or a faulted context), so the device report lists every compute
+/// stage of the run.
+pub fn cpu_stage<T>(gpu: Option<&GpuContext>, stage: &str, run: impl FnOnce() -> T) -> T {
+    let t0 = std::time::Instant::now();
+    let out = run();
+    if let Some(g) = gpu {
+        g.record_stage(stage, "cpu", Traffic::default(), t0.elapsed());
+    }
+    out
 }
 
 /// Runs `f` with the process's stderr (descriptor 2) sent to a temporary file. Vulkan and GL

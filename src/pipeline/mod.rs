@@ -139,22 +139,9 @@ pub struct DeviceReport {
 }
 
 impl DeviceReport {
-    /// The report of `g`'s stage log (taken), after the CPU-only stages `cpu_first` (those the
-    /// log does not name: a stage that can run on the device is logged when it does).
-    fn take(g: &GpuContext, cpu_first: &[(&str, f64)]) -> DeviceReport {
-        let logged = g.take_stage_uses();
-        let mut stages: Vec<crate::gpu::StageUse> = cpu_first
-            .iter()
-            .filter(|(stage, _)| !logged.iter().any(|u| u.stage == *stage))
-            .map(|&(stage, seconds)| crate::gpu::StageUse {
-                stage: stage.to_string(),
-                backend: "cpu",
-                runs: 1,
-                traffic: Default::default(),
-                seconds,
-            })
-            .collect();
-        stages.extend(logged);
+    /// The report of `g`'s stage log (taken).
+    fn take(g: &GpuContext) -> DeviceReport {
+        let stages = g.take_stage_uses();
         let mut total = crate::gpu::Traffic::default();
         for s in &stages {
             total += s.traffic;
@@ -260,27 +247,22 @@ pub fn rig(
     let path = mesh.source.path.as_path();
     let (cleaned, clean_s) = clean(path, mesh, progress)?;
     let proxy = working_copy(&cleaned, p.proxy.as_ref(), progress);
-    let body = main_body(&cleaned, proxy.as_ref(), progress);
+    let body = crate::gpu::cpu_stage(gpu, OPERATORS_STAGE, || {
+        main_body(&cleaned, proxy.as_ref(), progress)
+    });
     let (body, joints) = body_and_joints(path, mesh, &cleaned, body, p, gpu, progress)?;
-    let cpu_stages = [
-        ("operators (L, M)", body.seconds),
-        ("eigen-solve", joints.eigs_s),
-    ];
     let mut rig = assemble(path, cleaned, clean_s, proxy, body, joints);
     if let Some(sp) = &p.skin {
         progress.stage("skinning (bone heat)");
         rig.skin(sp, gpu)?;
     }
-    if let Some(g) = gpu {
-        let cpu = if rig.report.eigen.is_some() {
-            &cpu_stages[..]
-        } else {
-            &cpu_stages[..1]
-        };
-        rig.report.device = Some(DeviceReport::take(g, cpu));
-    }
+    rig.report.device = gpu.map(DeviceReport::take);
     Ok(rig)
 }
+
+/// The device report's name for the host's assembly of L and M (the main body's, and the
+/// envelope's when it is tried).
+const OPERATORS_STAGE: &str = "operators (L, M)";
 
 /// Cleans `mesh`; fails when nothing is left. Returns the seconds it took.
 fn clean(path: &Path, mesh: &Mesh, progress: &dyn Progress) -> Result<(Cleaned, f64)> {
@@ -431,7 +413,9 @@ fn body_and_joints(
     let mut tried = vec![Candidate::of("main body", &body, &first)];
     let mut best = (body, first);
     if weak && p.skeleton.is_none() && p.method == Method::Gps && parts {
-        if let Some(env) = envelope_body(cleaned, progress) {
+        if let Some(env) =
+            crate::gpu::cpu_stage(gpu, OPERATORS_STAGE, || envelope_body(cleaned, progress))
+        {
             let second = joints(path, mesh, &env, p, gpu, progress);
             tried.push(Candidate::of("envelope of all parts", &env, &second));
             let better = match (&best.1, &second) {
@@ -620,7 +604,7 @@ fn gps_joints(
             |g| crate::spectral::gpu::eigs_gpu(g, l, m, &ep),
             on_cpu,
         ),
-        None => on_cpu(),
+        None => crate::gpu::cpu_stage(gpu, "eigen-solve", on_cpu),
     }
     .map_err(|e| match e {
         e @ Error::Gpu(_) => e,
