@@ -351,77 +351,125 @@ pub fn solve(
     x0: &[f64],
     p: &PcgParams,
 ) -> Result<(Vec<f64>, PcgInfo)> {
-    let n = l.n;
-    let cols = rhs.len() / n.max(1);
-    let val: Vec<f32> = l.val.iter().map(|&v| v as f32).collect();
-    let d32: Vec<f32> = diag.iter().map(|&v| v as f32).collect();
-    let inv: Vec<f32> = (0..n)
-        .map(|i| {
-            let (c, v) = l.row(i);
-            let k = c.binary_search(&(i as u32)).expect("diagonal stored");
-            (1.0 / (v[k] + diag[i])) as f32
-        })
-        .collect();
-    let coarse = if p.coarse_from > 0 && n >= p.coarse_from {
-        Some(CoarseLevel::new(l, diag)?)
-    } else {
-        None
-    };
-    let limit = gpu.map_or(u64::MAX, |g| g.max_binding_bytes());
-    let coarse_unknowns = coarse.as_ref().map_or(0, CoarseLevel::size);
-    let batch = ((limit / (4 * n.max(1) as u64)) as usize).clamp(1, cols.max(1));
-    let mut out = vec![0f64; rhs.len()];
-    let mut info = PcgInfo {
-        device: gpu.map_or("cpu twins".into(), |g| g.info.name.clone()),
-        batch_columns: batch,
-        converged: true,
-        coarse_unknowns,
-        ..Default::default()
-    };
-    let mut c0 = 0;
-    while c0 < cols {
-        let nc = batch.min(cols - c0);
-        let b: Vec<f32> = rhs[c0 * n..(c0 + nc) * n]
-            .iter()
-            .map(|&v| v as f32)
-            .collect();
-        let x: Vec<f32> = x0[c0 * n..(c0 + nc) * n]
-            .iter()
-            .map(|&v| v as f32)
-            .collect();
-        // r = b − A x0 in f64 on the host (once).
-        let mut r = vec![0f32; nc * n];
-        let mut ax = vec![0f64; n];
-        for c in 0..nc {
-            let (x0c, bc) = (
-                &x0[(c0 + c) * n..(c0 + c + 1) * n],
-                &rhs[(c0 + c) * n..(c0 + c + 1) * n],
-            );
-            l.mul_vec(x0c, &mut ax);
-            for i in 0..n {
-                r[c * n + i] = (bc[i] - ax[i] - diag[i] * x0c[i]) as f32;
-            }
-        }
-        let bb: Vec<f64> = (0..nc)
-            .map(|c| {
-                b[c * n..(c + 1) * n]
-                    .iter()
-                    .map(|&v| (v as f64).powi(2))
-                    .sum()
+    System::new(l, diag, p)?.solve(gpu, rhs, x0)
+}
+
+/// A system (L + diag(d)) X = B prepared for [`solve`]: its f32 entries, the Jacobi scaling and
+/// the coarse level (factorised once), so that a caller solving it for many right-hand sides
+/// (the GPU eigensolver's preconditioner, every LOBPCG step) prepares it once.
+pub struct System<'a> {
+    l: &'a Csr,
+    diag: &'a [f64],
+    p: PcgParams,
+    val: Vec<f32>,
+    d32: Vec<f32>,
+    inv: Vec<f32>,
+    coarse: Option<CoarseLevel>,
+}
+
+impl<'a> System<'a> {
+    /// Prepares (L + diag(`diag`)) for [`System::solve`] with the stopping rule and limits `p`.
+    pub fn new(l: &'a Csr, diag: &'a [f64], p: &PcgParams) -> Result<System<'a>> {
+        let n = l.n;
+        let val: Vec<f32> = l.val.iter().map(|&v| v as f32).collect();
+        let d32: Vec<f32> = diag.iter().map(|&v| v as f32).collect();
+        let inv: Vec<f32> = (0..n)
+            .map(|i| {
+                let (c, v) = l.row(i);
+                let k = c.binary_search(&(i as u32)).expect("diagonal stored");
+                (1.0 / (v[k] + diag[i])) as f32
             })
             .collect();
-        let (xs, iters, ok) = match gpu {
-            Some(g) => run_gpu(g, l, &val, &d32, &inv, x, r, &bb, nc, p, coarse.as_ref())?,
-            None => run_cpu(l, &val, &d32, &inv, x, r, &bb, nc, p, coarse.as_ref()),
+        let coarse = if p.coarse_from > 0 && n >= p.coarse_from {
+            Some(CoarseLevel::new(l, diag)?)
+        } else {
+            None
         };
-        for (o, v) in out[c0 * n..(c0 + nc) * n].iter_mut().zip(&xs) {
-            *o = *v as f64;
-        }
-        info.iterations = info.iterations.max(iters);
-        info.converged &= ok;
-        c0 += nc;
+        Ok(System {
+            l,
+            diag,
+            p: p.clone(),
+            val,
+            d32,
+            inv,
+            coarse,
+        })
     }
-    Ok((out, info))
+
+    /// [`solve`] of this system for `rhs` from `x0`.
+    pub fn solve(
+        &self,
+        gpu: Option<&GpuContext>,
+        rhs: &[f64],
+        x0: &[f64],
+    ) -> Result<(Vec<f64>, PcgInfo)> {
+        let System {
+            l,
+            diag,
+            ref p,
+            ref val,
+            ref d32,
+            ref inv,
+            ref coarse,
+        } = *self;
+        let n = l.n;
+        let cols = rhs.len() / n.max(1);
+        let limit = gpu.map_or(u64::MAX, |g| g.max_binding_bytes());
+        let coarse_unknowns = coarse.as_ref().map_or(0, CoarseLevel::size);
+        let batch = ((limit / (4 * n.max(1) as u64)) as usize).clamp(1, cols.max(1));
+        let mut out = vec![0f64; rhs.len()];
+        let mut info = PcgInfo {
+            device: gpu.map_or("cpu twins".into(), |g| g.info.name.clone()),
+            batch_columns: batch,
+            converged: true,
+            coarse_unknowns,
+            ..Default::default()
+        };
+        let mut c0 = 0;
+        while c0 < cols {
+            let nc = batch.min(cols - c0);
+            let b: Vec<f32> = rhs[c0 * n..(c0 + nc) * n]
+                .iter()
+                .map(|&v| v as f32)
+                .collect();
+            let x: Vec<f32> = x0[c0 * n..(c0 + nc) * n]
+                .iter()
+                .map(|&v| v as f32)
+                .collect();
+            // r = b − A x0 in f64 on the host (once).
+            let mut r = vec![0f32; nc * n];
+            let mut ax = vec![0f64; n];
+            for c in 0..nc {
+                let (x0c, bc) = (
+                    &x0[(c0 + c) * n..(c0 + c + 1) * n],
+                    &rhs[(c0 + c) * n..(c0 + c + 1) * n],
+                );
+                l.mul_vec(x0c, &mut ax);
+                for i in 0..n {
+                    r[c * n + i] = (bc[i] - ax[i] - diag[i] * x0c[i]) as f32;
+                }
+            }
+            let bb: Vec<f64> = (0..nc)
+                .map(|c| {
+                    b[c * n..(c + 1) * n]
+                        .iter()
+                        .map(|&v| (v as f64).powi(2))
+                        .sum()
+                })
+                .collect();
+            let (xs, iters, ok) = match gpu {
+                Some(g) => run_gpu(g, l, val, d32, inv, x, r, &bb, nc, p, coarse.as_ref())?,
+                None => run_cpu(l, val, d32, inv, x, r, &bb, nc, p, coarse.as_ref()),
+            };
+            for (o, v) in out[c0 * n..(c0 + nc) * n].iter_mut().zip(&xs) {
+                *o = *v as f64;
+            }
+            info.iterations = info.iterations.max(iters);
+            info.converged &= ok;
+            c0 += nc;
+        }
+        Ok((out, info))
+    }
 }
 
 fn converged(rr: &[f32], bb: &[f64], tol: f64) -> bool {

@@ -102,12 +102,24 @@ fn lobpcg(
         let xs = &s * &u_p;
         let lxs = &ls * &u_p;
         let theta: Vec<f64> = (0..take).map(|j| ev[j]).collect();
-        let vecs: Vec<Vec<f64>> = (0..k.min(take))
-            .map(|j| xs.col(j).iter().copied().collect())
+        let r = Mat::from_fn(n, take, |i, j| {
+            lxs[(i, j)] - theta[j] * mass[i] * xs[(i, j)]
+        });
+        // ‖Lφ − λMφ‖ / (|λ|·‖Mφ‖) of each Ritz pair, from the residual block (as
+        // `super::residuals` measures it, without another product with L).
+        let wanted = k.min(take);
+        let res: Vec<f64> = (0..wanted)
+            .map(|j| {
+                let r2: f64 = r.col(j).iter().map(|x| x * x).sum();
+                let m2: f64 = (0..n).map(|i| (mass[i] * xs[(i, j)]).powi(2)).sum();
+                r2.sqrt() / (theta[j].abs() * m2.sqrt()).max(1e-300)
+            })
             .collect();
-        let res = residuals(l, mass, &theta[..vecs.len()], &vecs);
-        if (vecs.len() == k && res.iter().all(|&r| r <= tol)) || steps >= max_steps {
-            return Ok((theta[..vecs.len()].to_vec(), vecs, steps));
+        if (wanted == k && res.iter().all(|&x| x <= tol)) || steps >= max_steps {
+            let vecs = (0..wanted)
+                .map(|j| xs.col(j).iter().copied().collect())
+                .collect();
+            return Ok((theta[..wanted].to_vec(), vecs, steps));
         }
         steps += 1;
         // The update direction: the part of the new X that did not come from the old X.
@@ -116,9 +128,6 @@ fn lobpcg(
             let mx = Mat::from_fn(n, take, |i, j| mass[i] * xs[(i, j)]);
             prev = Some(&xs - old * (old.transpose() * &mx));
         }
-        let r = Mat::from_fn(n, take, |i, j| {
-            lxs[(i, j)] - theta[j] * mass[i] * xs[(i, j)]
-        });
         let mut w = precond(&r)?;
         deflate(&mut w);
         let mut cols = take + w.ncols() + prev.as_ref().map_or(0, |q| q.ncols());
@@ -180,6 +189,7 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
     )?;
     let cols: Vec<Vec<f64>> = coarse.vectors.iter().map(|y| pr.apply(y)).collect();
     let start = Mat::from_fn(n, cols.len(), |i, j| cols[j][i]);
+    let start_s = t0.elapsed().as_secs_f64();
     let sigma = 0.5 * coarse.values[0];
     let shift: Vec<f64> = mass.iter().map(|&m| sigma * m).collect();
     let params = pcg::PcgParams {
@@ -187,19 +197,19 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
         max_iter: PRECOND_ITERATIONS,
         coarse_from: 2_000,
     };
+    let system = pcg::System::new(l, &shift, &params)?;
     let (mut device_applications, mut host_applications, mut device_s) = (0usize, 0usize, 0.0);
     let mut precond = |r: &Mat<f64>| -> Result<Mat<f64>> {
         let t = Instant::now();
         let nc = r.ncols();
         let rhs: Vec<f64> = (0..nc).flat_map(|j| r.col(j).iter().copied()).collect();
         let x0 = vec![0f64; rhs.len()];
-        let (w, info) = pcg::solve(Some(gpu), l, &shift, &rhs, &x0, &params)?;
+        let (w, info) = system.solve(Some(gpu), &rhs, &x0)?;
         device_applications += info.iterations * nc;
         host_applications += 3 * nc; // LX, MX for the residual and the Rayleigh–Ritz of W
         device_s += t.elapsed().as_secs_f64();
         Ok(Mat::from_fn(n, nc, |i, j| w[j * n + i]))
     };
-    let start_s = t0.elapsed().as_secs_f64();
     let (values, vectors, steps) = lobpcg(l, mass, start, k, 1e-5, 200, &mut precond)?;
     let res = residuals(l, mass, &values, &vectors);
     let converged = res.iter().all(|&r| r <= 1e-5);
