@@ -22,11 +22,22 @@ use std::path::Path;
 const MEMORY_LIMIT: usize = 4 << 30;
 
 pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
-    let err = |m: String| Error::parse(path, m);
-    let scene = read_scene(bytes).map_err(err)?;
-    let mut out = Builder::default();
+    let scene = read_scene(bytes).map_err(|m| Error::parse(path, m))?;
+    mesh_of(&scene, &bind_worlds(&scene), path)
+}
+
+/// [`load`] and [`FbxSkin`] of the file from one parse.
+pub(super) fn load_with_skin(bytes: &[u8], path: &Path) -> Result<(Mesh, Option<FbxSkin>)> {
+    let scene = read_scene(bytes).map_err(|m| Error::parse(path, m))?;
     let worlds = bind_worlds(&scene);
-    for (node, world) in scene.nodes.iter().zip(&worlds) {
+    Ok((mesh_of(&scene, &worlds, path)?, skin(&scene, &worlds)))
+}
+
+/// The mesh of a parsed scene, its nodes placed at `worlds` ([`bind_worlds`]).
+fn mesh_of(scene: &ufbx::Scene, worlds: &[ufbx::Matrix], path: &Path) -> Result<Mesh> {
+    let err = |m: String| Error::parse(path, m);
+    let mut out = Builder::default();
+    for (node, world) in scene.nodes.iter().zip(worlds) {
         if let Some(mesh) = &node.mesh {
             let placed = ufbx::matrix_mul(world, &node.geometry_to_node);
             add_instance(node, mesh, &placed, &mut out).map_err(err)?;
@@ -284,10 +295,8 @@ pub struct FbxSkin {
 /// Per vertex of one part, its (bone index into [`FbxSkin::bones`], weight) pairs.
 pub type PartWeights = Vec<Vec<(u32, f32)>>;
 
-/// [`FbxSkin`] of the file's bytes; `None` when no mesh has a skin deformer.
-pub(super) fn skin(bytes: &[u8], path: &Path) -> Result<Option<FbxSkin>> {
-    let scene = read_scene(bytes).map_err(|m| Error::parse(path, m))?;
-    let worlds = bind_worlds(&scene);
+/// [`FbxSkin`] of a parsed scene placed at `worlds`; `None` when no mesh has a skin deformer.
+fn skin(scene: &ufbx::Scene, worlds: &[ufbx::Matrix]) -> Option<FbxSkin> {
     let n = scene.nodes.len();
     let mut is_bone = vec![false; n];
     for node in scene.nodes.iter() {
@@ -300,7 +309,7 @@ pub(super) fn skin(bytes: &[u8], path: &Path) -> Result<Option<FbxSkin>> {
         }
     }
     if !is_bone.iter().any(|&b| b) {
-        return Ok(None);
+        return None;
     }
     // Bones in node order; each one's parent is its nearest ancestor that is a bone.
     let slot: Vec<Option<usize>> = {
@@ -384,5 +393,5 @@ pub(super) fn skin(bytes: &[u8], path: &Path) -> Result<Option<FbxSkin>> {
         }
         weights.push(any.then_some(per));
     }
-    Ok(Some(FbxSkin { bones, weights }))
+    Some(FbxSkin { bones, weights })
 }

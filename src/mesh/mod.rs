@@ -371,12 +371,18 @@ impl Mesh {
         Self::from_bytes(&bytes, format, path)
     }
 
-    /// The skin an FBX file carries ([`FbxSkin`]: its bones and, per part of [`Mesh::load`],
-    /// their weights); `None` when no mesh in it is skinned. Rigging ignores it; `autorig eval`
-    /// reads it as a reference rig.
-    pub fn fbx_skin(path: &Path) -> Result<Option<FbxSkin>> {
+    /// An FBX file's mesh ([`Mesh::load`]) and the skin it carries ([`FbxSkin`]: its bones
+    /// and, per part of the mesh, their weights; `None` when no mesh in it is skinned), from
+    /// one read and one parse. Rigging ignores the skin; `autorig eval` reads it as a reference
+    /// rig.
+    pub fn load_fbx_with_skin(path: &Path) -> Result<(Mesh, Option<FbxSkin>)> {
         let bytes = std::fs::read(path).map_err(|e| Error::io(path, &e))?;
-        fbx::skin(&bytes, path)
+        if bytes.is_empty() {
+            return Err(Error::parse(path, "file is empty"));
+        }
+        let (mesh, skin) = fbx::load_with_skin(&bytes, path)?;
+        mesh.validate()?;
+        Ok((mesh, skin))
     }
 
     /// Parses a mesh from bytes already in memory; `path` is used for messages and, for `.gltf`,

@@ -242,26 +242,18 @@ fn load_gltf_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
     let joints = skin_joints(&doc, &tree, &joint_nodes);
     let (skeleton, remap) = Skeleton { joints }.parents_first().map_err(parse)?;
     let mesh = crate::mesh::Mesh::load(path)?;
-    let (lo, hi) = mesh.bounding_box();
-    let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
     let weights = skin_weights(&doc, &buffers, &skin, &mesh, &remap, joint_nodes.len());
-    let rig = Rig {
-        skeleton,
-        mesh: Some((mesh.positions, mesh.triangles)),
-        bbox_max_dim: Some(dim),
-        weights,
-        poses: Vec::new(),
-    };
-    Ok((rig, remap))
+    Ok((skinned_mesh_rig(skeleton, mesh, weights), remap))
 }
 
-/// Reads an FBX's own skin ([`crate::mesh::Mesh::fbx_skin`]): its bones at their bind-pose
+/// Reads an FBX's own skin ([`crate::mesh::Mesh::load_fbx_with_skin`]): its bones at their bind-pose
 /// positions (sorted parents first), the mesh as the loader places it, and each vertex's
 /// weights; also `remap` (bone slot → new index).
 fn load_fbx_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
     let parse = |m: String| Error::parse(path, m);
-    let skin = crate::mesh::Mesh::fbx_skin(path)?
-        .ok_or_else(|| parse("the file has no skin (no skeleton to evaluate)".into()))?;
+    let (mesh, skin) = crate::mesh::Mesh::load_fbx_with_skin(path)?;
+    let skin =
+        skin.ok_or_else(|| parse("the file has no skin (no skeleton to evaluate)".into()))?;
     let joints = skin
         .bones
         .iter()
@@ -273,9 +265,6 @@ fn load_fbx_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
         })
         .collect();
     let (skeleton, remap) = Skeleton { joints }.parents_first().map_err(parse)?;
-    let mesh = crate::mesh::Mesh::load(path)?;
-    let (lo, hi) = mesh.bounding_box();
-    let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
     let weighted = skin.weights.iter().any(Option::is_some);
     let weights = weighted.then(|| {
         mesh.origins
@@ -294,14 +283,21 @@ fn load_fbx_rig(path: &Path) -> Result<(Rig, Vec<usize>)> {
             })
             .collect()
     });
-    let rig = Rig {
+    Ok((skinned_mesh_rig(skeleton, mesh, weights), remap))
+}
+
+/// The rig of a loaded mesh file (glTF, FBX): its skeleton, mesh, bounding box and weights;
+/// no poses.
+fn skinned_mesh_rig(skeleton: Skeleton, mesh: crate::mesh::Mesh, weights: Option<Weights>) -> Rig {
+    let (lo, hi) = mesh.bounding_box();
+    let dim = (0..3).map(|a| (hi[a] - lo[a]) as f64).fold(0.0, f64::max);
+    Rig {
         skeleton,
         mesh: Some((mesh.positions, mesh.triangles)),
         bbox_max_dim: Some(dim),
         weights,
         poses: Vec::new(),
-    };
-    Ok((rig, remap))
+    }
 }
 
 /// For a skin's joints (`joint_nodes`, in the skin's order) and every node's parent
