@@ -634,28 +634,25 @@ fn joint_groups(sk: &Skeleton, by_name: bool, groups: &mut Vec<String>) -> Vec<u
 /// root above the hips) counts as torso.
 pub fn body_part(canonical: Option<&str>) -> &'static str {
     let Some(c) = canonical else { return "torso" };
-    let side = |s: &'static str, limb: &'static str| -> Option<&'static str> {
-        c.strip_prefix(s).map(|rest| match (s, limb, rest) {
-            (_, _, "shoulder") => "torso",
-            ("left_", "arm", _) => "left arm",
-            ("right_", "arm", _) => "right arm",
-            ("left_", _, _) => "left leg",
-            _ => "right leg",
-        })
-    };
+    let arm = c.ends_with("arm") || c.ends_with("hand");
     match c {
         "head" => "head",
-        "hips" | "spine" | "chest" | "neck" => "torso",
-        _ => {
-            let limb = if c.ends_with("arm") || c.ends_with("hand") {
-                "arm"
+        _ if c.ends_with("shoulder") => "torso",
+        _ if c.starts_with("left_") => {
+            if arm {
+                "left arm"
             } else {
-                "leg"
-            };
-            side("left_", limb)
-                .or_else(|| side("right_", limb))
-                .unwrap_or("torso")
+                "left leg"
+            }
         }
+        _ if c.starts_with("right_") => {
+            if arm {
+                "right arm"
+            } else {
+                "right leg"
+            }
+        }
+        _ => "torso",
     }
 }
 
