@@ -305,11 +305,7 @@ fn the_weights_of_every_part_are_read_back() {
     ]});
     std::fs::write(&skel, serde_json::to_vec(&joints).unwrap()).unwrap();
     rig_cpu(&mesh, &out, &["--skeleton", skel.to_str().unwrap()]);
-    let doc: serde_json::Value = {
-        let b = std::fs::read(&out).unwrap();
-        let n = u32::from_le_bytes(b[12..16].try_into().unwrap()) as usize;
-        serde_json::from_slice(&b[20..20 + n]).unwrap()
-    };
+    let (doc, _) = crate::textured::glb_parts(&out);
     assert_eq!(
         doc["skins"].as_array().unwrap().len(),
         2,

@@ -11,7 +11,7 @@ use std::collections::HashSet;
 use std::path::Path;
 
 /// The bones VRM 1.0 requires (vrm-specification, VRMC_vrm-1.0/humanoid.md).
-const REQUIRED: [&str; 15] = [
+pub const REQUIRED: [&str; 15] = [
     "hips",
     "spine",
     "head",

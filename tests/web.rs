@@ -191,42 +191,15 @@ fn three_js_check_fails_on_a_loader_warning() {
     );
 }
 
-/// The bones VRM 1.0 requires in `VRMC_vrm.humanoid.humanBones` (issue 22, done-when 3).
-const VRM_REQUIRED: [&str; 15] = [
-    "hips",
-    "spine",
-    "head",
-    "leftUpperArm",
-    "leftLowerArm",
-    "leftHand",
-    "rightUpperArm",
-    "rightLowerArm",
-    "rightHand",
-    "leftUpperLeg",
-    "leftLowerLeg",
-    "leftFoot",
-    "rightUpperLeg",
-    "rightLowerLeg",
-    "rightFoot",
-];
-
 /// The joints of a .glb/.vrm's first skin.
 fn skin_joints(path: &Path) -> u64 {
-    let bytes = std::fs::read(path).unwrap();
-    assert!(
-        bytes.starts_with(b"glTF"),
-        "{}: a binary glTF",
-        path.display()
-    );
-    let len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
-    let json: Value = serde_json::from_slice(&bytes[20..20 + len]).unwrap();
-    json["skins"][0]["joints"].as_array().unwrap().len() as u64
+    let (doc, _) = crate::textured::glb_parts(path);
+    doc["skins"][0]["joints"].as_array().unwrap().len() as u64
 }
 
 /// Done-when 3, the browser half: the rigged CesiumMan written as `-o x.vrm` loads in
 /// three-vrm (`VRMLoaderPlugin`) as a VRM 1.0 with every required humanoid bone, and deforms
-/// like the .glb. Skipped, with the reason, only while this build's `rig` refuses `.vrm`
-/// output (the VRM exporter is another change); any other failure to write it fails.
+/// like the .glb.
 #[test]
 fn three_vrm_finds_every_required_humanoid_bone_in_the_vrm_output() {
     const TEST: &str = "three_vrm_finds_every_required_humanoid_bone_in_the_vrm_output";
@@ -244,14 +217,6 @@ fn three_vrm_finds_every_required_humanoid_bone_in_the_vrm_output() {
         "-o",
         vrm.to_str().unwrap(),
     ]);
-    if code == 2 && err.contains("unknown output format") {
-        report(&format!(
-            "SKIPPED {TEST}: this build of autorig refuses .vrm output ({}); the three-vrm \
-             check runs once the VRM exporter is in",
-            err.trim()
-        ));
-        return;
-    }
     assert_eq!(code, 0, "{err}");
     let (ok, lines) = web_check(&client, &[&vrm], true, &shots());
     let v = &lines[0];
@@ -265,7 +230,7 @@ fn three_vrm_finds_every_required_humanoid_bone_in_the_vrm_output() {
         .iter()
         .map(|b| b.as_str().unwrap())
         .collect();
-    let missing: Vec<&str> = VRM_REQUIRED
+    let missing: Vec<&str> = crate::vrm::REQUIRED
         .iter()
         .copied()
         .filter(|b| !found.contains(b))
