@@ -31,10 +31,18 @@ use std::path::Path;
 /// The licence document VRM 1.0 requires `meta.licenseUrl` to name.
 pub const LICENSE_URL: &str = "https://vrm.dev/licenses/1.0/";
 
+/// A row of [`HUMAN_BONES`]: VRM name, canonical joint, required, parent in the specification.
+pub type HumanBone = (
+    &'static str,
+    Option<&'static str>,
+    bool,
+    Option<&'static str>,
+);
+
 /// One VRM humanoid bone this tool can map: its VRM name, the canonical joint that is it,
 /// whether VRM 1.0 requires it, and its parent in the specification's tree (`None` for hips).
 /// `upperChest` has no canonical joint; it is listed for the parent chains.
-pub const HUMAN_BONES: &[(&str, Option<&str>, bool, Option<&str>)] = &[
+pub const HUMAN_BONES: &[HumanBone] = &[
     ("hips", Some("hips"), true, None),
     ("spine", Some("spine"), true, Some("hips")),
     ("chest", Some("chest"), false, Some("spine")),
@@ -99,14 +107,7 @@ pub const HUMAN_BONES: &[(&str, Option<&str>, bool, Option<&str>)] = &[
     ("rightToes", Some("right_toes"), false, Some("rightFoot")),
 ];
 
-fn bone(
-    name: &str,
-) -> &'static (
-    &'static str,
-    Option<&'static str>,
-    bool,
-    Option<&'static str>,
-) {
+fn bone(name: &str) -> &'static HumanBone {
     HUMAN_BONES
         .iter()
         .find(|b| b.0 == name)
