@@ -281,7 +281,7 @@ fn triangulate(
 
 /// The skin an FBX file carries (ignored for rigging, read by `autorig eval` as a reference):
 /// every bone node a skin cluster names, with its nearest bone ancestor and its bind-pose world
-/// position, and per [`Part`] of [`load`] (in its order) the weights of its vertices — a
+/// position, and per [`Part`] of the loaded mesh (in its order) the weights of its vertices — a
 /// skinned mesh's from its clusters (each vertex's normalised to sum to 1), a rigid mesh under
 /// a bone's weight 1 on that bone.
 pub struct FbxSkin {
