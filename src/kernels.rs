@@ -21,4 +21,11 @@ pub const KERNELS: &[&KernelDesc] = &[
     &crate::linalg::pcg::HEAT_REDUCE,
     &crate::linalg::pcg::PCG_STEP,
     &crate::linalg::pcg::PCG_DIR,
+    &crate::linalg::pcg::HEAT_START,
+    &crate::linalg::multigrid::MG_JACOBI,
+    &crate::linalg::multigrid::MG_RESID,
+    &crate::linalg::multigrid::MG_RESTRICT,
+    &crate::linalg::multigrid::MG_INJECT,
+    &crate::linalg::multigrid::MG_CORRECT,
+    &crate::linalg::multigrid::MG_DENSE,
 ];

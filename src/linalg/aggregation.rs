@@ -16,6 +16,10 @@ use rayon::prelude::*;
 pub struct Prolongation {
     /// Coarse dimension.
     pub nc: usize,
+    /// Each fine row's aggregate (P₀'s one entry per row): P = (I − ω D⁻¹ A) P₀ with
+    /// ω = [`OMEGA`], which is how the device applies P without storing it
+    /// ([`crate::linalg::multigrid`]).
+    pub agg: Vec<u32>,
     row_ptr: Vec<u32>,
     col: Vec<u32>,
     val: Vec<f64>,
@@ -131,6 +135,9 @@ fn coarse_graph(row_ptr: &[u32], col: &[u32], agg: &[u32], nc: usize) -> (Vec<u3
     (ptr, out)
 }
 
+/// The damping ω of the prolongation's smoothing step P = (I − ω D⁻¹ A) P₀.
+pub const OMEGA: f64 = 2.0 / 3.0;
+
 /// The smoothed-aggregation prolongation of `l` down to about `target` coarse unknowns
 /// (aggregation repeated on the aggregate graph while above the target, but never to below a
 /// third of it; at least one level).
@@ -152,7 +159,6 @@ pub fn prolongation(l: &Csr, target: usize) -> Prolongation {
         nc = n2;
     }
     // P = (I − ω D⁻¹ L) P₀, row by row.
-    const OMEGA: f64 = 2.0 / 3.0;
     let rows: Vec<Vec<(u32, f64)>> = (0..n)
         .into_par_iter()
         .map(|i| {
@@ -181,6 +187,7 @@ pub fn prolongation(l: &Csr, target: usize) -> Prolongation {
     }
     Prolongation {
         nc,
+        agg,
         row_ptr,
         col,
         val,

@@ -6,6 +6,7 @@ pub mod cholesky;
 pub mod csr;
 pub mod mdot;
 pub mod mdot_reduce;
+pub mod multigrid;
 pub mod pcg;
 pub mod spmv;
 pub mod supernodal;

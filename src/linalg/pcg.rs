@@ -5,16 +5,19 @@
 //! Plain Jacobi sweeps (what the user first asked for) need O(n) sweeps on a large mesh; CG with
 //! the Jacobi preconditioner is built from the same pieces (a pass over the matrix, a diagonal
 //! scaling, vector updates) and needs O(√κ): 575 iterations on armadillo-100k. Meshes of 5 000
-//! vertices and more add a coarse level to the preconditioner ([`CoarseLevel`]: z = D⁻¹r +
-//! P (PᵀAP)⁻¹ Pᵀ r, a smoothed-aggregation coarse space with about n/12 unknowns, factorised
-//! once on the host), which makes the count nearly independent of the mesh: 50 iterations on
-//! the MakeHuman file, 38 on armadillo-100k, 44 on armadillo-1m. Each iteration is one
-//! [`HEAT_SPMM`] pass over L shared by all columns, two per-column reductions ([`HEAT_DOT`]
-//! then [`HEAT_REDUCE`]), and the element-wise updates [`PCG_STEP`], [`PCG_DIR`], with bind
-//! groups built once; the scalars α and β stay on the device. With the coarse level, r comes
-//! back to the host after [`PCG_STEP`] and the corrected z goes back before the next reduction
-//! (two submissions per iteration); without it, `CHECK_EVERY` iterations go in one submission
-//! and only r·r comes back to test the stopping rule ‖r‖ ≤ tol·‖b‖ for every column. The
+//! vertices and more (the eigensolver's preconditioner: 2 000) are preconditioned by a
+//! smoothed-aggregation multigrid V-cycle instead ([`crate::linalg::multigrid`]), which makes
+//! the count nearly independent of the mesh: 32 iterations on the MakeHuman file and on the
+//! armadillo scan (the earlier two-level preconditioner with a host-side coarse solve: 50 on
+//! the MakeHuman file). Each iteration is one [`HEAT_SPMM`] pass over L shared by all columns,
+//! two per-column reductions ([`HEAT_DOT`] then [`HEAT_REDUCE`]), the element-wise updates
+//! [`PCG_STEP`], [`PCG_DIR`] and the V-cycle's dispatches, with bind groups built once; the
+//! scalars α and β stay on the device, and nothing crosses the bus between the convergence
+//! checks (every `CHECK_EVERY` iterations with Jacobi, `MG_CHECK_EVERY` with multigrid: r·r,
+//! n_cols floats, comes back to test ‖r‖ ≤ tol·‖b‖ for every column). The bone heat's start
+//! (x₀ the nearest-bone indicator, B = MH X₀) is built on the device from each vertex's bone
+//! list ([`HEAT_START`], [`Indicator`]), and a [`System`] keeps the operator, the hierarchy and
+//! the buffers on the device between solves. The
 //! reductions use serial partial sums instead of workgroup barrier trees, which lavapipe runs
 //! slowly (25 CesiumMan iterations: 1.37 s with the tree, 0.87 s serial, both measured on a
 //! loaded machine).
@@ -26,6 +29,7 @@
 
 use crate::error::Result;
 use crate::gpu::{Binding, Bound, GpuContext, Kernel, KernelDesc};
+use crate::linalg::multigrid::{vcycle_cpu, FineBuffers, Hierarchy, MgDevice, OpRef, Work};
 use crate::linalg::Csr;
 use rayon::prelude::*;
 
@@ -154,6 +158,81 @@ pub const PCG_DIR: KernelDesc = KernelDesc {
     params: crate::params_layout!("Params", BlockParams, [n_rows, n_cols, _pad0, _pad1]),
 };
 
+/// Params of `heat_start.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct StartParams {
+    /// Rows.
+    pub n_rows: u32,
+    /// Columns of this batch.
+    pub n_cols: u32,
+    /// The batch's first column.
+    pub c0: u32,
+    /// 0: x₀; 1: r₀ = d x₀ − A x₀.
+    pub mode: u32,
+}
+
+/// `heat_start`: the start x₀ and r₀ = b − A x₀ from each row's listed columns
+/// ([`System::solve_indicator`]).
+pub const HEAT_START: KernelDesc = KernelDesc {
+    name: "heat_start",
+    path: "shaders/linalg/heat_start.wgsl",
+    source: include_str!("../../shaders/linalg/heat_start.wgsl"),
+    workgroup_size: 64,
+    bindings: &[
+        Binding::uniform("params"),
+        Binding::read("ptr"),
+        Binding::read("cols"),
+        Binding::read("diag"),
+        Binding::read("y"),
+        Binding::read_write("x"),
+        Binding::read_write("r"),
+    ],
+    params: crate::params_layout!("Params", StartParams, [n_rows, n_cols, c0, mode]),
+};
+
+/// CPU twin of `heat_start` mode 0: x₀ for columns `c0 .. c0 + nc`.
+pub fn start_x_cpu(ind: &Indicator<'_>, diag: &[f32], c0: usize, nc: usize) -> Vec<f32> {
+    let n = diag.len();
+    let mut x = vec![0f32; n * nc];
+    for i in 0..n {
+        let list = &ind.cols[ind.ptr[i] as usize..ind.ptr[i + 1] as usize];
+        if diag[i] > 0.0 && !list.is_empty() {
+            let v = 1.0 / list.len() as f32;
+            for &j in list {
+                let j = j as usize;
+                if j >= c0 && j < c0 + nc {
+                    x[(j - c0) * n + i] = v;
+                }
+            }
+        }
+    }
+    x
+}
+
+/// CPU twin of `heat_start` mode 1: r = d x − y.
+pub fn start_r_cpu(diag: &[f32], x: &[f32], y: &[f32]) -> Vec<f32> {
+    let n = diag.len();
+    x.iter()
+        .zip(y)
+        .enumerate()
+        .map(|(t, (&xt, &yt))| diag[t % n] * xt - yt)
+        .collect()
+}
+
+/// A start and right-hand side given compactly, as the bone heat has them: row i lists the
+/// columns `cols[ptr[i] .. ptr[i + 1]]` (its nearest bones, kᵢ of them); x₀ = 1/kᵢ there where
+/// dᵢ > 0 (0 elsewhere) and B = diag(d) X₀, so the device builds both from 8 bytes a row
+/// instead of receiving two n × columns blocks.
+pub struct Indicator<'a> {
+    /// Row offsets into `cols` (n + 1).
+    pub ptr: &'a [u32],
+    /// The listed columns.
+    pub cols: &'a [u32],
+    /// Columns in all.
+    pub n_cols: usize,
+}
+
 /// Partial sums per column in `heat_dot` at most; chunks grow instead.
 const MAX_GROUPS: usize = 1024;
 
@@ -255,8 +334,8 @@ pub struct PcgParams {
     pub tol: f64,
     /// Iterations at most.
     pub max_iter: usize,
-    /// Meshes with at least this many vertices get the two-level preconditioner
-    /// ([`CoarseLevel`]); smaller ones (and 0 = never) plain Jacobi.
+    /// Meshes with at least this many vertices get the multigrid preconditioner
+    /// ([`crate::linalg::multigrid`]); smaller ones (and 0 = never) plain Jacobi.
     pub coarse_from: usize,
 }
 
@@ -267,57 +346,6 @@ impl Default for PcgParams {
             max_iter: 20_000,
             coarse_from: 5_000,
         }
-    }
-}
-
-/// The coarse level of the two-level preconditioner z = D⁻¹ r + P (Pᵀ A P)⁻¹ Pᵀ r (additive, so
-/// symmetric positive definite like A): a smoothed-aggregation coarse space
-/// ([`crate::linalg::aggregation`]) and a Cholesky factor of its Galerkin operator, applied on
-/// the host between device iterations. Jacobi alone leaves the smooth error, which CG needs
-/// O(√κ) ∝ O(mesh resolution) iterations to remove; the coarse space removes it. One level of
-/// aggregation (about n/12 unknowns) was measured against two (about n/130) on the CPU twins:
-/// armadillo-100k 38 against 110 iterations (plain Jacobi: 575), armadillo-1m 44 against 131.
-pub struct CoarseLevel {
-    p: crate::linalg::aggregation::Prolongation,
-    llt: crate::linalg::cholesky::Cholesky,
-}
-
-impl CoarseLevel {
-    /// For A = L + diag(d): one level of aggregation.
-    pub fn new(l: &Csr, d: &[f64]) -> Result<CoarseLevel> {
-        use crate::linalg::aggregation::{galerkin, prolongation};
-        let a = l.with_diagonal(d);
-        let p = prolongation(&a, a.n);
-        let ac = galerkin(&a, &p);
-        let zero = vec![0f64; ac.n];
-        let llt =
-            crate::linalg::cholesky::Cholesky::with_diagonal(&ac, &zero, "the coarse heat system")?;
-        Ok(CoarseLevel { p, llt })
-    }
-
-    /// Coarse unknowns.
-    pub fn size(&self) -> usize {
-        self.p.nc
-    }
-
-    /// z += P (Pᵀ A P)⁻¹ Pᵀ r for each of the `nc` column-major columns of `r` (n rows each).
-    pub fn correct(&self, r: &[f32], z: &mut [f32], nc: usize) {
-        let n = self.p.n();
-        let cols: Vec<Vec<f64>> = (0..nc)
-            .into_par_iter()
-            .map(|c| {
-                let rc: Vec<f64> = r[c * n..(c + 1) * n].iter().map(|&v| v as f64).collect();
-                self.p.restrict(&rc)
-            })
-            .collect();
-        let mut m = faer::Mat::<f64>::from_fn(self.p.nc, nc, |i, c| cols[c][i]);
-        self.llt.solve(m.as_mut());
-        z.par_chunks_mut(n).enumerate().for_each(|(c, zc)| {
-            let y: Vec<f64> = m.col(c).iter().copied().collect();
-            for (zi, v) in zc.iter_mut().zip(self.p.apply(&y)) {
-                *zi += v as f32;
-            }
-        });
     }
 }
 
@@ -334,12 +362,16 @@ pub struct PcgInfo {
     pub converged: bool,
     /// Seconds of the whole device solve (uploads, iterations, read-back).
     pub seconds: f64,
-    /// Unknowns of the two-level preconditioner's coarse space (0: plain Jacobi).
+    /// Unknowns of the multigrid preconditioner's first coarse level (0: plain Jacobi).
     pub coarse_unknowns: usize,
+    /// Unknowns of every multigrid level, finest first (empty: plain Jacobi).
+    pub levels: Vec<usize>,
 }
 
-/// Iterations between convergence checks (one read-back of n_cols floats).
+/// Iterations between convergence checks (one read-back of n_cols floats) with Jacobi.
 const CHECK_EVERY: usize = 25;
+/// The same with the multigrid preconditioner, which converges in tens of iterations.
+const MG_CHECK_EVERY: usize = 4;
 
 /// Solves (L + diag(d)) X = B for the column-major `rhs` (n × n_cols) from the start `x0` (same
 /// shape), on `gpu` or, with `None`, on the kernels' CPU twins. Returns X in f64.
@@ -355,8 +387,9 @@ pub fn solve(
 }
 
 /// A system (L + diag(d)) X = B prepared for [`solve`]: its f32 entries, the Jacobi scaling and
-/// the coarse level (factorised once), so that a caller solving it for many right-hand sides
-/// (the GPU eigensolver's preconditioner, every LOBPCG step) prepares it once.
+/// the multigrid hierarchy (built once), and the device state of the last solve, so that a
+/// caller solving it for many right-hand sides (the GPU eigensolver's preconditioner, every
+/// LOBPCG step) uploads the operator and the hierarchy once.
 pub struct System<'a> {
     l: &'a Csr,
     diag: &'a [f64],
@@ -364,7 +397,8 @@ pub struct System<'a> {
     val: Vec<f32>,
     d32: Vec<f32>,
     inv: Vec<f32>,
-    coarse: Option<CoarseLevel>,
+    mg: Option<Hierarchy>,
+    device: std::cell::RefCell<Option<DeviceCg>>,
 }
 
 impl<'a> System<'a> {
@@ -380,8 +414,8 @@ impl<'a> System<'a> {
                 (1.0 / (v[k] + diag[i])) as f32
             })
             .collect();
-        let coarse = if p.coarse_from > 0 && n >= p.coarse_from {
-            Some(CoarseLevel::new(l, diag)?)
+        let mg = if p.coarse_from > 0 && n >= p.coarse_from {
+            Some(Hierarchy::new(l, diag)?)
         } else {
             None
         };
@@ -392,8 +426,18 @@ impl<'a> System<'a> {
             val,
             d32,
             inv,
-            coarse,
+            mg,
+            device: Default::default(),
         })
+    }
+
+    fn fine(&self) -> OpRef<'_> {
+        OpRef {
+            row_ptr: &self.l.row_ptr,
+            col: &self.l.col,
+            val: &self.val,
+            diag: &self.d32,
+        }
     }
 
     /// [`solve`] of this system for `rhs` from `x0`.
@@ -403,52 +447,38 @@ impl<'a> System<'a> {
         rhs: &[f64],
         x0: &[f64],
     ) -> Result<(Vec<f64>, PcgInfo)> {
-        let System {
-            l,
-            diag,
-            ref p,
-            ref val,
-            ref d32,
-            ref inv,
-            ref coarse,
-        } = *self;
+        let (l, diag) = (self.l, self.diag);
         let n = l.n;
         let cols = rhs.len() / n.max(1);
-        let limit = gpu.map_or(u64::MAX, |g| g.max_binding_bytes());
-        let coarse_unknowns = coarse.as_ref().map_or(0, CoarseLevel::size);
-        let batch = ((limit / (4 * n.max(1) as u64)) as usize).clamp(1, cols.max(1));
-        let mut out = vec![0f64; rhs.len()];
-        let mut info = PcgInfo {
-            device: gpu.map_or("cpu twins".into(), |g| g.info.name.clone()),
-            batch_columns: batch,
-            converged: true,
-            coarse_unknowns,
-            ..Default::default()
-        };
+        let (mut out, mut info) = self.plan(gpu, cols);
         let mut c0 = 0;
         while c0 < cols {
-            let nc = batch.min(cols - c0);
+            let nc = info.batch_columns.min(cols - c0);
             let b: Vec<f32> = rhs[c0 * n..(c0 + nc) * n]
                 .iter()
                 .map(|&v| v as f32)
                 .collect();
-            let x: Vec<f32> = x0[c0 * n..(c0 + nc) * n]
-                .iter()
-                .map(|&v| v as f32)
-                .collect();
-            // r = b − A x0 in f64 on the host (once).
-            let mut r = vec![0f32; nc * n];
-            let mut ax = vec![0f64; n];
-            for c in 0..nc {
-                let (x0c, bc) = (
-                    &x0[(c0 + c) * n..(c0 + c + 1) * n],
-                    &rhs[(c0 + c) * n..(c0 + c + 1) * n],
-                );
-                l.mul_vec(x0c, &mut ax);
-                for i in 0..n {
-                    r[c * n + i] = (bc[i] - ax[i] - diag[i] * x0c[i]) as f32;
+            let x0c = &x0[c0 * n..(c0 + nc) * n];
+            let x: Vec<f32> = x0c.iter().map(|&v| v as f32).collect();
+            // r = b − A x0 in f64 on the host (once; r = b from a zero start).
+            let zero_start = x0c.iter().all(|&v| v == 0.0);
+            let r: Vec<f32> = if zero_start {
+                b.clone()
+            } else {
+                let mut r = vec![0f32; nc * n];
+                let mut ax = vec![0f64; n];
+                for c in 0..nc {
+                    let (xc, bc) = (
+                        &x0c[c * n..(c + 1) * n],
+                        &rhs[(c0 + c) * n..(c0 + c + 1) * n],
+                    );
+                    l.mul_vec(xc, &mut ax);
+                    for i in 0..n {
+                        r[c * n + i] = (bc[i] - ax[i] - diag[i] * xc[i]) as f32;
+                    }
                 }
-            }
+                r
+            };
             let bb: Vec<f64> = (0..nc)
                 .map(|c| {
                     b[c * n..(c + 1) * n]
@@ -458,8 +488,11 @@ impl<'a> System<'a> {
                 })
                 .collect();
             let (xs, iters, ok) = match gpu {
-                Some(g) => run_gpu(g, l, val, d32, inv, x, r, &bb, nc, p, coarse.as_ref())?,
-                None => run_cpu(l, val, d32, inv, x, r, &bb, nc, p, coarse.as_ref()),
+                Some(g) => {
+                    let x = (!zero_start).then_some(&x[..]);
+                    self.run_gpu(g, Start::Host { x, r: &r }, &bb, nc)?
+                }
+                None => self.run_cpu(x, r, &bb, nc),
             };
             for (o, v) in out[c0 * n..(c0 + nc) * n].iter_mut().zip(&xs) {
                 *o = *v as f64;
@@ -470,106 +503,159 @@ impl<'a> System<'a> {
         }
         Ok((out, info))
     }
+
+    /// [`solve`] of this system from the compact start `ind` (x₀ and B = diag(d) X₀ built from
+    /// it where the solve runs: on the device, from 8 bytes a row).
+    pub fn solve_indicator(
+        &self,
+        gpu: Option<&GpuContext>,
+        ind: &Indicator<'_>,
+    ) -> Result<(Vec<f64>, PcgInfo)> {
+        let l = self.l;
+        let n = l.n;
+        let cols = ind.n_cols;
+        let (mut out, mut info) = self.plan(gpu, cols);
+        let mut c0 = 0;
+        while c0 < cols {
+            let nc = info.batch_columns.min(cols - c0);
+            let x = start_x_cpu(ind, &self.d32, c0, nc);
+            let bb: Vec<f64> = (0..nc)
+                .map(|c| {
+                    (0..n)
+                        .map(|i| ((self.d32[i] * x[c * n + i]) as f64).powi(2))
+                        .sum()
+                })
+                .collect();
+            let (xs, iters, ok) = match gpu {
+                Some(g) => self.run_gpu(g, Start::Indicator { ind, c0 }, &bb, nc)?,
+                None => {
+                    let mut y = vec![0f32; n * nc];
+                    spmm_cpu(&l.row_ptr, &l.col, &self.val, &self.d32, &x, &mut y);
+                    let r = start_r_cpu(&self.d32, &x, &y);
+                    self.run_cpu(x, r, &bb, nc)
+                }
+            };
+            for (o, v) in out[c0 * n..(c0 + nc) * n].iter_mut().zip(&xs) {
+                *o = *v as f64;
+            }
+            info.iterations = info.iterations.max(iters);
+            info.converged &= ok;
+            c0 += nc;
+        }
+        Ok((out, info))
+    }
+
+    /// The output and the info of a solve of `cols` columns, before the batches run.
+    fn plan(&self, gpu: Option<&GpuContext>, cols: usize) -> (Vec<f64>, PcgInfo) {
+        let n = self.l.n;
+        let limit = gpu.map_or(u64::MAX, |g| g.max_binding_bytes());
+        let levels = self.mg.as_ref().map_or(Vec::new(), |h| h.sizes(n));
+        let batch = ((limit / (4 * n.max(1) as u64)) as usize).clamp(1, cols.max(1));
+        let info = PcgInfo {
+            device: gpu.map_or("cpu twins".into(), |g| g.info.name.clone()),
+            batch_columns: batch,
+            converged: true,
+            coarse_unknowns: levels.get(1).copied().unwrap_or(0),
+            levels,
+            ..Default::default()
+        };
+        (vec![0f64; n * cols], info)
+    }
+
+    /// z = M⁻¹ r on the twins: the V-cycle, or Jacobi.
+    fn precondition_cpu(&self, r: &[f32], z: &mut [f32], nc: usize) {
+        let n = self.l.n;
+        match &self.mg {
+            Some(h) => vcycle_cpu(h, self.fine(), r, z, nc),
+            None => {
+                for (t, zt) in z.iter_mut().enumerate() {
+                    *zt = r[t] * self.inv[t % n];
+                }
+            }
+        }
+    }
+
+    fn run_cpu(
+        &self,
+        mut x: Vec<f32>,
+        mut r: Vec<f32>,
+        bb: &[f64],
+        nc: usize,
+    ) -> (Vec<f32>, usize, bool) {
+        let (l, p, val, d32, inv) = (self.l, &self.p, &self.val, &self.d32, &self.inv);
+        let n = l.n;
+        let mut z = vec![0f32; nc * n];
+        self.precondition_cpu(&r, &mut z, nc);
+        let mut dir = z.clone();
+        let mut ap = vec![0f32; nc * n];
+        let mut rz = dot_cpu(&r, &z, n, nc);
+        let every = if self.mg.is_some() {
+            MG_CHECK_EVERY
+        } else {
+            CHECK_EVERY
+        };
+        for it in 0..p.max_iter {
+            if it % every == 0 && converged(&dot_cpu(&r, &r, n, nc), bb, p.tol) {
+                return (x, it, true);
+            }
+            spmm_cpu(&l.row_ptr, &l.col, val, d32, &dir, &mut ap);
+            let pap = dot_cpu(&dir, &ap, n, nc);
+            step_cpu(&rz, &pap, &dir, &ap, inv, &mut x, &mut r, &mut z);
+            if self.mg.is_some() {
+                self.precondition_cpu(&r, &mut z, nc);
+            }
+            let rz_new = dot_cpu(&r, &z, n, nc);
+            dir_cpu(&rz_new, &rz, &z, &mut dir);
+            rz = rz_new;
+        }
+        let ok = converged(&dot_cpu(&r, &r, n, nc), bb, p.tol);
+        (x, p.max_iter, ok)
+    }
+
+    /// The device's iteration for one batch of `nc` columns from x (`None`: zero) and
+    /// r = b − A x, returning X, the iterations run and whether every column converged. The
+    /// operator, the hierarchy and the work buffers stay on the device for the next solve with
+    /// as many columns; per solve only r (and a non-zero start x) go up.
+    fn run_gpu(
+        &self,
+        g: &GpuContext,
+        start: Start<'_>,
+        bb: &[f64],
+        nc: usize,
+    ) -> Result<(Vec<f32>, usize, bool)> {
+        let mut cache = self.device.borrow_mut();
+        // A solve of fewer columns than the last one runs in its buffers, the extra columns
+        // zero (and converged from the start): the operator and the hierarchy stay put.
+        if cache.as_ref().is_none_or(|d| d.nc < nc) {
+            *cache = None;
+            *cache = Some(DeviceCg::new(g, self, nc)?);
+        }
+        let cg = cache.as_ref().expect("just made");
+        cg.start(g, start, nc)?;
+        let every = if self.mg.is_some() {
+            MG_CHECK_EVERY
+        } else {
+            CHECK_EVERY
+        };
+        let mut bb = bb.to_vec();
+        bb.resize(cg.nc, 0.0);
+        let (x, it, ok) = cg.iterate(g, &bb, &self.p, every)?;
+        Ok((x[..nc * self.l.n].to_vec(), it, ok))
+    }
+}
+
+/// Where a batch's device iteration starts from.
+enum Start<'a> {
+    /// x (`None`: zero) and r = b − A x computed on the host.
+    Host { x: Option<&'a [f32]>, r: &'a [f32] },
+    /// The compact start, for columns `c0 ..` of the batch.
+    Indicator { ind: &'a Indicator<'a>, c0: usize },
 }
 
 fn converged(rr: &[f32], bb: &[f64], tol: f64) -> bool {
     rr.iter()
         .zip(bb)
         .all(|(&r, &b)| (r as f64) <= tol * tol * b || b == 0.0)
-}
-
-#[allow(clippy::too_many_arguments)]
-fn run_cpu(
-    l: &Csr,
-    val: &[f32],
-    diag: &[f32],
-    inv: &[f32],
-    mut x: Vec<f32>,
-    mut r: Vec<f32>,
-    bb: &[f64],
-    nc: usize,
-    p: &PcgParams,
-    coarse: Option<&CoarseLevel>,
-) -> (Vec<f32>, usize, bool) {
-    let n = l.n;
-    let mut z: Vec<f32> = r.iter().enumerate().map(|(t, &v)| v * inv[t % n]).collect();
-    if let Some(cl) = coarse {
-        cl.correct(&r, &mut z, nc);
-    }
-    let mut dir = z.clone();
-    let mut ap = vec![0f32; nc * n];
-    let mut rz = dot_cpu(&r, &z, n, nc);
-    let every = if coarse.is_some() { 1 } else { CHECK_EVERY };
-    for it in 0..p.max_iter {
-        if it % every == 0 && converged(&dot_cpu(&r, &r, n, nc), bb, p.tol) {
-            return (x, it, true);
-        }
-        spmm_cpu(&l.row_ptr, &l.col, val, diag, &dir, &mut ap);
-        let pap = dot_cpu(&dir, &ap, n, nc);
-        step_cpu(&rz, &pap, &dir, &ap, inv, &mut x, &mut r, &mut z);
-        if let Some(cl) = coarse {
-            cl.correct(&r, &mut z, nc);
-        }
-        let rz_new = dot_cpu(&r, &z, n, nc);
-        dir_cpu(&rz_new, &rz, &z, &mut dir);
-        rz = rz_new;
-    }
-    let ok = converged(&dot_cpu(&r, &r, n, nc), bb, p.tol);
-    (x, p.max_iter, ok)
-}
-
-/// The device's iteration for one batch of `nc` columns from x and r = b − A x (host copies),
-/// returning X, the iterations run and whether every column converged. With `coarse`, each
-/// iteration sends r back for the host's coarse correction
-/// ([`DeviceCg::iterate_two_level`]); without it, [`CHECK_EVERY`] iterations go in one
-/// submission ([`DeviceCg::iterate_jacobi`]).
-#[allow(clippy::too_many_arguments)]
-fn run_gpu(
-    g: &GpuContext,
-    l: &Csr,
-    val: &[f32],
-    diag: &[f32],
-    inv: &[f32],
-    x: Vec<f32>,
-    r: Vec<f32>,
-    bb: &[f64],
-    nc: usize,
-    p: &PcgParams,
-    coarse: Option<&CoarseLevel>,
-) -> Result<(Vec<f32>, usize, bool)> {
-    let n = l.n;
-    let mut z0: Vec<f32> = r.iter().enumerate().map(|(t, &v)| v * inv[t % n]).collect();
-    if let Some(cl) = coarse {
-        cl.correct(&r, &mut z0, nc);
-    }
-    let kernels = CgKernels::load(g)?;
-    let buffers = CgBuffers::upload(
-        g,
-        l,
-        CgStart {
-            val,
-            diag,
-            inv,
-            x: &x,
-            r: &r,
-            z: &z0,
-        },
-        nc,
-    )?;
-    let bindings = CgBindings::new(g, &kernels, &buffers);
-    let cg = DeviceCg {
-        g,
-        k: kernels,
-        b: buffers,
-        bind: bindings,
-        n,
-        nc,
-    };
-    cg.init()?;
-    match coarse {
-        Some(cl) => cg.iterate_two_level(cl, r, inv, bb, p),
-        None => cg.iterate_jacobi(bb, p),
-    }
 }
 
 /// The five kernels of the device iteration.
@@ -592,22 +678,6 @@ impl CgKernels {
             dir: g.kernel(&PCG_DIR)?,
         })
     }
-}
-
-/// The host data a batch's device iteration starts from (f32, column-major blocks).
-struct CgStart<'a> {
-    /// L's values.
-    val: &'a [f32],
-    /// The diagonal d of A = L + diag(d).
-    diag: &'a [f32],
-    /// 1 / diag(A).
-    inv: &'a [f32],
-    /// The start x.
-    x: &'a [f32],
-    /// r = b − A x.
-    r: &'a [f32],
-    /// The preconditioned residual z, also the first direction p.
-    z: &'a [f32],
 }
 
 /// The device buffers of one batch.
@@ -637,20 +707,28 @@ struct CgBuffers {
 }
 
 impl CgBuffers {
-    /// Uploads L's pattern and the `start` data, and makes the scratch buffers and the params
+    /// Uploads the system's operator and makes the vectors, the scratch buffers and the params
     /// for `nc` columns.
-    fn upload(g: &GpuContext, l: &Csr, start: CgStart<'_>, nc: usize) -> Result<CgBuffers> {
+    fn new(g: &GpuContext, s: &System<'_>, nc: usize) -> Result<CgBuffers> {
+        let l = s.l;
         let n = l.n;
         let row_ptr = g.storage_from("heat.row_ptr", &l.row_ptr)?;
         let col = g.storage_from("heat.col", &l.col)?;
-        let val = g.storage_from("heat.val", start.val)?;
-        let diag = g.storage_from("heat.diag", start.diag)?;
-        let inv = g.storage_from("heat.inv_diag", start.inv)?;
-        let x = g.storage_from("heat.x", start.x)?;
-        let r = g.storage_from("heat.r", start.r)?;
-        let z = g.storage_from("heat.z", start.z)?;
-        let p = g.storage_from("heat.p", start.z)?;
-        let ap = g.storage_zeroed::<f32>("heat.ap", nc * n)?;
+        let val = g.storage_from("heat.val", &s.val)?;
+        let diag = g.storage_from("heat.diag", &s.d32)?;
+        // With multigrid the V-cycle overwrites `pcg_step`'s z = D⁻¹r: D⁻¹ is not sent.
+        let inv = match s.mg {
+            Some(_) => g.storage_zeroed::<f32>("heat.inv_diag", n)?,
+            None => g.storage_from("heat.inv_diag", &s.inv)?,
+        };
+        let vector = |name: &str| g.storage_zeroed::<f32>(name, nc * n);
+        let (x, r, z, p, ap) = (
+            vector("heat.x")?,
+            vector("heat.r")?,
+            vector("heat.z")?,
+            vector("heat.p")?,
+            vector("heat.ap")?,
+        );
         let (chunk, groups) = dot_grouping(n);
         let partials = g.storage_zeroed::<f32>("heat.partials", groups * nc)?;
         let rz = [
@@ -765,37 +843,144 @@ impl CgBindings {
     }
 }
 
-/// One batch's iteration on the device: `nc` columns of `n` rows.
-struct DeviceCg<'a> {
-    g: &'a GpuContext,
+/// A system's iteration on the device for `nc` columns of `n` rows: kernels, buffers, bind
+/// groups and the multigrid cycle bound to them, kept between solves.
+struct DeviceCg {
     k: CgKernels,
     b: CgBuffers,
     bind: CgBindings,
+    mg: Option<MgDevice>,
+    /// Without multigrid, z₀ = D⁻¹ r₀ (`mg_jacobi` mode 0 with D⁻¹ as the smoother).
+    jacobi0: Option<(std::sync::Arc<Kernel>, Bound, wgpu::Buffer)>,
     n: usize,
     nc: usize,
 }
 
-/// One dispatch: kernel, bind group, invocations.
-type Work<'a> = (&'a Kernel, &'a Bound, usize);
+impl DeviceCg {
+    fn new(g: &GpuContext, s: &System<'_>, nc: usize) -> Result<DeviceCg> {
+        let n = s.l.n;
+        let k = CgKernels::load(g)?;
+        let b = CgBuffers::new(g, s, nc)?;
+        let bind = CgBindings::new(g, &k, &b);
+        let mg = match &s.mg {
+            Some(h) => Some(MgDevice::new(
+                g,
+                h,
+                n,
+                FineBuffers {
+                    row_ptr: &b.row_ptr,
+                    col: &b.col,
+                    val: &b.val,
+                    diag: &b.diag,
+                    b: &b.r,
+                    x: &b.z,
+                },
+                nc,
+            )?),
+            None => None,
+        };
+        let jacobi0 = match mg {
+            Some(_) => None,
+            None => {
+                let kj = g.kernel(&crate::linalg::multigrid::MG_JACOBI)?;
+                let params = g.uniform(
+                    "heat.jacobi0",
+                    &crate::linalg::multigrid::MgParams {
+                        n_fine: n as u32,
+                        n_coarse: 0,
+                        n_cols: nc as u32,
+                        mode: 0,
+                    },
+                )?;
+                let bound = g.bind(&kj, &[&params, &b.inv, &b.r, &b.ap, &b.z]);
+                Some((kj, bound, params))
+            }
+        };
+        Ok(DeviceCg {
+            k,
+            b,
+            bind,
+            mg,
+            jacobi0,
+            n,
+            nc,
+        })
+    }
 
-impl DeviceCg<'_> {
     /// Invocations of `heat_dot`.
     fn dot_threads(&self) -> usize {
         dot_grouping(self.n).1 * self.nc
     }
 
-    /// rz[0] = r·z of the start.
-    fn init(&self) -> Result<()> {
-        let (g, k, bind) = (self.g, &self.k, &self.bind);
-        let mut enc = g.encoder("heat.init");
-        g.pass(
-            &mut enc,
-            "heat.init",
-            &[
-                (&k.dot, &bind.dot_rz, self.dot_threads()),
-                (&k.reduce, &bind.red_rz[0], self.nc),
-            ],
-        );
+    /// Sets x and r from `start` (the host's, or built on the device), then z = M⁻¹ r (the
+    /// V-cycle, or Jacobi), p = z and rz[0] = r·z.
+    fn start(&self, g: &GpuContext, start: Start<'_>, used: usize) -> Result<()> {
+        let (k, bind, b) = (&self.k, &self.bind, &self.b);
+        let (n, nc) = (self.n, self.nc);
+        let mut enc = g.encoder("heat.start");
+        let mut made: Vec<Bound> = Vec::new();
+        let mut keep: Vec<wgpu::Buffer> = Vec::new();
+        let start_k = g.kernel(&HEAT_START)?;
+        match start {
+            Start::Host { x, r } => {
+                // The columns past `used` are zero: cleared on the device, not sent. (Queue
+                // writes land before the encoder's commands run, so only what is not written
+                // is cleared.)
+                let tail = (n * used * 4) as u64;
+                match x {
+                    Some(x) => {
+                        g.write(&b.x, 0, x);
+                        enc.clear_buffer(&b.x, tail, None);
+                    }
+                    None => enc.clear_buffer(&b.x, 0, None),
+                }
+                g.write(&b.r, 0, r);
+                enc.clear_buffer(&b.r, tail, None);
+            }
+            Start::Indicator { ind, c0 } => {
+                let ptr = g.storage_from("heat.start_ptr", ind.ptr)?;
+                let cols = g.storage_from("heat.start_cols", ind.cols)?;
+                let params = |mode| {
+                    g.uniform(
+                        "heat.start",
+                        &StartParams {
+                            n_rows: n as u32,
+                            n_cols: nc as u32,
+                            c0: c0 as u32,
+                            mode,
+                        },
+                    )
+                };
+                let (p0, p1) = (params(0)?, params(1)?);
+                made.push(g.bind(&start_k, &[&p0, &ptr, &cols, &b.diag, &b.ap, &b.x, &b.r]));
+                made.push(g.bind(
+                    &k.spmm,
+                    &[&b.block, &b.row_ptr, &b.col, &b.val, &b.diag, &b.x, &b.ap],
+                ));
+                made.push(g.bind(&start_k, &[&p1, &ptr, &cols, &b.diag, &b.ap, &b.x, &b.r]));
+                keep.extend([ptr, cols, p0, p1]);
+            }
+        }
+        let mut work: Vec<Work<'_>> = Vec::new();
+        if made.len() == 3 {
+            work.extend([
+                (&*start_k, &made[0], n),
+                (&*k.spmm, &made[1], n),
+                (&*start_k, &made[2], n),
+            ]);
+        }
+        match (&self.mg, &self.jacobi0) {
+            (Some(mg), _) => work.extend(mg.work()),
+            (None, Some((kj, bound, _))) => work.push((&**kj, bound, n)),
+            (None, None) => unreachable!("a DeviceCg has multigrid or Jacobi"),
+        }
+        work.extend([
+            (&*k.dot, &bind.dot_rz, self.dot_threads()),
+            (&*k.reduce, &bind.red_rz[0], nc),
+        ]);
+        g.pass(&mut enc, "heat.start", &work);
+        let bytes = (n * nc * 4) as u64;
+        enc.copy_buffer_to_buffer(&b.z, 0, &b.p, 0, bytes);
         g.submit_wait(enc)
     }
 
@@ -821,8 +1006,7 @@ impl DeviceCg<'_> {
     }
 
     /// X read back.
-    fn read_x(&self) -> Result<Vec<f32>> {
-        let g = self.g;
+    fn read_x(&self, g: &GpuContext) -> Result<Vec<f32>> {
         let out = g.submit_and_read::<f32>(
             "bone-heat CG",
             g.encoder("heat.x"),
@@ -831,55 +1015,18 @@ impl DeviceCg<'_> {
         Ok(out.into_iter().next().unwrap_or_default())
     }
 
-    /// Two-level: every iteration, r comes back, the host adds `cl`'s coarse correction to
-    /// z = D⁻¹r (`inv_host`) and sends z over; the rest stays on the device. The stopping rule
-    /// is tested on the host's copy of r (`r`, the start's; the twins' r·r, so both paths stop
-    /// alike).
-    fn iterate_two_level(
+    /// `every` iterations per submission — with multigrid, each followed by the V-cycle that
+    /// overwrites z = D⁻¹r with M⁻¹r — then r·r comes back for the stopping rule. Nothing else
+    /// crosses the bus until X is read.
+    fn iterate(
         &self,
-        cl: &CoarseLevel,
-        mut r: Vec<f32>,
-        inv_host: &[f32],
+        g: &GpuContext,
         bb: &[f64],
         p: &PcgParams,
+        every: usize,
     ) -> Result<(Vec<f32>, usize, bool)> {
-        let (g, n, nc) = (self.g, self.n, self.nc);
-        let mut cur = 0;
-        let mut it = 0;
-        loop {
-            if converged(&dot_cpu(&r, &r, n, nc), bb, p.tol) {
-                break;
-            }
-            if it >= p.max_iter {
-                return Ok((self.read_x()?, it, false));
-            }
-            let mut enc = g.encoder("heat.step");
-            g.pass(&mut enc, "heat.step", &self.step_work(cur));
-            r = g
-                .submit_and_read::<f32>("bone-heat CG", enc, &[(&self.b.r, n * nc)])?
-                .into_iter()
-                .next()
-                .unwrap_or_default();
-            let mut z: Vec<f32> = r
-                .iter()
-                .enumerate()
-                .map(|(t, &v)| v * inv_host[t % n])
-                .collect();
-            cl.correct(&r, &mut z, nc);
-            g.write(&self.b.z, 0, &z);
-            let mut enc = g.encoder("heat.dir");
-            g.pass(&mut enc, "heat.dir", &self.dir_work(cur));
-            g.submit_wait(enc)?;
-            cur = 1 - cur;
-            it += 1;
-        }
-        Ok((self.read_x()?, it, true))
-    }
-
-    /// Jacobi only: [`CHECK_EVERY`] iterations per submission, then r·r comes back for the
-    /// stopping rule.
-    fn iterate_jacobi(&self, bb: &[f64], p: &PcgParams) -> Result<(Vec<f32>, usize, bool)> {
-        let (g, k, bind, nc) = (self.g, &self.k, &self.bind, self.nc);
+        let (k, bind, nc) = (&self.k, &self.bind, self.nc);
+        let cycle = self.mg.as_ref().map(MgDevice::work).unwrap_or_default();
         let mut cur = 0;
         let mut it = 0;
         loop {
@@ -897,12 +1044,13 @@ impl DeviceCg<'_> {
                 break;
             }
             if it >= p.max_iter {
-                return Ok((self.read_x()?, it, false));
+                return Ok((self.read_x(g)?, it, false));
             }
             let mut work = Vec::new();
-            for _ in 0..CHECK_EVERY.min(p.max_iter - it) {
+            for _ in 0..every.min(p.max_iter - it) {
                 // rz[cur] holds r·z of the current residual; the new one goes to rz[1 - cur].
                 work.extend_from_slice(&self.step_work(cur));
+                work.extend_from_slice(&cycle);
                 work.extend_from_slice(&self.dir_work(cur));
                 cur = 1 - cur;
                 it += 1;
@@ -911,6 +1059,6 @@ impl DeviceCg<'_> {
             g.pass(&mut enc, "heat.iterations", &work);
             g.submit_wait(enc)?;
         }
-        Ok((self.read_x()?, it, true))
+        Ok((self.read_x(g)?, it, true))
     }
 }

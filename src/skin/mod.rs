@@ -424,7 +424,13 @@ pub fn bone_heat(
     let bones = bones_and_heat(mesh, skeleton);
     let heat_s = t.elapsed().as_secs_f64();
     let (mh, rhs) = heat_terms(n, nj, p.heat, mass, &bones.heat);
-    let solved = solve_heat(l, &mh, &rhs, nj, symbolic, p, gpu)?;
+    let (ptr, cols) = nearest_lists(&bones.heat.joints);
+    let start = gpu::Indicator {
+        ptr: &ptr,
+        cols: &cols,
+        n_cols: nj,
+    };
+    let solved = solve_heat(l, &mh, &rhs, &start, symbolic, p, gpu)?;
     let relative_residual_max = max_relative_residual(l, &mh, &rhs, &solved.w, nj);
     let t = Instant::now();
     let finished = finish_weights(&solved.w, n, nj, p, |i| {
@@ -558,6 +564,19 @@ fn nearest_joint(position: [f32; 3], segs: &[Segment]) -> u32 {
         .1
 }
 
+/// Each vertex's nearest bones as one CSR list (row offsets, joints): the compact start of the
+/// device's heat solve ([`gpu::Indicator`]).
+fn nearest_lists(joints: &[Vec<u32>]) -> (Vec<u32>, Vec<u32>) {
+    let mut ptr = Vec::with_capacity(joints.len() + 1);
+    ptr.push(0u32);
+    let mut cols = Vec::new();
+    for js in joints {
+        cols.extend_from_slice(js);
+        ptr.push(cols.len() as u32);
+    }
+    (ptr, cols)
+}
+
 /// The system's heat terms for `n` vertices and `nj` joints: the diagonal MH (c·M_ii·H_ii,
 /// c = `heat_c`) and the right-hand sides B, column-major (#V × #joints): joint j's heat where
 /// j's bone is the nearest, shared equally between the bones at the same distance.
@@ -603,7 +622,7 @@ fn solve_heat(
     l: &Csr,
     mh: &[f64],
     rhs: &[f64],
-    nj: usize,
+    start: &gpu::Indicator<'_>,
     symbolic: Option<&crate::linalg::cholesky::Symbolic>,
     p: &SkinParams,
     gpu: Option<&GpuContext>,
@@ -612,7 +631,7 @@ fn solve_heat(
     let mut pcg = None;
     let (t0, before) = (std::time::Instant::now(), gpu.map(|g| g.traffic()));
     if let Some(g) = gpu.filter(|g| g.healthy()) {
-        match solve_on_gpu(g, l, mh, rhs, p)? {
+        match solve_on_gpu(g, l, mh, start, p)? {
             GpuOutcome::Solved(solved) => {
                 let traffic = g.traffic().since(before.unwrap_or_default());
                 g.record_stage(HEAT_STAGE, "gpu", traffic, t0.elapsed());
@@ -624,7 +643,7 @@ fn solve_heat(
             }
         }
     }
-    let mut solved = solve_on_cpu(l, mh, rhs, nj, symbolic)?;
+    let mut solved = solve_on_cpu(l, mh, rhs, start.n_cols, symbolic)?;
     if let (Some(g), Some(b)) = (gpu, before) {
         g.record_stage(HEAT_STAGE, "cpu", g.traffic().since(b), t0.elapsed());
     }
@@ -652,22 +671,14 @@ fn solve_on_gpu(
     g: &GpuContext,
     l: &Csr,
     mh: &[f64],
-    rhs: &[f64],
+    start: &gpu::Indicator<'_>,
     p: &SkinParams,
 ) -> Result<GpuOutcome> {
-    let n = mh.len();
     let t = Instant::now();
-    // Start from the nearest-bone indicator (the solution where the heat dominates).
-    let x0: Vec<f64> = (0..rhs.len())
-        .map(|t| {
-            if mh[t % n] > 0.0 {
-                rhs[t] / mh[t % n]
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    match gpu::solve(Some(g), l, mh, rhs, &x0, &p.pcg) {
+    // From the nearest-bone indicator (the solution where the heat dominates), which the
+    // device builds from each vertex's nearest bones, as it does B = MH X₀.
+    let solved = gpu::System::new(l, mh, &p.pcg).and_then(|s| s.solve_indicator(Some(g), start));
+    match solved {
         Ok((w, mut info)) => {
             info.seconds = t.elapsed().as_secs_f64();
             if !info.converged {
@@ -683,10 +694,15 @@ fn solve_on_gpu(
                     pcg: Some(info),
                 })
             } else {
-                let pre = match info.coarse_unknowns {
+                let pre = match info.levels.len() {
                     0 => "Jacobi-preconditioned CG".to_string(),
-                    c => format!(
-                        "CG preconditioned by Jacobi + a {c}-unknown aggregation coarse space"
+                    _ => format!(
+                        "CG preconditioned by a smoothed-aggregation multigrid V-cycle (levels {})",
+                        info.levels
+                            .iter()
+                            .map(|n| n.to_string())
+                            .collect::<Vec<_>>()
+                            .join(" → ")
                     ),
                 };
                 let solver = format!(
@@ -710,7 +726,7 @@ fn solve_on_gpu(
             g.fall_back("the bone-heat solve", e)?;
             Ok(GpuOutcome::Declined { note, pcg: None })
         }
-        // Not a device fault (the coarse level's factorisation, say): the CPU solve is
+        // Not a device fault (the coarsest level's factorisation, say): the CPU solve is
         // the reference, so it answers instead, with a notice.
         Err(e) => {
             let note = format!("the GPU solve could not run ({e}); solved on the CPU");
