@@ -188,67 +188,82 @@ fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
     ));
 }
 
-/// Issue 20, done-when 2 (the parts that hold so far): `rig --backend gpu --proxy 0` on the
-/// MakeHuman file runs every compute stage on the device — only the assembly of L and M stays
+/// Issue 20, done-when 2: `rig --backend gpu --proxy 0` on the MakeHuman file and on the
+/// armadillo scan runs every compute stage on the device — only the assembly of L and M stays
 /// on the host — and gives the CPU path's rig: joints within 1e-3 of the bounding box, weights
-/// within 1e-3 per entry. (The upload bound, ≤ 1.5× the input, does not hold yet: the report's
-/// figure is printed.)
+/// within 1e-3 per entry. Uploads are compared with the bytes of positions, triangles, L and M
+/// (`device.input_bytes`): MakeHuman's stay within 1.5× (1.47× measured); the armadillo's,
+/// printed, do not yet (its LOBPCG sends each step's residual block).
 #[test]
 fn the_whole_rig_runs_on_the_device_and_matches_the_cpu() {
     let Some(g) = crate::support::gpu("the_whole_rig_runs_on_the_device_and_matches_the_cpu")
     else {
         return;
     };
-    let mh = data("makehuman-base.obj");
-    let dir = tempfile::tempdir().unwrap();
-    let (out, rep, cpu) = (
-        dir.path().join("gpu.glb"),
-        dir.path().join("r.json"),
-        dir.path().join("cpu.glb"),
-    );
-    let (code, _, err) = run(&[
-        "--backend",
-        "gpu",
-        "-q",
-        "rig",
-        mh.to_str().unwrap(),
-        "--proxy",
-        "0",
-        "-o",
-        out.to_str().unwrap(),
-        "--report",
-        rep.to_str().unwrap(),
-    ]);
-    assert_eq!(code, 0, "{err}");
-    crate::support::rig_cpu(&mh, &cpu, &["--proxy", "0"]);
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
-    let d = &v["device"];
-    for s in d["stages"].as_array().unwrap() {
-        let want = if s["stage"] == "operators (L, M)" {
-            "cpu"
-        } else {
-            "gpu"
-        };
-        assert_eq!(s["backend"], want, "{s}");
+    let mut meshes = vec![("MakeHuman", data("makehuman-base.obj"), Some(1.5))];
+    match crate::support::shared("scans/armadillo.obj") {
+        Some(p) => meshes.push(("armadillo", p, None)),
+        None => report("SKIPPED the armadillo: ../shared/data/scans/armadillo.obj is not here"),
     }
-    let e = crate::support::eval_json(&out, &cpu);
-    let joints = e["cd_j2j"].as_f64().unwrap();
-    let weights = e["skin"]["max_abs_diff"].as_f64().unwrap();
-    assert!(
-        joints <= 1e-3 && weights <= 1e-3,
-        "joints {joints:.1e}, weights {weights:.1e}"
-    );
-    report(&format!(
-        "whole rig on {}: MakeHuman --proxy 0, stages {}, against the CPU rig CD-J2J {joints:.1e}, weights max |Δ| {weights:.1e}; uploads {} bytes",
-        g.info.name,
-        d["stages"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|s| format!("{} {}", s["stage"].as_str().unwrap(), s["backend"].as_str().unwrap()))
-            .collect::<Vec<_>>()
-            .join(", "),
-        d["total"]["upload_bytes"]
-    ));
+    for (name, mesh, bound) in meshes {
+        let dir = tempfile::tempdir().unwrap();
+        let (out, rep, cpu) = (
+            dir.path().join("gpu.glb"),
+            dir.path().join("r.json"),
+            dir.path().join("cpu.glb"),
+        );
+        let args = ["--proxy", "0", "--force"];
+        let mut cmd = vec!["--backend", "gpu", "-q", "rig", mesh.to_str().unwrap()];
+        cmd.extend(args);
+        cmd.extend([
+            "-o",
+            out.to_str().unwrap(),
+            "--report",
+            rep.to_str().unwrap(),
+        ]);
+        let (code, _, err) = run(&cmd);
+        assert_eq!(code, 0, "{name}: {err}");
+        crate::support::rig_cpu(&mesh, &cpu, &args);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+        let d = &v["device"];
+        for s in d["stages"].as_array().unwrap() {
+            let want = if s["stage"] == "operators (L, M)" {
+                "cpu"
+            } else {
+                "gpu"
+            };
+            assert_eq!(s["backend"], want, "{name}: {s}");
+        }
+        let e = crate::support::eval_json(&out, &cpu);
+        let joints = e["cd_j2j"].as_f64().unwrap();
+        let weights = e["skin"]["max_abs_diff"].as_f64().unwrap();
+        assert!(
+            joints <= 1e-3 && weights <= 1e-3,
+            "{name}: joints {joints:.1e}, weights {weights:.1e}"
+        );
+        let (up, input) = (
+            d["total"]["upload_bytes"].as_u64().unwrap(),
+            d["input_bytes"].as_u64().unwrap(),
+        );
+        let ratio = d["upload_ratio"].as_f64().unwrap();
+        assert!((ratio - up as f64 / input as f64).abs() < 1e-9, "{ratio}");
+        if let Some(b) = bound {
+            assert!(
+                ratio <= b,
+                "{name}: uploads {up} bytes, {ratio:.2}× the input {input}"
+            );
+        }
+        report(&format!(
+            "whole rig on {}: {name} --proxy 0, stages {}, against the CPU rig CD-J2J {joints:.1e}, weights max |Δ| {weights:.1e}; uploads {up} bytes = {ratio:.2}× the {input} bytes of positions, triangles, L and M",
+            g.info.name,
+            d["stages"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|s| format!("{} {}", s["stage"].as_str().unwrap(), s["backend"].as_str().unwrap()))
+                .collect::<Vec<_>>()
+                .join(", "),
+        ));
+    }
 }

@@ -112,6 +112,15 @@ pub struct GpuContext {
     health: Arc<Health>,
     counters: Counters,
     stages: std::sync::Mutex<Vec<StageUse>>,
+    input: std::sync::atomic::AtomicU64,
+}
+
+/// The bytes of a mesh's operator inputs as the host holds them: positions (3 × f32 per
+/// vertex), triangles (3 × u32), L (CSR: u32 row offsets and columns, f64 values) and M (f64
+/// per vertex) — what a device-resident stage needs at the least, and the yardstick of its
+/// uploads ([`GpuContext::add_input`]).
+pub fn operator_bytes(vertices: usize, triangles: usize, nnz: usize) -> u64 {
+    (12 * vertices + 12 * triangles + 4 * (vertices + 1) + 12 * nnz + 8 * vertices) as u64
 }
 
 /// What the device was asked to move, counted by [`GpuContext`] as the work is recorded:
@@ -395,6 +404,7 @@ impl GpuContext {
             health,
             counters: Counters::default(),
             stages: Default::default(),
+            input: Default::default(),
         })
     }
 
@@ -436,6 +446,16 @@ impl GpuContext {
                 seconds: took.as_secs_f64(),
             }),
         }
+    }
+
+    /// Counts `bytes` of operator inputs ([`operator_bytes`]) for the run's report.
+    pub fn add_input(&self, bytes: u64) {
+        Counters::add(&self.input, bytes);
+    }
+
+    /// The operator input bytes counted since the last call.
+    pub fn take_input(&self) -> u64 {
+        self.input.swap(0, std::sync::atomic::Ordering::Relaxed)
     }
 
     /// The stages run since the last call, in the order they first ran.

@@ -136,6 +136,12 @@ pub struct DeviceReport {
     /// A model, not a measurement: `total.bytes_moved` at an H100's memory bandwidth
     /// ([`crate::gpu::H100_BYTES_PER_S`]), the least time the device stages could take there.
     pub modelled_h100_floor_s: f64,
+    /// The bytes of the positions, triangles, L and M of every mesh whose operators the run
+    /// assembled ([`crate::gpu::operator_bytes`]): the body's, and the skinned mesh's where it
+    /// is another.
+    pub input_bytes: u64,
+    /// `total.upload_bytes / input_bytes`.
+    pub upload_ratio: f64,
 }
 
 impl DeviceReport {
@@ -146,11 +152,14 @@ impl DeviceReport {
         for s in &stages {
             total += s.traffic;
         }
+        let input_bytes = g.take_input();
         DeviceReport {
             adapter: g.info.name.clone(),
             device_type: format!("{:?}", g.info.device_type),
             stages,
             modelled_h100_floor_s: total.bytes_moved as f64 / crate::gpu::H100_BYTES_PER_S,
+            upload_ratio: total.upload_bytes as f64 / input_bytes.max(1) as f64,
+            input_bytes,
             total,
         }
     }
@@ -250,6 +259,7 @@ pub fn rig(
     let body = crate::gpu::cpu_stage(gpu, OPERATORS_STAGE, || {
         main_body(&cleaned, proxy.as_ref(), progress)
     });
+    count_input(gpu, &body);
     let (body, joints) = body_and_joints(path, mesh, &cleaned, body, p, gpu, progress)?;
     let mut rig = assemble(path, cleaned, clean_s, proxy, body, joints);
     if let Some(sp) = &p.skin {
@@ -305,6 +315,17 @@ struct Body {
     mass: Vec<f64>,
     /// Seconds to extract the body and assemble L and M.
     seconds: f64,
+}
+
+/// Counts `body`'s operator inputs on `gpu` ([`DeviceReport::input_bytes`]).
+fn count_input(gpu: Option<&GpuContext>, body: &Body) {
+    if let Some(g) = gpu {
+        g.add_input(crate::gpu::operator_bytes(
+            body.mesh.positions.len(),
+            body.mesh.triangles.len(),
+            body.laplacian.nnz(),
+        ));
+    }
 }
 
 /// The working mesh's main body (the proxy's component that holds the full main body's seeds,
@@ -392,6 +413,11 @@ fn body_and_joints(
     progress: &dyn Progress,
 ) -> Result<(Body, Joints)> {
     let mut first = joints(path, mesh, &body, p, gpu, progress);
+    if let Err(e @ Error::Gpu(_)) = first {
+        // A device fault under --backend gpu (strict) fails the run: it is not a reason to try
+        // the envelope, which would then run on the CPU and hide the fault.
+        return Err(e);
+    }
     let parts = has_parts(cleaned);
     let share = extent(&body.mesh.positions) / extent(&cleaned.positions).max(f64::MIN_POSITIVE);
     if let Some(h) = first.as_mut().ok().and_then(|j| j.humanoid.as_mut()) {
@@ -416,6 +442,7 @@ fn body_and_joints(
         if let Some(env) =
             crate::gpu::cpu_stage(gpu, OPERATORS_STAGE, || envelope_body(cleaned, progress))
         {
+            count_input(gpu, &env);
             let second = joints(path, mesh, &env, p, gpu, progress);
             tried.push(Candidate::of("envelope of all parts", &env, &second));
             let better = match (&best.1, &second) {
@@ -815,6 +842,13 @@ impl Rig {
             None => {
                 assembled =
                     crate::geometry::laplacian::laplacian_and_mass(&c.positions, &c.triangles);
+                if let Some(g) = gpu {
+                    g.add_input(crate::gpu::operator_bytes(
+                        c.positions.len(),
+                        c.triangles.len(),
+                        assembled.0.nnz(),
+                    ));
+                }
                 (&assembled.0, assembled.1.as_slice())
             }
         };
