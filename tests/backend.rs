@@ -193,7 +193,7 @@ fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
 /// on the host — and gives the CPU path's rig: joints within 1e-3 of the bounding box, weights
 /// within 1e-3 per entry. Uploads are compared with the bytes of positions, triangles, L and M
 /// (`device.input_bytes`): MakeHuman's stay within 1.5× (1.47× measured); the armadillo's,
-/// printed, do not yet (its LOBPCG sends each step's residual block).
+/// printed, do not yet (2.7×: its LOBPCG sends each step's residual block).
 #[test]
 fn the_whole_rig_runs_on_the_device_and_matches_the_cpu() {
     let Some(g) = crate::support::gpu("the_whole_rig_runs_on_the_device_and_matches_the_cpu")

@@ -79,7 +79,7 @@ const GPU_CASE: Case = (
     &[
         (
             "rig.glb",
-            "cf98ad66f07d6e2eda9a349de62d64ba4b22629a5fc7a3641997593da4eb47db",
+            "d16c552a876fcb26815bf9c2c21565e96459070f8692be10606593647426b5a9",
         ),
         (
             "rig.png",

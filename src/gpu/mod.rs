@@ -113,7 +113,12 @@ pub struct GpuContext {
     counters: Counters,
     stages: std::sync::Mutex<Vec<StageUse>>,
     input: std::sync::atomic::AtomicU64,
+    /// [`GpuContext::storage_shared`]'s buffers, each with the bytes it holds.
+    shared: std::sync::Mutex<Vec<(Vec<u8>, Arc<wgpu::Buffer>)>>,
 }
+
+/// Host bytes [`GpuContext::storage_shared`] keeps at most (the oldest entries go first).
+const SHARED_BYTES: usize = 256 << 20;
 
 /// The bytes of a mesh's operator inputs as the host holds them: positions (3 × f32 per
 /// vertex), triangles (3 × u32), L (CSR: u32 row offsets and columns, f64 values) and M (f64
@@ -405,6 +410,7 @@ impl GpuContext {
             counters: Counters::default(),
             stages: Default::default(),
             input: Default::default(),
+            shared: Default::default(),
         })
     }
 
@@ -641,6 +647,28 @@ impl GpuContext {
                 | wgpu::BufferUsages::COPY_SRC
                 | wgpu::BufferUsages::COPY_DST,
         )
+    }
+
+    /// A read-only storage buffer holding `data`, shared by content: a later call with the same
+    /// bytes gets the same buffer without uploading them again (the eigensolver and the heat
+    /// solve of one mesh both bind its L). The entries are kept, oldest dropped first, up to
+    /// 256 MiB of host copies; the caller must not write to the buffer.
+    pub fn storage_shared<T: bytemuck::Pod>(
+        &self,
+        label: &str,
+        data: &[T],
+    ) -> Result<Arc<wgpu::Buffer>> {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        let mut cache = self.shared.lock().unwrap();
+        if let Some((_, b)) = cache.iter().find(|(k, _)| k.as_slice() == bytes) {
+            return Ok(b.clone());
+        }
+        let b = Arc::new(self.storage_from(label, data)?);
+        cache.push((bytes.to_vec(), b.clone()));
+        while cache.len() > 1 && cache.iter().map(|(k, _)| k.len()).sum::<usize>() > SHARED_BYTES {
+            cache.remove(0);
+        }
+        Ok(b)
     }
 
     fn filled(&self, label: &str, bytes: &[u8], usage: wgpu::BufferUsages) -> Result<wgpu::Buffer> {

@@ -152,7 +152,7 @@ pub fn resid_cpu(pinv: &[f32], b: &[f32], y: &[f32], res: &mut [f32], u: &mut [f
         });
 }
 
-/// CPU twin of `mg_restrict`: bc[a] = Σ over a's members i, in order, of res[i] − v[i].
+/// CPU twin of `mg_restrict`: `bc[a]` = Σ over a's members i, in order, of `res[i] − v[i]`.
 pub fn restrict_cpu(
     members_ptr: &[u32],
     members: &[u32],
@@ -173,7 +173,7 @@ pub fn restrict_cpu(
     });
 }
 
-/// CPU twin of `mg_inject`: u[i] = xc[agg[i]].
+/// CPU twin of `mg_inject`: `u[i] = xc[agg[i]]`.
 pub fn inject_cpu(agg: &[u32], nc: usize, xc: &[f32], u: &mut [f32]) {
     let n = agg.len();
     u.par_iter_mut().enumerate().for_each(|(t, ut)| {

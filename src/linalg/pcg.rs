@@ -682,9 +682,11 @@ impl CgKernels {
 
 /// The device buffers of one batch.
 struct CgBuffers {
-    row_ptr: wgpu::Buffer,
-    col: wgpu::Buffer,
-    val: wgpu::Buffer,
+    /// L's pattern and f32 values, shared with any other system on the same L
+    /// ([`GpuContext::storage_shared`]: the eigensolver's and the heat solve's on one mesh).
+    row_ptr: std::sync::Arc<wgpu::Buffer>,
+    col: std::sync::Arc<wgpu::Buffer>,
+    val: std::sync::Arc<wgpu::Buffer>,
     diag: wgpu::Buffer,
     inv: wgpu::Buffer,
     x: wgpu::Buffer,
@@ -712,9 +714,9 @@ impl CgBuffers {
     fn new(g: &GpuContext, s: &System<'_>, nc: usize) -> Result<CgBuffers> {
         let l = s.l;
         let n = l.n;
-        let row_ptr = g.storage_from("heat.row_ptr", &l.row_ptr)?;
-        let col = g.storage_from("heat.col", &l.col)?;
-        let val = g.storage_from("heat.val", &s.val)?;
+        let row_ptr = g.storage_shared("L.row_ptr", &l.row_ptr)?;
+        let col = g.storage_shared("L.col", &l.col)?;
+        let val = g.storage_shared("L.val", &s.val)?;
         let diag = g.storage_from("heat.diag", &s.d32)?;
         // With multigrid the V-cycle overwrites `pcg_step`'s z = D⁻¹r: D⁻¹ is not sent.
         let inv = match s.mg {
@@ -815,7 +817,15 @@ impl CgBindings {
         let red_pap = red(&b.pap);
         let spmm = bg(
             &k.spmm,
-            &[&b.block, &b.row_ptr, &b.col, &b.val, &b.diag, &b.p, &b.ap],
+            &[
+                &b.block,
+                &*b.row_ptr,
+                &*b.col,
+                &*b.val,
+                &b.diag,
+                &b.p,
+                &b.ap,
+            ],
         );
         let step = [0, 1].map(|i| {
             bg(
@@ -955,7 +965,15 @@ impl DeviceCg {
                 made.push(g.bind(&start_k, &[&p0, &ptr, &cols, &b.diag, &b.ap, &b.x, &b.r]));
                 made.push(g.bind(
                     &k.spmm,
-                    &[&b.block, &b.row_ptr, &b.col, &b.val, &b.diag, &b.x, &b.ap],
+                    &[
+                        &b.block,
+                        &*b.row_ptr,
+                        &*b.col,
+                        &*b.val,
+                        &b.diag,
+                        &b.x,
+                        &b.ap,
+                    ],
                 ));
                 made.push(g.bind(&start_k, &[&p1, &ptr, &cols, &b.diag, &b.ap, &b.x, &b.r]));
                 keep.extend([ptr, cols, p0, p1]);
