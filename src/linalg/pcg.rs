@@ -518,17 +518,24 @@ impl<'a> System<'a> {
         let mut c0 = 0;
         while c0 < cols {
             let nc = info.batch_columns.min(cols - c0);
-            let x = start_x_cpu(ind, &self.d32, c0, nc);
-            let bb: Vec<f64> = (0..nc)
-                .map(|c| {
-                    (0..n)
-                        .map(|i| ((self.d32[i] * x[c * n + i]) as f64).powi(2))
-                        .sum()
-                })
-                .collect();
+            // ‖b‖² per column, b = d x₀: straight from the lists (x₀ is built where it runs).
+            let mut bb = vec![0f64; nc];
+            for i in 0..n {
+                let list = &ind.cols[ind.ptr[i] as usize..ind.ptr[i + 1] as usize];
+                if self.d32[i] > 0.0 && !list.is_empty() {
+                    let b = (self.d32[i] * (1.0 / list.len() as f32)) as f64;
+                    for &j in list
+                        .iter()
+                        .filter(|&&j| (c0..c0 + nc).contains(&(j as usize)))
+                    {
+                        bb[j as usize - c0] += b * b;
+                    }
+                }
+            }
             let (xs, iters, ok) = match gpu {
                 Some(g) => self.run_gpu(g, Start::Indicator { ind, c0 }, &bb, nc)?,
                 None => {
+                    let x = start_x_cpu(ind, &self.d32, c0, nc);
                     let mut y = vec![0f32; n * nc];
                     spmm_cpu(&l.row_ptr, &l.col, &self.val, &self.d32, &x, &mut y);
                     let r = start_r_cpu(&self.d32, &x, &y);
@@ -658,8 +665,9 @@ fn converged(rr: &[f32], bb: &[f64], tol: f64) -> bool {
         .all(|(&r, &b)| (r as f64) <= tol * tol * b || b == 0.0)
 }
 
-/// The five kernels of the device iteration.
+/// The six kernels of the device iteration.
 struct CgKernels {
+    start: std::sync::Arc<Kernel>,
     spmm: std::sync::Arc<Kernel>,
     dot: std::sync::Arc<Kernel>,
     reduce: std::sync::Arc<Kernel>,
@@ -668,9 +676,11 @@ struct CgKernels {
 }
 
 impl CgKernels {
-    /// [`HEAT_SPMM`], [`HEAT_DOT`], [`HEAT_REDUCE`], [`PCG_STEP`] and [`PCG_DIR`] on `g`.
+    /// [`HEAT_START`], [`HEAT_SPMM`], [`HEAT_DOT`], [`HEAT_REDUCE`], [`PCG_STEP`] and
+    /// [`PCG_DIR`] on `g`.
     fn load(g: &GpuContext) -> Result<CgKernels> {
         Ok(CgKernels {
+            start: g.kernel(&HEAT_START)?,
             spmm: g.kernel(&HEAT_SPMM)?,
             dot: g.kernel(&HEAT_DOT)?,
             reduce: g.kernel(&HEAT_REDUCE)?,
@@ -930,7 +940,7 @@ impl DeviceCg {
         let mut enc = g.encoder("heat.start");
         let mut made: Vec<Bound> = Vec::new();
         let mut keep: Vec<wgpu::Buffer> = Vec::new();
-        let start_k = g.kernel(&HEAT_START)?;
+        let start_k = &k.start;
         match start {
             Start::Host { x, r } => {
                 // The columns past `used` are zero: cleared on the device, not sent. (Queue
@@ -962,7 +972,7 @@ impl DeviceCg {
                     )
                 };
                 let (p0, p1) = (params(0)?, params(1)?);
-                made.push(g.bind(&start_k, &[&p0, &ptr, &cols, &b.diag, &b.ap, &b.x, &b.r]));
+                made.push(g.bind(start_k, &[&p0, &ptr, &cols, &b.diag, &b.ap, &b.x, &b.r]));
                 made.push(g.bind(
                     &k.spmm,
                     &[
@@ -975,17 +985,13 @@ impl DeviceCg {
                         &b.ap,
                     ],
                 ));
-                made.push(g.bind(&start_k, &[&p1, &ptr, &cols, &b.diag, &b.ap, &b.x, &b.r]));
+                made.push(g.bind(start_k, &[&p1, &ptr, &cols, &b.diag, &b.ap, &b.x, &b.r]));
                 keep.extend([ptr, cols, p0, p1]);
             }
         }
         let mut work: Vec<Work<'_>> = Vec::new();
-        if made.len() == 3 {
-            work.extend([
-                (&*start_k, &made[0], n),
-                (&*k.spmm, &made[1], n),
-                (&*start_k, &made[2], n),
-            ]);
+        if let [x0, ax0, r0] = &made[..] {
+            work.extend([(&**start_k, x0, n), (&*k.spmm, ax0, n), (&**start_k, r0, n)]);
         }
         match (&self.mg, &self.jacobi0) {
             (Some(mg), _) => work.extend(mg.work()),
