@@ -21,10 +21,7 @@ pub struct Params {
 }
 
 /// The kernel's description (bindings in order).
-pub const KERNEL: KernelDesc = KernelDesc {
-    name: "ncv",
-    path: "shaders/geometry/ncv.wgsl",
-    source: include_str!("../../shaders/geometry/ncv.wgsl"),
+pub const KERNEL: KernelDesc = crate::kernel_desc!("geometry", "ncv", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -34,7 +31,7 @@ pub const KERNEL: KernelDesc = KernelDesc {
         Binding::read_write("ncv_out"),
     ],
     params: crate::params_layout!("Params", Params, [n_vertices, _pad0, _pad1, _pad2]),
-};
+});
 
 /// CPU twin. `normals`: #V × 3 unit (or zero) normals; `row_ptr`/`col`: a CSR pattern whose
 /// off-diagonal columns of row i are the 1-ring of vertex i (the Laplacian's pattern).

@@ -20,10 +20,7 @@ pub struct Params {
 }
 
 /// The kernel's description (bindings in order).
-pub const KERNEL: KernelDesc = KernelDesc {
-    name: "normals",
-    path: "shaders/geometry/normals.wgsl",
-    source: include_str!("../../shaders/geometry/normals.wgsl"),
+pub const KERNEL: KernelDesc = crate::kernel_desc!("geometry", "normals", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -34,7 +31,7 @@ pub const KERNEL: KernelDesc = KernelDesc {
         Binding::read_write("normals_out"),
     ],
     params: crate::params_layout!("Params", Params, [n_vertices, _pad0, _pad1, _pad2]),
-};
+});
 
 #[inline]
 fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {

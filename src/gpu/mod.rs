@@ -84,6 +84,28 @@ pub struct KernelDesc {
     pub params: ParamsLayout,
 }
 
+/// A [`KernelDesc`] whose name, shader path and source all come from one stem: the shader
+/// `shaders/<dir>/<name>.wgsl` with entry point `<name>`; the braces hold the other fields.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! kernel_desc {
+    ($dir:literal, $name:literal, { $($rest:tt)* }) => {
+        $crate::gpu::KernelDesc {
+            name: $name,
+            path: concat!("shaders/", $dir, "/", $name, ".wgsl"),
+            source: include_str!(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/shaders/",
+                $dir,
+                "/",
+                $name,
+                ".wgsl"
+            )),
+            $($rest)*
+        }
+    };
+}
+
 /// Builds a [`ParamsLayout`] from a `#[repr(C)]` struct and its field names.
 #[macro_export]
 #[doc(hidden)]

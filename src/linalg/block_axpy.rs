@@ -20,10 +20,7 @@ pub struct Params {
 }
 
 /// The kernel's description (bindings in order).
-pub const KERNEL: KernelDesc = KernelDesc {
-    name: "block_axpy",
-    path: "shaders/linalg/block_axpy.wgsl",
-    source: include_str!("../../shaders/linalg/block_axpy.wgsl"),
+pub const KERNEL: KernelDesc = crate::kernel_desc!("linalg", "block_axpy", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -32,7 +29,7 @@ pub const KERNEL: KernelDesc = KernelDesc {
         Binding::read_write("y"),
     ],
     params: crate::params_layout!("Params", Params, [n_rows, n_in, n_out, beta]),
-};
+});
 
 /// CPU twin: the same f32 operations in the same order.
 pub fn cpu(x: &[f32], n_in: usize, coef: &[f32], n_out: usize, beta: f32, y: &mut [f32]) {

@@ -27,10 +27,7 @@ pub struct Params {
 }
 
 /// The kernel's description (bindings in order).
-pub const KERNEL: KernelDesc = KernelDesc {
-    name: "mdot",
-    path: "shaders/linalg/mdot.wgsl",
-    source: include_str!("../../shaders/linalg/mdot.wgsl"),
+pub const KERNEL: KernelDesc = crate::kernel_desc!("linalg", "mdot", {
     workgroup_size: THREADS as u32,
     bindings: &[
         Binding::uniform("params"),
@@ -40,7 +37,7 @@ pub const KERNEL: KernelDesc = KernelDesc {
         Binding::read_write("partials"),
     ],
     params: crate::params_layout!("Params", Params, [n_rows, n_cols, per_thread, n_groups]),
-};
+});
 
 /// `(per_thread, n_groups)` for `n` rows.
 pub fn grouping(n: usize) -> (usize, usize) {

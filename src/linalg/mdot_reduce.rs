@@ -19,10 +19,7 @@ pub struct Params {
 }
 
 /// The kernel's description (bindings in order).
-pub const KERNEL: KernelDesc = KernelDesc {
-    name: "mdot_reduce",
-    path: "shaders/linalg/mdot_reduce.wgsl",
-    source: include_str!("../../shaders/linalg/mdot_reduce.wgsl"),
+pub const KERNEL: KernelDesc = crate::kernel_desc!("linalg", "mdot_reduce", {
     workgroup_size: THREADS as u32,
     bindings: &[
         Binding::uniform("params"),
@@ -30,7 +27,7 @@ pub const KERNEL: KernelDesc = KernelDesc {
         Binding::read_write("out"),
     ],
     params: crate::params_layout!("Params", Params, [n_groups, n_cols, _pad0, _pad1]),
-};
+});
 
 /// CPU twin: per column, thread t sums partials t, t + 256, ...; then the halving-stride tree.
 pub fn cpu(partials: &[f32], n_cols: usize) -> Vec<f32> {

@@ -54,14 +54,11 @@ pub struct MgParams {
 macro_rules! mg_kernel {
     ($id:ident, $name:literal, [$($b:expr),* $(,)?]) => {
         #[doc = concat!("`", $name, "` (see the module's table).")]
-        pub const $id: KernelDesc = KernelDesc {
-            name: $name,
-            path: concat!("shaders/linalg/", $name, ".wgsl"),
-            source: include_str!(concat!("../../shaders/linalg/", $name, ".wgsl")),
+        pub const $id: KernelDesc = crate::kernel_desc!("linalg", $name, {
             workgroup_size: 64,
             bindings: &[Binding::uniform("params"), $($b),*],
             params: crate::params_layout!("Params", MgParams, [n_fine, n_coarse, n_cols, mode]),
-        };
+        });
     };
 }
 

@@ -62,10 +62,7 @@ pub struct DotParams {
 }
 
 /// `heat_spmm`: Y = (L + diag(d)) X, column-major blocks, one invocation per row.
-pub const HEAT_SPMM: KernelDesc = KernelDesc {
-    name: "heat_spmm",
-    path: "shaders/linalg/heat_spmm.wgsl",
-    source: include_str!("../../shaders/linalg/heat_spmm.wgsl"),
+pub const HEAT_SPMM: KernelDesc = crate::kernel_desc!("linalg", "heat_spmm", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -77,13 +74,10 @@ pub const HEAT_SPMM: KernelDesc = KernelDesc {
         Binding::read_write("y"),
     ],
     params: crate::params_layout!("Params", BlockParams, [n_rows, n_cols, _pad0, _pad1]),
-};
+});
 
 /// `heat_dot`: per-column partial inner products.
-pub const HEAT_DOT: KernelDesc = KernelDesc {
-    name: "heat_dot",
-    path: "shaders/linalg/heat_dot.wgsl",
-    source: include_str!("../../shaders/linalg/heat_dot.wgsl"),
+pub const HEAT_DOT: KernelDesc = crate::kernel_desc!("linalg", "heat_dot", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -92,7 +86,7 @@ pub const HEAT_DOT: KernelDesc = KernelDesc {
         Binding::read_write("partials"),
     ],
     params: crate::params_layout!("Params", DotParams, [n_rows, n_cols, chunk, n_groups]),
-};
+});
 
 /// Params of `heat_reduce.wgsl`.
 #[repr(C)]
@@ -109,10 +103,7 @@ pub struct ReduceParams {
 }
 
 /// `heat_reduce`: the per-column totals of `heat_dot`'s partials.
-pub const HEAT_REDUCE: KernelDesc = KernelDesc {
-    name: "heat_reduce",
-    path: "shaders/linalg/heat_reduce.wgsl",
-    source: include_str!("../../shaders/linalg/heat_reduce.wgsl"),
+pub const HEAT_REDUCE: KernelDesc = crate::kernel_desc!("linalg", "heat_reduce", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -120,13 +111,10 @@ pub const HEAT_REDUCE: KernelDesc = KernelDesc {
         Binding::read_write("out"),
     ],
     params: crate::params_layout!("Params", ReduceParams, [n_groups, n_cols, _pad0, _pad1]),
-};
+});
 
 /// `pcg_step`: x += αp, r −= αAp, z = r / diag(A).
-pub const PCG_STEP: KernelDesc = KernelDesc {
-    name: "pcg_step",
-    path: "shaders/linalg/pcg_step.wgsl",
-    source: include_str!("../../shaders/linalg/pcg_step.wgsl"),
+pub const PCG_STEP: KernelDesc = crate::kernel_desc!("linalg", "pcg_step", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -140,13 +128,10 @@ pub const PCG_STEP: KernelDesc = KernelDesc {
         Binding::read_write("z"),
     ],
     params: crate::params_layout!("Params", BlockParams, [n_rows, n_cols, _pad0, _pad1]),
-};
+});
 
 /// `pcg_dir`: p = z + βp.
-pub const PCG_DIR: KernelDesc = KernelDesc {
-    name: "pcg_dir",
-    path: "shaders/linalg/pcg_dir.wgsl",
-    source: include_str!("../../shaders/linalg/pcg_dir.wgsl"),
+pub const PCG_DIR: KernelDesc = crate::kernel_desc!("linalg", "pcg_dir", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -156,7 +141,7 @@ pub const PCG_DIR: KernelDesc = KernelDesc {
         Binding::read_write("p"),
     ],
     params: crate::params_layout!("Params", BlockParams, [n_rows, n_cols, _pad0, _pad1]),
-};
+});
 
 /// Params of `heat_start.wgsl`.
 #[repr(C)]
@@ -174,10 +159,7 @@ pub struct StartParams {
 
 /// `heat_start`: the start x₀ and r₀ = b − A x₀ from each row's listed columns
 /// ([`System::solve_indicator`]).
-pub const HEAT_START: KernelDesc = KernelDesc {
-    name: "heat_start",
-    path: "shaders/linalg/heat_start.wgsl",
-    source: include_str!("../../shaders/linalg/heat_start.wgsl"),
+pub const HEAT_START: KernelDesc = crate::kernel_desc!("linalg", "heat_start", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -189,7 +171,7 @@ pub const HEAT_START: KernelDesc = KernelDesc {
         Binding::read_write("r"),
     ],
     params: crate::params_layout!("Params", StartParams, [n_rows, n_cols, c0, mode]),
-};
+});
 
 /// CPU twin of `heat_start` mode 0: x₀ for columns `c0 .. c0 + nc`.
 pub fn start_x_cpu(ind: &Indicator<'_>, diag: &[f32], c0: usize, nc: usize) -> Vec<f32> {

@@ -20,10 +20,7 @@ pub struct Params {
 }
 
 /// The kernel's description (bindings in order).
-pub const KERNEL: KernelDesc = KernelDesc {
-    name: "spmv",
-    path: "shaders/linalg/spmv.wgsl",
-    source: include_str!("../../shaders/linalg/spmv.wgsl"),
+pub const KERNEL: KernelDesc = crate::kernel_desc!("linalg", "spmv", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -34,7 +31,7 @@ pub const KERNEL: KernelDesc = KernelDesc {
         Binding::read_write("y"),
     ],
     params: crate::params_layout!("Params", Params, [n_rows, _pad0, _pad1, _pad2]),
-};
+});
 
 /// CPU twin: `y = A x` in f32, each row accumulated in storage order.
 ///

@@ -59,10 +59,7 @@ pub const MAX_D: usize = 32;
 pub const BLOCK: usize = 4096;
 
 /// `kmeans_assign.wgsl`.
-pub const ASSIGN: KernelDesc = KernelDesc {
-    name: "kmeans_assign",
-    path: "shaders/segment/kmeans_assign.wgsl",
-    source: include_str!("../../shaders/segment/kmeans_assign.wgsl"),
+pub const ASSIGN: KernelDesc = crate::kernel_desc!("segment", "kmeans_assign", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -72,13 +69,10 @@ pub const ASSIGN: KernelDesc = KernelDesc {
         Binding::read_write("best"),
     ],
     params: crate::params_layout!("Params", Params, [n_points, d, k, n_restarts]),
-};
+});
 
 /// `kmeans_update.wgsl`.
-pub const UPDATE: KernelDesc = KernelDesc {
-    name: "kmeans_update",
-    path: "shaders/segment/kmeans_update.wgsl",
-    source: include_str!("../../shaders/segment/kmeans_update.wgsl"),
+pub const UPDATE: KernelDesc = crate::kernel_desc!("segment", "kmeans_update", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -92,13 +86,10 @@ pub const UPDATE: KernelDesc = KernelDesc {
         UpdateParams,
         [n_points, d, k, n_restarts, n_blocks, _pad0, _pad1, _pad2]
     ),
-};
+});
 
 /// `kmeans_finish.wgsl`.
-pub const FINISH: KernelDesc = KernelDesc {
-    name: "kmeans_finish",
-    path: "shaders/segment/kmeans_finish.wgsl",
-    source: include_str!("../../shaders/segment/kmeans_finish.wgsl"),
+pub const FINISH: KernelDesc = crate::kernel_desc!("segment", "kmeans_finish", {
     workgroup_size: 64,
     bindings: &[
         Binding::uniform("params"),
@@ -110,7 +101,7 @@ pub const FINISH: KernelDesc = KernelDesc {
         UpdateParams,
         [n_points, d, k, n_restarts, n_blocks, _pad0, _pad1, _pad2]
     ),
-};
+});
 
 /// CPU twin of `kmeans_assign`: (labels, squared distance to the chosen centre), R × #N.
 pub fn assign_cpu(points: &[f32], d: usize, centres: &[f32], k: usize) -> (Vec<u32>, Vec<f32>) {
