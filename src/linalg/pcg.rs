@@ -851,11 +851,28 @@ struct DeviceCg {
     k: CgKernels,
     b: CgBuffers,
     bind: CgBindings,
-    mg: Option<MgDevice>,
-    /// Without multigrid, z₀ = D⁻¹ r₀ (`mg_jacobi` mode 0 with D⁻¹ as the smoother).
-    jacobi0: Option<(std::sync::Arc<Kernel>, Bound, wgpu::Buffer)>,
+    pre: DevicePrecond,
     n: usize,
     nc: usize,
+}
+
+/// The preconditioner on the device.
+enum DevicePrecond {
+    /// The V-cycle z = M⁻¹ r, run after every step (it overwrites `pcg_step`'s z = D⁻¹ r).
+    Multigrid(MgDevice),
+    /// Jacobi: `pcg_step` computes z = D⁻¹ r itself; this is the start's z₀ (`mg_jacobi`
+    /// mode 0 with D⁻¹ as the smoother), its kernel and bind group (which holds its params).
+    Jacobi(std::sync::Arc<Kernel>, Bound),
+}
+
+impl DevicePrecond {
+    /// z = M⁻¹ r, as dispatches.
+    fn work(&self, n: usize) -> Vec<Work<'_>> {
+        match self {
+            DevicePrecond::Multigrid(mg) => mg.work(),
+            DevicePrecond::Jacobi(k, bound) => vec![(&**k, bound, n)],
+        }
+    }
 }
 
 impl DeviceCg {
@@ -864,8 +881,8 @@ impl DeviceCg {
         let k = CgKernels::load(g)?;
         let b = CgBuffers::new(g, s, nc)?;
         let bind = CgBindings::new(g, &k, &b);
-        let mg = match &s.mg {
-            Some(h) => Some(MgDevice::new(
+        let pre = match &s.mg {
+            Some(h) => DevicePrecond::Multigrid(MgDevice::new(
                 g,
                 h,
                 n,
@@ -879,10 +896,6 @@ impl DeviceCg {
                 },
                 nc,
             )?),
-            None => None,
-        };
-        let jacobi0 = match mg {
-            Some(_) => None,
             None => {
                 let kj = g.kernel(&crate::linalg::multigrid::MG_JACOBI)?;
                 let params = g.uniform(
@@ -895,15 +908,14 @@ impl DeviceCg {
                     },
                 )?;
                 let bound = g.bind(&kj, &[&params, &b.inv, &b.r, &b.ap, &b.z]);
-                Some((kj, bound, params))
+                DevicePrecond::Jacobi(kj, bound)
             }
         };
         Ok(DeviceCg {
             k,
             b,
             bind,
-            mg,
-            jacobi0,
+            pre,
             n,
             nc,
         })
@@ -975,11 +987,7 @@ impl DeviceCg {
         if let [x0, ax0, r0] = &made[..] {
             work.extend([(&**start_k, x0, n), (&*k.spmm, ax0, n), (&**start_k, r0, n)]);
         }
-        match (&self.mg, &self.jacobi0) {
-            (Some(mg), _) => work.extend(mg.work()),
-            (None, Some((kj, bound, _))) => work.push((&**kj, bound, n)),
-            (None, None) => unreachable!("a DeviceCg has multigrid or Jacobi"),
-        }
+        work.extend(self.pre.work(n));
         work.extend([
             (&*k.dot, &bind.dot_rz, self.dot_threads()),
             (&*k.reduce, &bind.red_rz[0], nc),
@@ -1032,7 +1040,10 @@ impl DeviceCg {
         every: usize,
     ) -> Result<(Vec<f32>, usize, bool)> {
         let (k, bind, nc) = (&self.k, &self.bind, self.nc);
-        let cycle = self.mg.as_ref().map(MgDevice::work).unwrap_or_default();
+        let cycle = match &self.pre {
+            DevicePrecond::Multigrid(mg) => mg.work(),
+            DevicePrecond::Jacobi(..) => Vec::new(),
+        };
         let mut cur = 0;
         let mut it = 0;
         loop {
