@@ -12,6 +12,7 @@ const LAYERS: &[(&str, u32)] = &[
     ("rng", 1),
     ("union_find", 1),
     ("params_layout", 1), // the macro behind gpu::ParamsLayout, exported at the crate root
+    ("kernel_desc", 1),   // the macro behind gpu::KernelDesc, exported at the crate root
     ("mesh", 2),
     ("linalg", 3),
     ("geometry", 4),
