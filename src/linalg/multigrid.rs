@@ -403,7 +403,7 @@ pub struct MgDevice {
     /// groups: jacobi0, spmm x→y, resid, spmm u→v, restrict, inject, correct, jacobi1.
     levels: Vec<(usize, usize, [Bound; 8])>,
     dense: (usize, Bound),
-    _buffers: Vec<wgpu::Buffer>,
+    _buffers: (Vec<wgpu::Buffer>, Vec<std::sync::Arc<wgpu::Buffer>>),
 }
 
 /// The fine level's device buffers the cycle reads and writes.
@@ -453,13 +453,16 @@ impl MgDevice {
             ));
         }
         let mut levels = Vec::new();
-        let mut ops: Vec<[wgpu::Buffer; 4]> = Vec::new();
+        // The patterns and the aggregates depend on L's pattern alone, so two systems on one
+        // mesh (the eigensolver's preconditioner and the bone heat) share them on the device.
+        let mut shared: Vec<std::sync::Arc<wgpu::Buffer>> = Vec::new();
+        let mut ops: Vec<[std::sync::Arc<wgpu::Buffer>; 4]> = Vec::new();
         for o in &h.ops {
             ops.push([
-                g.storage_from("mg.row_ptr", &o.row_ptr)?,
-                g.storage_from("mg.col", &o.col)?,
-                g.storage_from("mg.val", &o.val)?,
-                g.storage_zeroed::<f32>("mg.diag", o.n)?,
+                g.storage_shared("mg.row_ptr", &o.row_ptr)?,
+                g.storage_shared("mg.col", &o.col)?,
+                std::sync::Arc::new(g.storage_from("mg.val", &o.val)?),
+                std::sync::Arc::new(g.storage_zeroed::<f32>("mg.diag", o.n)?),
             ]);
         }
         for (l, t) in h.transfers.iter().enumerate() {
@@ -486,9 +489,9 @@ impl MgDevice {
             )?;
             let smooth = g.storage_from("mg.smooth", &t.smooth)?;
             let pinv = g.storage_from("mg.pinv", &t.pinv)?;
-            let agg = g.storage_from("mg.agg", &t.agg)?;
-            let mptr = g.storage_from("mg.members_ptr", &t.members_ptr)?;
-            let mem = g.storage_from("mg.members", &t.members)?;
+            let agg = g.storage_shared("mg.agg", &t.agg)?;
+            let mptr = g.storage_shared("mg.members_ptr", &t.members_ptr)?;
+            let mem = g.storage_shared("mg.members", &t.members)?;
             let y = g.storage_zeroed::<f32>("mg.y", nl * nc)?;
             let res = g.storage_zeroed::<f32>("mg.res", nl * nc)?;
             let u = g.storage_zeroed::<f32>("mg.u", nl * nc)?;
@@ -497,7 +500,7 @@ impl MgDevice {
                 0 => [fine.row_ptr, fine.col, fine.val, fine.diag],
                 _ => {
                     let o = &ops[l - 1];
-                    [&o[0], &o[1], &o[2], &o[3]]
+                    [&*o[0], &*o[1], &*o[2], &*o[3]]
                 }
             };
             let (b, x) = match l {
@@ -516,7 +519,8 @@ impl MgDevice {
                 g.bind(jac, &[&p1, &smooth, b, &y, x]),
             ];
             levels.push((nl, nx, groups));
-            keep.extend([p0, p1, block, smooth, pinv, agg, mptr, mem, y, res, u, v]);
+            keep.extend([p0, p1, block, smooth, pinv, y, res, u, v]);
+            shared.extend([agg, mptr, mem]);
         }
         let m = h.coarsest;
         let dp = g.uniform(
@@ -533,7 +537,7 @@ impl MgDevice {
         let dense_bound = g.bind(dense, &[&dp, &inv, cb, cx]);
         keep.extend([dp, inv]);
         for o in ops {
-            keep.extend(o);
+            shared.extend(o);
         }
         for (b, x) in bx {
             keep.extend([b, x]);
@@ -542,7 +546,7 @@ impl MgDevice {
             kernels,
             levels,
             dense: (m, dense_bound),
-            _buffers: keep,
+            _buffers: (keep, shared),
         })
     }
 
