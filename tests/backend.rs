@@ -192,8 +192,10 @@ fn backend_gpu_uses_a_software_adapter_and_no_driver_noise_leaks() {
 /// armadillo scan runs every compute stage on the device — only the assembly of L and M stays
 /// on the host — and gives the CPU path's rig: joints within 1e-3 of the bounding box, weights
 /// within 1e-3 per entry. Uploads are compared with the bytes of positions, triangles, L and M
-/// (`device.input_bytes`): MakeHuman's stay within 1.5× (1.47× measured); the armadillo's,
-/// printed, do not yet (2.7×: its LOBPCG sends each step's residual block).
+/// (`device.input_bytes`): both stay within 1.5× (measured on lavapipe: MakeHuman 0.99×, the
+/// armadillo 1.35×). That needs the resident LOBPCG's f64 shaders; on an adapter without them
+/// the LOBPCG sends each step's residual block (2.7× on the armadillo) and the armadillo's
+/// ratio is only printed.
 #[test]
 fn the_whole_rig_runs_on_the_device_and_matches_the_cpu() {
     let Some(g) = crate::support::gpu("the_whole_rig_runs_on_the_device_and_matches_the_cpu")
@@ -202,7 +204,7 @@ fn the_whole_rig_runs_on_the_device_and_matches_the_cpu() {
     };
     let mut meshes = vec![("MakeHuman", data("makehuman-base.obj"), Some(1.5))];
     match crate::support::shared("scans/armadillo.obj") {
-        Some(p) => meshes.push(("armadillo", p, None)),
+        Some(p) => meshes.push(("armadillo", p, g.f64.then_some(1.5))),
         None => report("SKIPPED the armadillo: ../shared/data/scans/armadillo.obj is not here"),
     }
     for (name, mesh, bound) in meshes {

@@ -238,8 +238,15 @@ fn block_axpy_matches_its_twin() {
 /// The GPU eigensolver against the CPU reference on the main body of `path` (issue 20,
 /// done-when 3): k = 10, every pair's relative residual ≤ 1e-5, eigenvalues within 1e-6
 /// relative of the CPU path's, and the spans of matching eigenvalue clusters.
-fn check_eigensolver(g: &autorig::gpu::GpuContext, name: &str, path: &std::path::Path) {
-    use autorig::spectral::{clusters, eigs, gpu::eigs_gpu, principal_angles, EigenParams};
+///
+/// `resident`: the whole iteration on the device (f64 shaders), or the host's Rayleigh–Ritz.
+fn check_eigensolver(
+    g: &autorig::gpu::GpuContext,
+    name: &str,
+    path: &std::path::Path,
+    resident: bool,
+) {
+    use autorig::spectral::{clusters, eigs, gpu::eigs_gpu_with, principal_angles, EigenParams};
     let mesh = autorig::Mesh::load(path).unwrap();
     let body = autorig::geometry::main_body(path, &mesh).unwrap();
     let (l, m) = (&body.laplacian, &body.mass);
@@ -249,7 +256,13 @@ fn check_eigensolver(g: &autorig::gpu::GpuContext, name: &str, path: &std::path:
     };
     let cpu = eigs(l, m, &p).unwrap();
     let t = std::time::Instant::now();
-    let dev = eigs_gpu(g, l, m, &p).unwrap();
+    let dev = eigs_gpu_with(g, l, m, &p, resident).unwrap();
+    assert_eq!(
+        dev.info.method.contains("resident on the device"),
+        resident && g.f64,
+        "{name}: {}",
+        dev.info.method
+    );
     let secs = t.elapsed().as_secs_f64();
     let rel = cpu
         .values
@@ -275,7 +288,9 @@ fn gpu_eigensolver_matches_the_cpu_on_cesium_man() {
     let Some(g) = gpu("gpu_eigensolver_matches_the_cpu_on_cesium_man") else {
         return;
     };
-    check_eigensolver(g, "CesiumMan", &crate::support::data("CesiumMan.glb"));
+    let path = crate::support::data("CesiumMan.glb");
+    check_eigensolver(g, "CesiumMan", &path, true);
+    check_eigensolver(g, "CesiumMan (host Rayleigh–Ritz)", &path, false);
 }
 
 #[test]
@@ -286,6 +301,7 @@ fn gpu_eigensolver_matches_the_cpu_on_the_makehuman_body() {
         g,
         "MakeHuman body",
         &crate::support::data("makehuman-base.obj"),
+        true,
     );
 }
 
@@ -299,7 +315,7 @@ fn gpu_eigensolver_matches_the_cpu_on_the_armadillo() {
         ));
         return;
     };
-    check_eigensolver(g, "Armadillo", &path);
+    check_eigensolver(g, "Armadillo", &path, true);
 }
 
 /// GPS-like points: a few blobs in d dimensions, with area-like weights.
@@ -574,4 +590,358 @@ fn gpu_skinning_matches_the_cpu() {
         assert!(pcg.converged, "{name}: {pcg:?}");
         assert!(worst <= 1e-3, "{name}: max |Δw| {worst}");
     }
+}
+
+/// A dispatch of `desc` over `threads` with `params` and `bufs`, then `out` (len elements) read.
+fn run_kernel<P: bytemuck::Pod, T: bytemuck::Pod>(
+    g: &autorig::gpu::GpuContext,
+    desc: &'static autorig::gpu::KernelDesc,
+    params: &P,
+    bufs: &[&wgpu::Buffer],
+    threads: usize,
+    out: (&wgpu::Buffer, usize),
+) -> Vec<T> {
+    let k = g.kernel(desc).unwrap();
+    let u = g.uniform(desc.name, params).unwrap();
+    let mut all = vec![&u];
+    all.extend_from_slice(bufs);
+    let mut enc = g.encoder(desc.name);
+    g.dispatch(&mut enc, &k, &all, threads);
+    g.submit_and_read::<T>(desc.name, enc, &[out])
+        .unwrap()
+        .remove(0)
+}
+
+fn worst_f64(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0f64, |m, x| m.max(x.abs())).max(1e-300);
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+        / scale
+}
+
+/// The resident LOBPCG's f64 block kernels (`shaders/spectral/lob_*.wgsl`) and k-means'
+/// gather against their CPU twins, on a Laplacian whose row count is no multiple of the
+/// workgroup or of the Gram chunk.
+#[test]
+fn lobpcg_block_kernels_match_their_twins() {
+    let name = "lobpcg_block_kernels_match_their_twins";
+    let Some(g) = gpu(name) else { return };
+    if !g.f64 {
+        report(&format!(
+            "SKIPPED {name}: {} has no f64 shaders",
+            g.info.name
+        ));
+        return;
+    }
+    use autorig::spectral::block::*;
+    let (p, f) = mesh_with(5_000);
+    let (l, m, _) = laplacian_and_mass(&p, &f);
+    let n = l.n;
+    let (hi, lo) = split_values(&l.val);
+    let split = SplitCsr {
+        row_ptr: &l.row_ptr,
+        col: &l.col,
+        hi: &hi,
+        lo: &lo,
+    };
+    let f64s = |cols: usize, seed: u64| -> Vec<f64> {
+        noise(n * cols, seed)
+            .iter()
+            .map(|&v| v as f64 * 1.5 + 0.25)
+            .collect()
+    };
+    let up = |name: &str, d: &[f64]| g.storage_from(name, d).unwrap();
+    let (rp, cl) = (
+        g.storage_from("row_ptr", &l.row_ptr).unwrap(),
+        g.storage_from("col", &l.col).unwrap(),
+    );
+    let (hb, lb) = (
+        g.storage_from("hi", &hi).unwrap(),
+        g.storage_from("lo", &lo).unwrap(),
+    );
+    let mb = up("mass", &m);
+    let mut lines = Vec::new();
+
+    // lob_spmm: columns 1..4 of a 5-column block into columns 2..5 of another.
+    let x = f64s(5, 31);
+    let xb = up("x", &x);
+    let yb = g.storage_zeroed::<f64>("y", n * 6).unwrap();
+    let pr = SpmmParams {
+        n_rows: n as u32,
+        n_cols: 3,
+        x0: 1,
+        y0: 2,
+    };
+    let got: Vec<f64> = run_kernel(
+        g,
+        &LOB_SPMM,
+        &pr,
+        &[&rp, &cl, &hb, &lb, &xb, &yb],
+        n,
+        (&yb, n * 6),
+    );
+    let mut twin = vec![0f64; n * 6];
+    spmm_cpu(split, &x, &mut twin, 3, 1, 2);
+    let e = worst_f64(&got, &twin);
+    lines.push(format!("spmm {e:.1e}"));
+    assert!(e <= 1e-13, "lob_spmm {e}");
+
+    // lob_gram + lob_gram_reduce: every mode.
+    let a = f64s(4, 32);
+    let ab = up("a", &a);
+    let gk = g.kernel(&LOB_GRAM).unwrap();
+    let rk = g.kernel(&LOB_GRAM_REDUCE).unwrap();
+    let (chunk, groups) = gram_grouping(n);
+    for (mode, na, nb, a0, b0) in [
+        (
+            GramMode {
+                mass_power: 1,
+                ones: false,
+                diag: false,
+            },
+            3usize,
+            4usize,
+            1usize,
+            0usize,
+        ),
+        (
+            GramMode {
+                mass_power: 0,
+                ones: false,
+                diag: false,
+            },
+            4,
+            2,
+            0,
+            3,
+        ),
+        (
+            GramMode {
+                mass_power: 2,
+                ones: false,
+                diag: true,
+            },
+            3,
+            3,
+            1,
+            2,
+        ),
+        (
+            GramMode {
+                mass_power: 1,
+                ones: true,
+                diag: false,
+            },
+            1,
+            5,
+            0,
+            0,
+        ),
+    ] {
+        let pairs = if mode.diag { na } else { na * nb };
+        let partials = g.storage_zeroed::<f64>("partials", groups * pairs).unwrap();
+        let out = g.storage_zeroed::<f64>("out", pairs).unwrap();
+        let gp = GramParams {
+            n_rows: n as u32,
+            na: na as u32,
+            nb: nb as u32,
+            a0: a0 as u32,
+            b0: b0 as u32,
+            chunk: chunk as u32,
+            n_groups: groups as u32,
+            mode: mode.bits(),
+        };
+        let rpar = ReduceParams {
+            pairs: pairs as u32,
+            n_groups: groups as u32,
+            ..Default::default()
+        };
+        let (u1, u2) = (
+            g.uniform("gram", &gp).unwrap(),
+            g.uniform("reduce", &rpar).unwrap(),
+        );
+        let mut enc = g.encoder("gram");
+        g.dispatch(
+            &mut enc,
+            &gk,
+            &[&u1, &ab, &xb, &mb, &partials],
+            groups * pairs,
+        );
+        g.dispatch(&mut enc, &rk, &[&u2, &partials, &out], pairs);
+        let got = g
+            .submit_and_read::<f64>("gram", enc, &[(&out, pairs)])
+            .unwrap()
+            .remove(0);
+        let twin = gram_cpu(n, &a, a0, na, &x, b0, nb, &m, mode);
+        let e = worst_f64(&got, &twin);
+        lines.push(format!("gram {mode:?} {e:.1e}"));
+        assert!(e <= 1e-13, "lob_gram {mode:?}: {e}");
+    }
+
+    // lob_combine, overwriting and accumulating.
+    let coef: Vec<f64> = noise(4 * 3, 33).iter().map(|&v| v as f64).collect();
+    for accumulate in [false, true] {
+        let y0 = f64s(5, 34);
+        let yb = up("y", &y0);
+        let cp = CombineParams {
+            n_rows: n as u32,
+            n_in: 4,
+            n_out: 3,
+            x0: 1,
+            y0: 2,
+            accumulate: accumulate as u32,
+            ..Default::default()
+        };
+        let cb = up("coef", &coef);
+        let got: Vec<f64> = run_kernel(g, &LOB_COMBINE, &cp, &[&xb, &cb, &yb], n, (&yb, n * 5));
+        let mut twin = y0.clone();
+        combine_cpu(n, &x, 1, 4, &coef, &mut twin, 2, 3, accumulate);
+        let e = worst_f64(&got, &twin);
+        lines.push(format!("combine(acc {accumulate}) {e:.1e}"));
+        assert!(e <= 1e-14, "lob_combine {e}");
+    }
+
+    // lob_resid, lob_shift, the casts.
+    let theta = [0.5f64, 2.0, 7.25];
+    let tb = up("theta", &theta);
+    let rb = g.storage_zeroed::<f64>("r", n * 3).unwrap();
+    let cols3 = ColsParams {
+        n_rows: n as u32,
+        n_cols: 3,
+        ..Default::default()
+    };
+    let got: Vec<f64> = run_kernel(
+        g,
+        &LOB_RESID,
+        &cols3,
+        &[&tb, &mb, &ab, &xb, &rb],
+        n,
+        (&rb, n * 3),
+    );
+    let mut twin = vec![0f64; n * 3];
+    resid_cpu(&theta, &m, &a[..3 * n], &x[..3 * n], &mut twin);
+    let e = worst_f64(&got, &twin);
+    lines.push(format!("resid {e:.1e}"));
+    assert!(e <= 1e-15, "lob_resid {e}");
+
+    let shift = [0.125f64, -3.0];
+    let sb = up("s", &shift);
+    let yb = up("y", &x);
+    let op = OffsetParams {
+        n_rows: n as u32,
+        n_cols: 2,
+        y0: 3,
+        ..Default::default()
+    };
+    let got: Vec<f64> = run_kernel(g, &LOB_SHIFT, &op, &[&sb, &yb], n, (&yb, n * 5));
+    let mut twin = x.clone();
+    shift_cpu(n, &shift, &mut twin, 3);
+    assert_eq!(got, twin, "lob_shift");
+
+    let idx = [4u32, 0, 2];
+    let ib = g.storage_from("idx", &idx).unwrap();
+    let db = g.storage_zeroed::<f32>("down", n * 3).unwrap();
+    let got: Vec<f32> = run_kernel(g, &LOB_CAST_DOWN, &cols3, &[&ib, &xb, &db], n, (&db, n * 3));
+    assert_eq!(got, cast_down_cpu(n, &idx, &x), "lob_cast_down");
+    let yb = up("y", &x);
+    let op = OffsetParams {
+        n_rows: n as u32,
+        n_cols: 3,
+        y0: 1,
+        ..Default::default()
+    };
+    let got: Vec<f64> = run_kernel(g, &LOB_CAST_UP, &op, &[&db, &yb], n, (&yb, n * 5));
+    let mut twin = x.clone();
+    cast_up_cpu(n, &cast_down_cpu(n, &idx, &x), &mut twin, 1);
+    assert_eq!(got, twin, "lob_cast_up");
+
+    // lob_prolong against the twin (which the unit tests hold to the stored prolongation).
+    let pr = autorig::linalg::aggregation::prolongation(&l, n / 12);
+    let coarse: Vec<f64> = noise(pr.nc * 3, 35).iter().map(|&v| v as f64).collect();
+    let (agg, cb) = (
+        g.storage_from("agg", &pr.agg).unwrap(),
+        up("coarse", &coarse),
+    );
+    let yb = g.storage_zeroed::<f64>("y", n * 3).unwrap();
+    let pp = ProlongParams {
+        n_rows: n as u32,
+        n_coarse: pr.nc as u32,
+        n_cols: 3,
+        ..Default::default()
+    };
+    let got: Vec<f64> = run_kernel(
+        g,
+        &LOB_PROLONG,
+        &pp,
+        &[&rp, &cl, &hb, &lb, &agg, &cb, &yb],
+        n,
+        (&yb, n * 3),
+    );
+    let e = worst_f64(&got, &prolong_cpu(split, &pr.agg, pr.nc, &coarse));
+    lines.push(format!("prolong {e:.1e}"));
+    assert!(e <= 1e-13, "lob_prolong {e}");
+
+    // lob_gps: bit for bit the host's embedding (the device keeps its copy for k-means only
+    // when it is).
+    let vals = [0.5f64, 3.0, 11.0];
+    let e = autorig::spectral::Eigenpairs {
+        values: vals.to_vec(),
+        vectors: (0..3).map(|c| x[c * n..(c + 1) * n].to_vec()).collect(),
+        zero_modes: 1,
+        symbolic: None,
+        info: Default::default(),
+    };
+    let scale: Vec<f64> = vals.iter().map(|l| 1.0 / l.sqrt()).collect();
+    let scb = up("scale", &scale);
+    let ob = g.storage_zeroed::<f32>("gps", n * 3).unwrap();
+    let got: Vec<f32> = run_kernel(g, &LOB_GPS, &cols3, &[&scb, &xb, &ob], n, (&ob, n * 3));
+    assert_eq!(got, autorig::spectral::gps(&e, 3), "lob_gps");
+
+    // kmeans_gather.
+    use autorig::segment::kmeans::{gather_cpu, Params, GATHER};
+    let d = 3;
+    let table = noise(n * d, 36);
+    let area: Vec<f32> = noise(n, 37).iter().map(|v| v.abs()).collect();
+    let subset: Vec<u32> = (0..n as u32).filter(|v| v % 3 != 1).rev().collect();
+    let k = g.kernel(&GATHER).unwrap();
+    let (sb, tb, ab) = (
+        g.storage_from("idx", &subset).unwrap(),
+        g.storage_from("table", &table).unwrap(),
+        g.storage_from("area", &area).unwrap(),
+    );
+    let (pb, wb) = (
+        g.storage_zeroed::<f32>("points", subset.len() * d).unwrap(),
+        g.storage_zeroed::<f32>("weights", subset.len()).unwrap(),
+    );
+    let u = g
+        .uniform(
+            "gather",
+            &Params {
+                n_points: subset.len() as u32,
+                d: d as u32,
+                k: 1,
+                n_restarts: 1,
+            },
+        )
+        .unwrap();
+    let mut enc = g.encoder("gather");
+    g.dispatch(&mut enc, &k, &[&u, &sb, &tb, &ab, &pb, &wb], subset.len());
+    let mut back = g
+        .submit_and_read::<f32>(
+            "gather",
+            enc,
+            &[(&pb, subset.len() * d), (&wb, subset.len())],
+        )
+        .unwrap();
+    let (tp, tw) = gather_cpu(&subset, &table, d, &area);
+    assert_eq!(back.remove(0), tp, "kmeans_gather points");
+    assert_eq!(back.remove(0), tw, "kmeans_gather weights");
+
+    report(&format!(
+        "gpu parity [{}]: LOBPCG block kernels on {n} rows, max rel |Δ| vs twin: {}; shift, casts, gps and kmeans_gather bit-identical",
+        g.info.name,
+        lines.join(", ")
+    ));
 }

@@ -12,7 +12,12 @@ fn every_kernel_matches_its_rust_description() {
             .unwrap_or_else(|e| panic!("{}: {}", desc.path, e.emit_to_string(desc.source)));
         naga::valid::Validator::new(
             naga::valid::ValidationFlags::all(),
-            naga::valid::Capabilities::empty(),
+            // Only the kernels that declare f64 may use it: the rest must build on every adapter.
+            if desc.needs_f64() {
+                naga::valid::Capabilities::FLOAT64
+            } else {
+                naga::valid::Capabilities::empty()
+            },
         )
         .validate(&module)
         .unwrap_or_else(|e| panic!("{}: validation: {e:?}", desc.path));

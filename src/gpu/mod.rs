@@ -84,6 +84,14 @@ pub struct KernelDesc {
     pub params: ParamsLayout,
 }
 
+impl KernelDesc {
+    /// Whether the shader uses f64 (WGSL `f64`): it builds only where the device has
+    /// `SHADER_F64` ([`GpuContext::f64`]).
+    pub fn needs_f64(&self) -> bool {
+        self.source.contains("f64")
+    }
+}
+
 /// A [`KernelDesc`] whose name, shader path and source all come from one stem: the shader
 /// `shaders/<dir>/<name>.wgsl` with entry point `<name>`; the braces hold the other fields.
 #[macro_export]
@@ -130,6 +138,9 @@ pub struct GpuContext {
     /// The limits the device was created with (the adapter's own, or lower where
     /// `AUTORIG_GPU_MAX_BINDING` asks for it).
     pub limits: wgpu::Limits,
+    /// Whether the device was opened with `SHADER_F64` (f64 arithmetic in shaders: Vulkan
+    /// drivers that report `shaderFloat64`, lavapipe and NVIDIA's among them; not Metal).
+    pub f64: bool,
     pipelines: std::sync::Mutex<std::collections::HashMap<&'static str, Arc<Kernel>>>,
     health: Arc<Health>,
     counters: Counters,
@@ -398,10 +409,18 @@ impl GpuContext {
                 .max_storage_buffer_binding_size
                 .min(cap.max(limits.min_storage_buffer_offset_alignment as u64));
         }
+        // f64 shaders where the adapter has them (the device LOBPCG); `AUTORIG_GPU_NO_F64`
+        // behaves like an adapter without (diagnostics and tests of the f32-only path).
+        let features = adapter.features() & wgpu::Features::SHADER_F64;
+        let features = if std::env::var_os("AUTORIG_GPU_NO_F64").is_some() {
+            wgpu::Features::empty()
+        } else {
+            features
+        };
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("autorig"),
-                required_features: wgpu::Features::empty(),
+                required_features: features,
                 required_limits: limits.clone(),
                 experimental_features: wgpu::ExperimentalFeatures::disabled(),
                 memory_hints: wgpu::MemoryHints::Performance,
@@ -427,6 +446,7 @@ impl GpuContext {
             queue,
             info,
             limits,
+            f64: features.contains(wgpu::Features::SHADER_F64),
             pipelines: Default::default(),
             health,
             counters: Counters::default(),
@@ -570,6 +590,12 @@ impl GpuContext {
         if let Some(k) = self.pipelines.lock().unwrap().get(desc.name) {
             return Ok(k.clone());
         }
+        if desc.needs_f64() && !self.f64 {
+            return Err(Error::gpu(format!(
+                "kernel '{}' ({}) needs f64 shaders, which {} does not offer",
+                desc.name, desc.path, self.info.name
+            )));
+        }
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self
             .device
@@ -691,6 +717,21 @@ impl GpuContext {
             cache.remove(0);
         }
         Ok(b)
+    }
+
+    /// Registers `buffer`, whose contents are `bytes` (read back from it), with
+    /// [`GpuContext::storage_shared`]: a later call with the same bytes gets this buffer
+    /// instead of uploading them (the GPS embedding the device eigensolver computed, which
+    /// k-means binds). The caller must not write to the buffer afterwards.
+    pub fn adopt_shared(&self, bytes: Vec<u8>, buffer: Arc<wgpu::Buffer>) {
+        let mut cache = self.shared.lock().unwrap();
+        if cache.iter().any(|(k, _)| *k == bytes) {
+            return;
+        }
+        cache.push((bytes, buffer));
+        while cache.len() > 1 && cache.iter().map(|(k, _)| k.len()).sum::<usize>() > SHARED_BYTES {
+            cache.remove(0);
+        }
     }
 
     fn filled(&self, label: &str, bytes: &[u8], usage: wgpu::BufferUsages) -> Result<wgpu::Buffer> {

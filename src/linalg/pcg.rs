@@ -628,8 +628,58 @@ impl<'a> System<'a> {
         };
         let mut bb = bb.to_vec();
         bb.resize(cg.nc, 0.0);
-        let (x, it, ok) = cg.iterate(g, &bb, &self.p, every)?;
+        let (it, ok) = cg.iterate(g, &bb, &self.p, every)?;
+        let x = cg.read_x(g)?;
         Ok((x[..nc * self.l.n].to_vec(), it, ok))
+    }
+
+    /// A solve that stays on the device: `fill` records the writing of the f32 right-hand
+    /// sides (`nc` columns, column-major) into the buffer it is given, the iteration runs from
+    /// x = 0, and `take` records the reading of the f32 solution from the buffer it is given;
+    /// nothing crosses the bus but the convergence checks. `bb` is ‖b‖² per column. The
+    /// columns must fit one batch ([`System::batch_columns`]). The device LOBPCG's
+    /// preconditioner ([`crate::spectral::gpu`]).
+    pub fn solve_resident(
+        &self,
+        g: &GpuContext,
+        nc: usize,
+        bb: &[f64],
+        fill: &dyn Fn(&mut wgpu::CommandEncoder, &wgpu::Buffer),
+        take: &dyn Fn(&mut wgpu::CommandEncoder, &wgpu::Buffer),
+    ) -> Result<PcgInfo> {
+        let (_, mut info) = self.plan(Some(g), nc);
+        if nc > info.batch_columns {
+            return Err(crate::error::Error::gpu(format!(
+                "a resident solve of {nc} columns exceeds the {}-column batch",
+                info.batch_columns
+            )));
+        }
+        let mut cache = self.device.borrow_mut();
+        if cache.as_ref().is_none_or(|d| d.nc < nc) {
+            *cache = None;
+            *cache = Some(DeviceCg::new(g, self, nc)?);
+        }
+        let cg = cache.as_ref().expect("just made");
+        cg.start(g, Start::Device { fill }, nc)?;
+        let every = if self.mg.is_some() {
+            MG_CHECK_EVERY
+        } else {
+            CHECK_EVERY
+        };
+        let mut bb = bb.to_vec();
+        bb.resize(cg.nc, 0.0);
+        let (it, ok) = cg.iterate(g, &bb, &self.p, every)?;
+        let mut enc = g.encoder("heat.take");
+        take(&mut enc, &cg.b.x);
+        g.submit_wait(enc)?;
+        info.iterations = it;
+        info.converged = ok;
+        Ok(info)
+    }
+
+    /// Columns one device batch holds at most (the adapter's storage-binding limit over 4n).
+    pub fn batch_columns(&self, g: &GpuContext) -> usize {
+        (g.max_binding_bytes() / (4 * self.l.n.max(1) as u64)) as usize
     }
 }
 
@@ -639,6 +689,10 @@ enum Start<'a> {
     Host { x: Option<&'a [f32]>, r: &'a [f32] },
     /// The compact start, for columns `c0 ..` of the batch.
     Indicator { ind: &'a Indicator<'a>, c0: usize },
+    /// x = 0 and r = b written by the caller's commands into r.
+    Device {
+        fill: &'a dyn Fn(&mut wgpu::CommandEncoder, &wgpu::Buffer),
+    },
 }
 
 fn converged(rr: &[f32], bb: &[f64], tol: f64) -> bool {
@@ -951,6 +1005,11 @@ impl DeviceCg {
                 g.write(&b.r, 0, r);
                 enc.clear_buffer(&b.r, tail, None);
             }
+            Start::Device { fill } => {
+                enc.clear_buffer(&b.x, 0, None);
+                enc.clear_buffer(&b.r, 0, None);
+                fill(&mut enc, &b.r);
+            }
             Start::Indicator { ind, c0 } => {
                 let ptr = g.storage_from("heat.start_ptr", ind.ptr)?;
                 let cols = g.storage_from("heat.start_cols", ind.cols)?;
@@ -1038,7 +1097,7 @@ impl DeviceCg {
         bb: &[f64],
         p: &PcgParams,
         every: usize,
-    ) -> Result<(Vec<f32>, usize, bool)> {
+    ) -> Result<(usize, bool)> {
         let (k, bind, nc) = (&self.k, &self.bind, self.nc);
         let cycle = match &self.pre {
             DevicePrecond::Multigrid(mg) => mg.work(),
@@ -1061,7 +1120,7 @@ impl DeviceCg {
                 break;
             }
             if it >= p.max_iter {
-                return Ok((self.read_x(g)?, it, false));
+                return Ok((it, false));
             }
             let mut work = Vec::new();
             for _ in 0..every.min(p.max_iter - it) {
@@ -1076,6 +1135,6 @@ impl DeviceCg {
             g.pass(&mut enc, "heat.iterations", &work);
             g.submit_wait(enc)?;
         }
-        Ok((self.read_x(g)?, it, true))
+        Ok((it, true))
     }
 }

@@ -103,6 +103,30 @@ pub const FINISH: KernelDesc = crate::kernel_desc!("segment", "kmeans_finish", {
     ),
 });
 
+/// `kmeans_gather.wgsl`: a run's points and weights taken from tables on the device.
+pub const GATHER: KernelDesc = crate::kernel_desc!("segment", "kmeans_gather", {
+    workgroup_size: 64,
+    bindings: &[
+        Binding::uniform("params"),
+        Binding::read("idx"),
+        Binding::read("table"),
+        Binding::read("area"),
+        Binding::read_write("points"),
+        Binding::read_write("weights"),
+    ],
+    params: crate::params_layout!("Params", Params, [n_points, d, k, n_restarts]),
+});
+
+/// CPU twin of `kmeans_gather`: the rows `idx` of `table` (#V × d) and their weights.
+pub fn gather_cpu(idx: &[u32], table: &[f32], d: usize, area: &[f32]) -> (Vec<f32>, Vec<f32>) {
+    let points = idx
+        .iter()
+        .flat_map(|&v| table[v as usize * d..(v as usize + 1) * d].iter().copied())
+        .collect();
+    let weights = idx.iter().map(|&v| area[v as usize]).collect();
+    (points, weights)
+}
+
 /// CPU twin of `kmeans_assign`: (labels, squared distance to the chosen centre), R × #N.
 pub fn assign_cpu(points: &[f32], d: usize, centres: &[f32], k: usize) -> (Vec<u32>, Vec<f32>) {
     let n = points.len() / d;
@@ -262,6 +286,75 @@ pub fn lloyd(
             iterations,
         });
     };
+    let pts = gpu.storage_from("kmeans.points", points)?;
+    let w = gpu.storage_from("kmeans.weights", weights)?;
+    lloyd_device(gpu, &pts, &w, weights, d, k, centres, max_iter)
+}
+
+/// [`lloyd`] for the rows `subset` of `table` (#V × d, row-major) weighted by `area` (#V):
+/// on the device the table and the areas are bound where it holds them already
+/// ([`GpuContext::storage_shared`]: the GPS embedding the device eigensolver left there) and
+/// only the indices go up; the points are gathered there (`kmeans_gather`).
+#[allow(clippy::too_many_arguments)]
+pub fn lloyd_subset(
+    gpu: Option<&GpuContext>,
+    table: &[f32],
+    d: usize,
+    area: &[f32],
+    subset: &[u32],
+    k: usize,
+    centres: &[f32],
+    max_iter: usize,
+) -> Result<Batch> {
+    let (points, weights) = gather_cpu(subset, table, d, area);
+    let Some(gpu) = gpu else {
+        return lloyd(None, &points, d, &weights, k, centres, max_iter);
+    };
+    if !(1..=MAX_D).contains(&d) {
+        return lloyd(Some(gpu), &points, d, &weights, k, centres, max_iter);
+    }
+    let n = subset.len();
+    let table_b = gpu.storage_shared("gps", table)?;
+    let area_b = gpu.storage_shared("area", area)?;
+    let idx = gpu.storage_from("kmeans.subset", subset)?;
+    let pts = gpu.storage_zeroed::<f32>("kmeans.points", n * d)?;
+    let w = gpu.storage_zeroed::<f32>("kmeans.weights", n)?;
+    let params = gpu.uniform(
+        "kmeans.gather",
+        &Params {
+            n_points: n as u32,
+            d: d as u32,
+            k: k as u32,
+            n_restarts: 1,
+        },
+    )?;
+    let kg = gpu.kernel(&GATHER)?;
+    let mut enc = gpu.encoder("kmeans.gather");
+    gpu.dispatch(
+        &mut enc,
+        &kg,
+        &[&params, &idx, &table_b, &area_b, &pts, &w],
+        n,
+    );
+    gpu.submit_wait(enc)?;
+    lloyd_device(gpu, &pts, &w, &weights, d, k, centres, max_iter)
+}
+
+/// The device iterations of [`lloyd`] on points and weights already there (`weights` is the
+/// host's copy, for the inertia).
+#[allow(clippy::too_many_arguments)]
+fn lloyd_device(
+    gpu: &GpuContext,
+    pts: &wgpu::Buffer,
+    w: &wgpu::Buffer,
+    weights: &[f32],
+    d: usize,
+    k: usize,
+    centres: &[f32],
+    max_iter: usize,
+) -> Result<Batch> {
+    let n = weights.len();
+    let r = centres.len() / (k * d);
     let (ka, ku, kf) = (
         gpu.kernel(&ASSIGN)?,
         gpu.kernel(&UPDATE)?,
@@ -289,13 +382,11 @@ pub fn lloyd(
             n_restarts: r as u32,
         },
     )?;
-    let pts = gpu.storage_from("kmeans.points", points)?;
-    let w = gpu.storage_from("kmeans.weights", weights)?;
     let cen = gpu.storage_from("kmeans.centres", centres)?;
     let lab = gpu.storage_zeroed::<u32>("kmeans.labels", r * n)?;
     let best = gpu.storage_zeroed::<f32>("kmeans.best", r * n)?;
     let mut enc = gpu.encoder("kmeans.assign");
-    gpu.dispatch(&mut enc, &ka, &[&params, &pts, &cen, &lab, &best], r * n);
+    gpu.dispatch(&mut enc, &ka, &[&params, pts, &cen, &lab, &best], r * n);
     let mut labels = gpu
         .submit_and_read::<u32>("kmeans.labels", enc, &[(&lab, r * n)])?
         .remove(0);
@@ -306,11 +397,11 @@ pub fn lloyd(
         gpu.dispatch(
             &mut enc,
             &ku,
-            &[&uparams, &pts, &w, &lab, &partials],
+            &[&uparams, pts, w, &lab, &partials],
             r * k * nb * 64,
         );
         gpu.dispatch(&mut enc, &kf, &[&uparams, &partials, &cen], r * k * d);
-        gpu.dispatch(&mut enc, &ka, &[&params, &pts, &cen, &lab, &best], r * n);
+        gpu.dispatch(&mut enc, &ka, &[&params, pts, &cen, &lab, &best], r * n);
         let next = gpu
             .submit_and_read::<u32>("kmeans.labels", enc, &[(&lab, r * n)])?
             .remove(0);

@@ -205,24 +205,20 @@ fn make_connected(g: &Graph, labels: &mut [u32], seeds: &[usize], allowed: Optio
 /// `gpu`, or their CPU twins (the same f32 arithmetic, so both paths rig alike).
 fn seeded_kmeans(
     gpu: Option<&GpuContext>,
-    gps: &[f32],
-    d: usize,
-    area: &[f64],
+    b: &Body<'_>,
     subset: &[usize],
     seeds: &[usize],
     max_iter: usize,
 ) -> Result<Vec<u32>> {
-    let pts: Vec<f32> = subset
-        .iter()
-        .flat_map(|&v| gps[v * d..v * d + d].iter().copied())
-        .collect();
-    let w: Vec<f32> = subset.iter().map(|&v| area[v] as f32).collect();
+    let (gps, d) = (b.gps, b.d);
+    let idx: Vec<u32> = subset.iter().map(|&v| v as u32).collect();
     let centres: Vec<f32> = seeds
         .iter()
         .flat_map(|&v| gps[v * d..v * d + d].iter().copied())
         .collect();
-    let run =
-        |g: Option<&GpuContext>| kmeans::lloyd(g, &pts, d, &w, seeds.len(), &centres, max_iter);
+    let run = |g: Option<&GpuContext>| {
+        kmeans::lloyd_subset(g, gps, d, &b.area32, &idx, seeds.len(), &centres, max_iter)
+    };
     Ok(crate::gpu::with_fallback(gpu, "k-means", |g| run(Some(g)), || run(None))?.labels)
 }
 
@@ -252,6 +248,8 @@ struct Body<'a> {
     d: usize,
     g: Graph,
     area: Vec<f64>,
+    /// The areas in f32, k-means' weights (one table for every run, so the device keeps one).
+    area32: Vec<f32>,
 }
 
 impl<'a> Body<'a> {
@@ -259,6 +257,7 @@ impl<'a> Body<'a> {
     fn new(positions: &'a [[f32; 3]], triangles: &'a [[u32; 3]], gps: &'a [f32], d: usize) -> Self {
         let g = Graph::new(positions, triangles);
         let area = vertex_areas(positions, triangles);
+        let area32 = area.iter().map(|&a| a as f32).collect();
         Body {
             positions,
             triangles,
@@ -266,6 +265,7 @@ impl<'a> Body<'a> {
             d,
             g,
             area,
+            area32,
         }
     }
 
@@ -764,7 +764,7 @@ fn segment_body(
     let e = f.extremities;
     let seeds = [e[0], centre, e[1], e[2], e[3], e[4], chest, pelvis];
     let all: Vec<usize> = (0..n).collect();
-    let mut segment = seeded_kmeans(gpu, b.gps, b.d, &b.area, &all, &seeds, max_iter)?;
+    let mut segment = seeded_kmeans(gpu, b, &all, &seeds, max_iter)?;
     for l in segment.iter_mut() {
         if *l >= 6 {
             *l = TORSO;
@@ -890,7 +890,7 @@ fn limb_parts(
             .expect("non-empty limb")
     };
     let sub_seeds = [seed_at(1.0 / 6.0), seed_at(0.5), seed_at(5.0 / 6.0)];
-    let sub = seeded_kmeans(gpu, b.gps, b.d, &b.area, verts, &sub_seeds, max_iter)?;
+    let sub = seeded_kmeans(gpu, b, verts, &sub_seeds, max_iter)?;
     let mut lab = vec![u32::MAX; n];
     for (i, &v) in verts.iter().enumerate() {
         lab[v] = sub[i];

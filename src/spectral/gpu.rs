@@ -7,9 +7,10 @@
 //! coarse space's own eigenvectors, and the preconditioner is an approximate inverse of the
 //! operator (multigrid-preconditioned PCG on the device), so LOBPCG converges in a handful of
 //! steps (7 on CesiumMan and on the armadillo scan, 8 on the MakeHuman body, measured with the
-//! converged pairs locked). The Rayleigh–Ritz
-//! steps and the residuals are f64 on the host; f32 on the device limits only how good the
-//! preconditioner is, not the accuracy.
+//! converged pairs locked). The Rayleigh–Ritz steps and the residuals are f64 — on the device
+//! where it has f64 shaders ([`super::resident`]), on the host otherwise (this module's
+//! `lobpcg`, also the reference the resident iteration follows step for step); f32 on the
+//! device limits only how good the preconditioner is, not the accuracy.
 
 use super::lanczos::LanczosInfo;
 use super::{residuals, EigenInfo, EigenParams, Eigenpairs};
@@ -34,6 +35,25 @@ fn apply_l(l: &Csr, x: &Mat<f64>) -> Mat<f64> {
     Mat::from_fn(l.n, x.ncols(), |i, j| cols[j][i])
 }
 
+/// SVQB's coefficients for the Gram matrix `g` = SᵀMS of a block S: S·C is M-orthonormal,
+/// the directions of `g` below 1e-12 of its largest eigenvalue (columns numerically dependent
+/// on the others) dropped.
+pub(super) fn svqb_coefficients(g: &Mat<f64>) -> Mat<f64> {
+    let d: Vec<f64> = (0..g.ncols())
+        .map(|i| 1.0 / g[(i, i)].max(1e-300).sqrt())
+        .collect();
+    let gs = Mat::from_fn(g.nrows(), g.ncols(), |i, j| d[i] * g[(i, j)] * d[j]);
+    let eig = gs
+        .self_adjoint_eigen(faer::Side::Lower)
+        .expect("small symmetric eigenproblem");
+    let (ev, u) = (eig.S().column_vector(), eig.U());
+    let top = (0..ev.nrows()).map(|i| ev[i]).fold(0.0, f64::max);
+    let keep: Vec<usize> = (0..ev.nrows()).filter(|&i| ev[i] > 1e-12 * top).collect();
+    Mat::from_fn(g.ncols(), keep.len(), |i, j| {
+        d[i] * u[(i, keep[j])] / ev[keep[j]].sqrt()
+    })
+}
+
 /// M-orthonormal basis of the columns of `s` (SVQB, twice): columns that are numerically
 /// dependent on the others are dropped.
 fn m_orthonormalize(s: &Mat<f64>, mass: &[f64]) -> Mat<f64> {
@@ -41,20 +61,7 @@ fn m_orthonormalize(s: &Mat<f64>, mass: &[f64]) -> Mat<f64> {
     for _ in 0..2 {
         let ms = Mat::from_fn(s.nrows(), s.ncols(), |i, j| mass[i] * s[(i, j)]);
         let g = s.transpose() * &ms;
-        let d: Vec<f64> = (0..g.ncols())
-            .map(|i| 1.0 / g[(i, i)].max(1e-300).sqrt())
-            .collect();
-        let gs = Mat::from_fn(g.nrows(), g.ncols(), |i, j| d[i] * g[(i, j)] * d[j]);
-        let eig = gs
-            .self_adjoint_eigen(faer::Side::Lower)
-            .expect("small symmetric eigenproblem");
-        let (ev, u) = (eig.S().column_vector(), eig.U());
-        let top = (0..ev.nrows()).map(|i| ev[i]).fold(0.0, f64::max);
-        let keep: Vec<usize> = (0..ev.nrows()).filter(|&i| ev[i] > 1e-12 * top).collect();
-        let c = Mat::from_fn(s.ncols(), keep.len(), |i, j| {
-            d[i] * u[(i, keep[j])] / ev[keep[j]].sqrt()
-        });
-        s = &s * &c;
+        s = &s * svqb_coefficients(&g);
     }
     s
 }
@@ -159,17 +166,33 @@ const PRECOND_TOL: f64 = 1e-2;
 ///
 /// 1. **start**: the pairs of the Galerkin problem on a smoothed-aggregation coarse space
 ///    (`linalg::aggregation`, about n/12 unknowns: Pᵀ L P with the lumped mass Pᵀ M), solved on
-///    the host by the CPU path and prolongated (k + extra vectors);
-/// 2. **LOBPCG** in f64 on the host (Rayleigh–Ritz, residuals), preconditioned by
-///    T ≈ (L + σM)⁻¹ with σ half the coarse λ₁: a few multigrid-preconditioned PCG iterations on the device in
-///    f32 for all the block's columns at once ([`crate::linalg::pcg::solve`]) — an approximate
-///    inverse makes the step count independent of λ_max/λ₁, which the Chebyshev filter's degree
-///    was not, and f32 is enough for a preconditioner while the f64 residuals set the accuracy.
+///    the host by the CPU path; k + extra vectors, prolongated to the mesh;
+/// 2. **LOBPCG** in f64, preconditioned by T ≈ (L + σM)⁻¹ with σ half the coarse λ₁: a few
+///    multigrid-preconditioned PCG iterations on the device in f32 for all the unconverged
+///    columns at once ([`crate::linalg::pcg::System`]) — an approximate inverse makes the step
+///    count independent of λ_max/λ₁, which the Chebyshev filter's degree was not, and f32 is
+///    enough for a preconditioner while the f64 residuals set the accuracy. Where the adapter
+///    has f64 shaders the whole iteration stays on the device ([`super::resident`]: the start
+///    is prolongated there, and only Gram matrices and their coefficients cross the bus);
+///    elsewhere the basis, the Rayleigh–Ritz and the residuals are on the host and each step
+///    sends the residual block up.
 ///
 /// `l`, `mass` as for [`super::eigs`]; the mesh must be connected (the spectral stage embeds
 /// the main body). `info.lanczos.applications` counts operator applications (SpMV × vectors):
-/// the device's PCG iterations × columns plus the host's Rayleigh–Ritz products.
+/// the device's PCG iterations × columns plus the Rayleigh–Ritz products.
 pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Result<Eigenpairs> {
+    eigs_gpu_with(gpu, l, mass, p, true)
+}
+
+/// [`eigs_gpu`], with the resident iteration only where `resident` asks for it (and the
+/// adapter allows it): the parity tests run both.
+pub fn eigs_gpu_with(
+    gpu: &GpuContext,
+    l: &Csr,
+    mass: &[f64],
+    p: &EigenParams,
+    resident: bool,
+) -> Result<Eigenpairs> {
     use crate::linalg::aggregation::{galerkin, prolongation};
     use crate::linalg::pcg;
     let n = l.n;
@@ -193,8 +216,6 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
             ..Default::default()
         },
     )?;
-    let cols: Vec<Vec<f64>> = coarse.vectors.iter().map(|y| pr.apply(y)).collect();
-    let start = Mat::from_fn(n, cols.len(), |i, j| cols[j][i]);
     let start_s = t0.elapsed().as_secs_f64();
     let sigma = 0.5 * coarse.values[0];
     let shift: Vec<f64> = mass.iter().map(|&m| sigma * m).collect();
@@ -205,18 +226,69 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
     };
     let system = pcg::System::new(l, &shift, &params)?;
     let (mut device_applications, mut host_applications, mut device_s) = (0usize, 0usize, 0.0);
-    let mut precond = |r: &Mat<f64>| -> Result<Mat<f64>> {
+    let p_start = coarse.vectors.len();
+    let resident_ok = resident && gpu.f64 && super::resident::fits(gpu, n, p_start, k, &system);
+    let (values, vectors, steps, where_) = if resident_ok {
         let t = Instant::now();
-        let nc = r.ncols();
-        let rhs: Vec<f64> = (0..nc).flat_map(|j| r.col(j).iter().copied()).collect();
-        let x0 = vec![0f64; rhs.len()];
-        let (w, info) = system.solve(Some(gpu), &rhs, &x0)?;
-        device_applications += info.iterations * nc;
-        host_applications += 3 * nc; // LX, MX for the residual and the Rayleigh–Ritz of W
+        let dev = super::resident::Device::new(gpu, l, mass)?;
+        let out = dev.lobpcg(&pr, &coarse.vectors, k, 1e-5, 200, &system)?;
         device_s += t.elapsed().as_secs_f64();
-        Ok(Mat::from_fn(n, nc, |i, j| w[j * n + i]))
+        device_applications += out.pcg_applications + out.rr_applications;
+        // The GPS embedding the device made, kept there for k-means when it is bit for bit
+        // the host's `gps` of the vectors read back (what the pipeline computes from them).
+        let host = super::gps(
+            &Eigenpairs {
+                values: out.values.clone(),
+                vectors: out.vectors.clone(),
+                zero_modes: 1,
+                symbolic: None,
+                info: EigenInfo::default(),
+            },
+            k,
+        );
+        let (made, buffer) = out.gps;
+        let kept = made == host;
+        if kept {
+            gpu.adopt_shared(bytemuck::cast_slice(&made).to_vec(), buffer);
+        }
+        let where_ = format!(
+            "the whole iteration resident on the device in f64 (the GPS embedding {})",
+            if kept {
+                "kept there"
+            } else {
+                "recomputed on the host"
+            }
+        );
+        (out.values, out.vectors, out.steps, where_)
+    } else {
+        let cols: Vec<Vec<f64>> = coarse.vectors.iter().map(|y| pr.apply(y)).collect();
+        let start = Mat::from_fn(n, cols.len(), |i, j| cols[j][i]);
+        let mut precond = |r: &Mat<f64>| -> Result<Mat<f64>> {
+            let t = Instant::now();
+            let nc = r.ncols();
+            let rhs: Vec<f64> = (0..nc).flat_map(|j| r.col(j).iter().copied()).collect();
+            let x0 = vec![0f64; rhs.len()];
+            let (w, info) = system.solve(Some(gpu), &rhs, &x0)?;
+            device_applications += info.iterations * nc;
+            host_applications += 3 * nc; // LX, MX for the residual and the Rayleigh–Ritz of W
+            device_s += t.elapsed().as_secs_f64();
+            Ok(Mat::from_fn(n, nc, |i, j| w[j * n + i]))
+        };
+        let (values, vectors, steps) = lobpcg(l, mass, start, k, 1e-5, 200, &mut precond)?;
+        let why = if !resident {
+            "asked for"
+        } else if gpu.f64 {
+            "its blocks exceed the storage binding"
+        } else {
+            "no f64 shaders"
+        };
+        (
+            values,
+            vectors,
+            steps,
+            format!("Rayleigh–Ritz in f64 on the host ({why})"),
+        )
     };
-    let (values, vectors, steps) = lobpcg(l, mass, start, k, 1e-5, 200, &mut precond)?;
     let res = residuals(l, mass, &values, &vectors);
     let converged = res.iter().all(|&r| r <= 1e-5);
     let total_s = t0.elapsed().as_secs_f64();
@@ -227,9 +299,9 @@ pub fn eigs_gpu(gpu: &GpuContext, l: &Csr, mass: &[f64], p: &EigenParams) -> Res
         symbolic: None,
         info: EigenInfo {
             method: format!(
-                "gpu ({}): LOBPCG from {} prolongated coarse pairs ({} coarse unknowns, {start_s:.2} s), {steps} steps preconditioned by (L + σM)⁻¹ ≈ at most {PRECOND_ITERATIONS} multigrid-preconditioned PCG iterations on the device ({device_s:.2} s), Rayleigh–Ritz in f64 on the host",
+                "gpu ({}): LOBPCG from {} prolongated coarse pairs ({} coarse unknowns, {start_s:.2} s), {steps} steps preconditioned by (L + σM)⁻¹ ≈ at most {PRECOND_ITERATIONS} multigrid-preconditioned PCG iterations on the device ({device_s:.2} s), {where_}",
                 gpu.info.name,
-                cols.len(),
+                p_start,
                 pr.nc,
             ),
             shift: sigma,

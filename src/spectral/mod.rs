@@ -7,8 +7,10 @@
 //!   M^{-1/2} L M^{-1/2}.
 //! - [`gps`]: GPSᵢ(p) = φᵢ(p)/√λᵢ over the first d non-zero eigenpairs.
 
+pub mod block;
 pub mod gpu;
 pub mod lanczos;
+pub mod resident;
 
 use crate::error::{Error, Result};
 use crate::linalg::cholesky::Cholesky;
