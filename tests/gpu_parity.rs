@@ -688,59 +688,37 @@ fn lobpcg_block_kernels_match_their_twins() {
     lines.push(format!("spmm {e:.1e}"));
     assert!(e <= 1e-13, "lob_spmm {e}");
 
-    // lob_gram + lob_gram_reduce: every mode.
-    let a = f64s(4, 32);
+    // lob_gram + lob_gram_reduce: every mode, and rows of G wider than one 16-entry tile.
+    let a = f64s(20, 32);
     let ab = up("a", &a);
+    let wide = f64s(20, 38);
+    let wb = up("wide", &wide);
     let gk = g.kernel(&LOB_GRAM).unwrap();
     let rk = g.kernel(&LOB_GRAM_REDUCE).unwrap();
     let (chunk, groups) = gram_grouping(n);
-    for (mode, na, nb, a0, b0) in [
+    let mode = |mass_power, ones, diag, lower| GramMode {
+        mass_power,
+        ones,
+        diag,
+        lower,
+    };
+    for (mode, na, nb, a0, b0, wide_b) in [
         (
-            GramMode {
-                mass_power: 1,
-                ones: false,
-                diag: false,
-            },
+            mode(1, false, false, false),
             3usize,
             4usize,
             1usize,
             0usize,
+            false,
         ),
-        (
-            GramMode {
-                mass_power: 0,
-                ones: false,
-                diag: false,
-            },
-            4,
-            2,
-            0,
-            3,
-        ),
-        (
-            GramMode {
-                mass_power: 2,
-                ones: false,
-                diag: true,
-            },
-            3,
-            3,
-            1,
-            2,
-        ),
-        (
-            GramMode {
-                mass_power: 1,
-                ones: true,
-                diag: false,
-            },
-            1,
-            5,
-            0,
-            0,
-        ),
+        (mode(0, false, false, false), 4, 2, 0, 3, false),
+        (mode(2, false, true, false), 3, 3, 1, 2, false),
+        (mode(1, true, false, false), 1, 5, 0, 0, false),
+        (mode(1, false, false, true), 18, 18, 1, 1, true),
+        (mode(0, false, false, false), 5, 19, 2, 1, true),
     ] {
-        let pairs = if mode.diag { na } else { na * nb };
+        let (bbuf, bdata) = if wide_b { (&wb, &wide) } else { (&xb, &x) };
+        let pairs = mode.pairs(na, nb);
         let partials = g.storage_zeroed::<f64>("partials", groups * pairs).unwrap();
         let out = g.storage_zeroed::<f64>("out", pairs).unwrap();
         let gp = GramParams {
@@ -766,17 +744,20 @@ fn lobpcg_block_kernels_match_their_twins() {
         g.dispatch(
             &mut enc,
             &gk,
-            &[&u1, &ab, &xb, &mb, &partials],
-            groups * pairs,
+            &[&u1, &ab, bbuf, &mb, &partials],
+            mode.threads(na, nb, groups),
         );
         g.dispatch(&mut enc, &rk, &[&u2, &partials, &out], pairs);
         let got = g
             .submit_and_read::<f64>("gram", enc, &[(&out, pairs)])
             .unwrap()
             .remove(0);
-        let twin = gram_cpu(n, &a, a0, na, &x, b0, nb, &m, mode);
+        let twin = gram_cpu(n, &a, a0, na, bdata, b0, nb, &m, mode);
         let e = worst_f64(&got, &twin);
-        lines.push(format!("gram {mode:?} {e:.1e}"));
+        lines.push(format!(
+            "gram (M^{}, ones {}, diag {}, lower {}, {na}x{nb}) {e:.1e}",
+            mode.mass_power, mode.ones, mode.diag, mode.lower
+        ));
         assert!(e <= 1e-13, "lob_gram {mode:?}: {e}");
     }
 

@@ -80,7 +80,8 @@ pub struct GramParams {
     pub chunk: u32,
     /// Partial sums per entry.
     pub n_groups: u32,
-    /// Weight (bits 0-1: 1, M, M²), A constant (4), diagonal only (8): [`GramMode`].
+    /// Weight (bits 0-1: 1, M, M²), A constant (4), diagonal only (8), lower triangle only
+    /// (16): [`GramMode`].
     pub mode: u32,
 }
 
@@ -143,14 +144,38 @@ pub struct GramMode {
     pub ones: bool,
     /// Only the diagonal (A and B the same width).
     pub diag: bool,
+    /// Only the lower triangle b ≤ a (a symmetric G; the entries above are left zero).
+    pub lower: bool,
 }
 
 impl GramMode {
     /// The `mode` word of [`GramParams`].
     pub fn bits(self) -> u32 {
-        (self.mass_power & 3) | if self.ones { 4 } else { 0 } | if self.diag { 8 } else { 0 }
+        (self.mass_power & 3)
+            | if self.ones { 4 } else { 0 }
+            | if self.diag { 8 } else { 0 }
+            | if self.lower { 16 } else { 0 }
+    }
+
+    /// Entries of G (the partial sums per chunk) for an A of `na` and a B of `nb` columns.
+    pub fn pairs(self, na: usize, nb: usize) -> usize {
+        if self.diag {
+            na
+        } else {
+            na * nb
+        }
+    }
+
+    /// `lob_gram`'s invocations over `groups` row chunks: one per tile of [`GRAM_TILE`]
+    /// entries of a row of G.
+    pub fn threads(self, na: usize, nb: usize, groups: usize) -> usize {
+        let tiles = if self.diag { 1 } else { nb.div_ceil(GRAM_TILE) };
+        groups * na * tiles
     }
 }
+
+/// Entries of a row of G one `lob_gram` invocation sums (its `TILE`).
+pub const GRAM_TILE: usize = 16;
 
 macro_rules! lob_kernel {
     ($id:ident, $name:literal, $params:ty, [$($f:ident),*], [$($b:expr),* $(,)?]) => {
@@ -326,7 +351,8 @@ pub fn spmm_cpu(l: SplitCsr<'_>, x: &[f64], y: &mut [f64], n_cols: usize, x0: us
     }
 }
 
-/// Twin of `lob_gram` + `lob_gram_reduce`: G (na × nb row-major, or its diagonal).
+/// Twin of `lob_gram` + `lob_gram_reduce`: G (na × nb row-major, or its diagonal; with
+/// `mode.lower` the entries above the diagonal are zero).
 #[allow(clippy::too_many_arguments)]
 pub fn gram_cpu(
     n: usize,
@@ -340,12 +366,15 @@ pub fn gram_cpu(
     mode: GramMode,
 ) -> Vec<f64> {
     let (chunk, groups) = gram_grouping(n);
-    let pairs = if mode.diag { na } else { na * nb };
+    let pairs = mode.pairs(na, nb);
     let mut out = vec![0f64; pairs];
     let mut partials = vec![0f64; pairs * groups];
     for g in 0..groups {
         for q in 0..pairs {
             let (ia, ib) = if mode.diag { (q, q) } else { (q / nb, q % nb) };
+            if mode.lower && ib > ia {
+                continue;
+            }
             let mut acc = 0f64;
             for i in g * chunk..((g + 1) * chunk).min(n) {
                 let av = if mode.ones { 1.0 } else { a[(a0 + ia) * n + i] };

@@ -165,7 +165,7 @@ impl<'g> Device<'g> {
         let mut enc = g.encoder("lobpcg.gram");
         let mut outs = Vec::new();
         for &((a, a0, na), (b, b0, nb), mode) in specs {
-            let pairs = if mode.diag { na } else { na * nb };
+            let pairs = mode.pairs(na, nb);
             let partials = g.storage_zeroed::<f64>("lobpcg.partials", groups * pairs)?;
             let out = g.storage_zeroed::<f64>("lobpcg.gram", pairs)?;
             let p = block::GramParams {
@@ -183,7 +183,7 @@ impl<'g> Device<'g> {
                 &self.k.gram,
                 &p,
                 &[a, b, &self.mass, &partials],
-                groups * pairs,
+                mode.threads(na, nb, groups),
             )?;
             let rp = block::ReduceParams {
                 pairs: pairs as u32,
@@ -197,16 +197,24 @@ impl<'g> Device<'g> {
         g.submit_and_read::<f64>("device LOBPCG", enc, &reads)
     }
 
-    /// One Gram matrix as a na × nb matrix.
-    fn gram(&self, a: Span<'_>, b: Span<'_>, mass_power: u32) -> Result<Mat<f64>> {
+    /// One Gram matrix as a na × nb matrix; `symmetric` (A and B the same columns, or G known
+    /// to be symmetric): only the lower triangle is computed and it is mirrored.
+    fn gram(&self, a: Span<'_>, b: Span<'_>, mass_power: u32, symmetric: bool) -> Result<Mat<f64>> {
         let mode = GramMode {
             mass_power,
             ones: false,
             diag: false,
+            lower: symmetric,
         };
         let v = self.grams(&[(a, b, mode)])?.remove(0);
         let (na, nb) = (a.2, b.2);
-        Ok(Mat::from_fn(na, nb, |i, j| v[i * nb + j]))
+        Ok(Mat::from_fn(na, nb, |i, j| {
+            if symmetric && j > i {
+                v[j * nb + i]
+            } else {
+                v[i * nb + j]
+            }
+        }))
     }
 
     /// Y[:, y0 .. y0 + C.ncols] = (Y +) X[:, x0 .. x0 + C.nrows] C.
@@ -246,6 +254,7 @@ impl<'g> Device<'g> {
             mass_power: 1,
             ones: true,
             diag: false,
+            lower: false,
         };
         let sums = self.grams(&[((y, 0, 1), (y, y0, n_cols), mode)])?.remove(0);
         let s: Vec<f64> = sums.iter().map(|v| v / self.total_mass).collect();
@@ -339,7 +348,7 @@ impl<'g> Device<'g> {
         loop {
             // Rayleigh–Ritz in the current search space: SVQB twice, then L S and Sᵀ L S.
             for _ in 0..2 {
-                let gm = self.gram((&s[cur], 0, m), (&s[cur], 0, m), 1)?;
+                let gm = self.gram((&s[cur], 0, m), (&s[cur], 0, m), 1, true)?;
                 let c = super::gpu::svqb_coefficients(&gm);
                 let mut enc = g.encoder("lobpcg.svqb");
                 self.combine(&mut enc, &s[cur], 0, &c, &s[1 - cur], 0, false)?;
@@ -351,7 +360,7 @@ impl<'g> Device<'g> {
             self.spmm(&mut enc, &s[cur], 0, m, &ls, 0)?;
             g.submit_wait(enc)?;
             rr_applications += m;
-            let h = self.gram((&s[cur], 0, m), (&ls, 0, m), 0)?;
+            let h = self.gram((&s[cur], 0, m), (&ls, 0, m), 0, true)?;
             let eig = h
                 .self_adjoint_eigen(faer::Side::Lower)
                 .map_err(|_| Error::numerical("LOBPCG: the Rayleigh–Ritz eigenproblem failed"))?;
@@ -377,6 +386,7 @@ impl<'g> Device<'g> {
                 mass_power,
                 ones: false,
                 diag: true,
+                lower: false,
             };
             let norms = self.grams(&[
                 ((&r, 0, wanted), (&r, 0, wanted), diag(0)),
@@ -399,7 +409,7 @@ impl<'g> Device<'g> {
             // The update direction: the part of the new X that did not come from the old X.
             let mut prev_cols = 0;
             if steps > 1 {
-                let gp = self.gram((&xprev, 0, take), (&x, 0, take), 1)?;
+                let gp = self.gram((&xprev, 0, take), (&x, 0, take), 1, false)?;
                 let neg = Mat::from_fn(take, take, |i, j| -gp[(i, j)]);
                 let mut enc = g.encoder("lobpcg.dir");
                 self.copy_cols(&mut enc, &x, 0, &dir, 0, take);
