@@ -1,5 +1,5 @@
 //! The f64 block kernels of the device-resident LOBPCG ([`super::gpu`]), for adapters with
-//! `SHADER_F64` ([`GpuContext::f64`]), each with its CPU twin.
+//! `SHADER_F64` ([`crate::gpu::GpuContext::f64`]), each with its CPU twin.
 //!
 //! Blocks are column-major with n rows (column c of a block is `c·n .. (c + 1)·n`); a kernel
 //! names the columns it reads and writes by offsets, so one buffer holds the whole search
@@ -14,7 +14,7 @@
 //! | `lob_combine` | Y = (Y) + X C, C small |
 //! | `lob_resid` | R = LX − M X Θ |
 //! | `lob_cast_down`, `lob_cast_up` | f64 columns → f32 PCG right-hand sides, and back |
-//! | `lob_shift` | Y[:, c] −= s[c] (the zero mode's removal) |
+//! | `lob_shift` | Y[:, c] −= s\[c\] (the zero mode's removal) |
 //! | `lob_prolong` | Y = P C, the coarse start prolongated |
 //! | `lob_gps` | the GPS embedding, row-major f32 |
 
