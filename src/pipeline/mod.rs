@@ -465,6 +465,23 @@ fn body_and_joints(
     }
     let (body, joints) = best;
     let mut joints = joints?;
+    if parts && p.skeleton.is_none() {
+        // Joints found on the envelope (or on one part) may sit in the volume the parts enclose
+        // but outside every part (between the legs under a skirt): moved into the nearest part.
+        let moved = humanoid::move_inside_parts(
+            &mut joints.skeleton.joints,
+            &cleaned.positions,
+            &cleaned.triangles,
+            &cleaned.component,
+        );
+        if let Some(h) = joints.humanoid.as_mut() {
+            for m in moved {
+                if !h.moved_inside.contains(&m) {
+                    h.moved_inside.push(m);
+                }
+            }
+        }
+    }
     if let Some(h) = joints.humanoid.as_ref() {
         if h.confidence < humanoid::MIN_CONFIDENCE && !p.force {
             return Err(Error::InvalidMesh {

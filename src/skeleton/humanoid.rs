@@ -1169,6 +1169,71 @@ fn move_inside(
     moved_inside
 }
 
+/// Moves every joint that lies outside all of the parts into the nearest one; returns the names
+/// of those moved, in joint order. `part` is each vertex's part (its connected component).
+/// Inside a part means a winding number of magnitude above ½ for that part's triangles alone,
+/// so a part wound inside out, or a shell around the body, neither hides nor cancels another;
+/// the push ([`push_inside`] on the nearest part, its faces turned outward by the sign of its
+/// enclosed volume) puts the joint in the middle of that part behind its nearest surface point.
+pub fn move_inside_parts(
+    joints: &mut [Joint],
+    positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    part: &[u32],
+) -> Vec<String> {
+    let parts = part.iter().copied().max().map_or(0, |m| m as usize + 1);
+    let mut by_part: Vec<Vec<[u32; 3]>> = vec![Vec::new(); parts];
+    for t in triangles {
+        by_part[part[t[0] as usize] as usize].push(*t);
+    }
+    // Each part's faces turned outward: a negative enclosed volume flips them.
+    for tris in by_part.iter_mut() {
+        let volume: f64 = tris
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| v3(positions[i as usize]));
+                a.dot(b.cross(c))
+            })
+            .sum();
+        if volume < 0.0 {
+            for t in tris.iter_mut() {
+                t.swap(1, 2);
+            }
+        }
+    }
+    let moved: Vec<Option<[f32; 3]>> = joints
+        .par_iter()
+        .map(|j| {
+            let inside = by_part
+                .iter()
+                .any(|tris| super::eval::winding_number(j.position, positions, tris).abs() > 0.5);
+            if inside {
+                return None;
+            }
+            let q = v3(j.position);
+            let nearest = by_part
+                .iter()
+                .enumerate()
+                .flat_map(|(c, tris)| tris.iter().map(move |t| (c, t)))
+                .map(|(c, t)| {
+                    let [a, b, cc] = t.map(|i| v3(positions[i as usize]));
+                    let (s, _) = crate::geometry::closest_on_triangle(q, a, b, cc);
+                    ((s - q).length_squared(), c)
+                })
+                .min_by(|x, y| x.0.total_cmp(&y.0))?;
+            push_inside(j.position, positions, &by_part[nearest.1])
+        })
+        .collect();
+    let mut names = Vec::new();
+    for (j, m) in joints.iter_mut().zip(moved) {
+        if let Some(q) = m {
+            j.position = q;
+            names.push(j.name.clone());
+        }
+    }
+    names
+}
+
 /// The level set {field = t} on the mesh (piecewise linear): its length and length-weighted
 /// centroid. Along a limb it is the cross-section loop; where the limb meets the torso its
 /// length jumps.
