@@ -1398,3 +1398,68 @@ fn ray_triangle(o: DVec3, dir: DVec3, a: DVec3, b: DVec3, c: DVec3) -> Option<f6
     }
     Some(e2.dot(qv) * inv)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn joint(name: &str, position: [f32; 3]) -> Joint {
+        Joint {
+            name: name.into(),
+            canonical: None,
+            parent: None,
+            position,
+        }
+    }
+
+    /// A body (unit sphere, outward) inside a shell wound inside out (radius 2, like a helper
+    /// garment the cleaner left inverted), and a separate part (a sphere at x = 5): a joint in
+    /// the body, one between body and shell and one in the separate part stay; one outside
+    /// everything, beside the separate part, is moved into it.
+    #[test]
+    fn joints_outside_every_part_move_into_the_nearest_and_no_part_cancels_another() {
+        let (sp, sf) = crate::testing::icosphere(3);
+        let (mut pos, mut tris, mut part) = (Vec::new(), Vec::new(), Vec::new());
+        for (c, (scale, at, inverted)) in
+            [(1.0f32, 0.0f32, false), (2.0, 0.0, true), (0.5, 5.0, false)]
+                .into_iter()
+                .enumerate()
+        {
+            let base = pos.len() as u32;
+            pos.extend(
+                sp.iter()
+                    .map(|p| [p[0] * scale + at, p[1] * scale, p[2] * scale]),
+            );
+            part.extend(std::iter::repeat_n(c as u32, sp.len()));
+            tris.extend(sf.iter().map(|t| {
+                let t = t.map(|i| i + base);
+                if inverted {
+                    [t[0], t[2], t[1]]
+                } else {
+                    t
+                }
+            }));
+        }
+        // Summed over the parts, the inverted shell cancels the body at its centre.
+        let summed = super::super::eval::winding_number([0.0; 3], &pos, &tris);
+        assert!(summed.abs() < 0.5, "{summed}");
+        let mut joints = vec![
+            joint("in_body", [0.1, 0.2, 0.0]),
+            joint("between", [1.5, 0.0, 0.0]),
+            joint("in_part", [5.1, 0.0, 0.0]),
+            joint("outside", [5.0, 0.8, 0.0]),
+        ];
+        let before: Vec<[f32; 3]> = joints.iter().map(|j| j.position).collect();
+        let moved = move_inside_parts(&mut joints, &pos, &tris, &part);
+        assert_eq!(moved, vec!["outside".to_string()]);
+        for (j, b) in joints.iter().zip(&before).take(3) {
+            assert_eq!(j.position, *b, "{}", j.name);
+        }
+        let q = joints[3].position;
+        let r = ((q[0] - 5.0).powi(2) + q[1].powi(2) + q[2].powi(2)).sqrt();
+        assert!(
+            r < 0.45,
+            "moved to {q:?}, {r} from the separate part's centre"
+        );
+    }
+}
