@@ -236,16 +236,7 @@ pub fn eigs_gpu_with(
         device_applications += out.pcg_applications + out.rr_applications;
         // The GPS embedding the device made, kept there for k-means when it is bit for bit
         // the host's `gps` of the vectors read back (what the pipeline computes from them).
-        let host = super::gps(
-            &Eigenpairs {
-                values: out.values.clone(),
-                vectors: out.vectors.clone(),
-                zero_modes: 1,
-                symbolic: None,
-                info: EigenInfo::default(),
-            },
-            k,
-        );
+        let host = super::gps_of(&out.values, &out.vectors, k);
         let (made, buffer) = out.gps;
         let kept = made == host;
         if kept {

@@ -570,10 +570,15 @@ pub fn dense_eigs(l: &Csr, mass: &[f64]) -> (Vec<f64>, Vec<Vec<f64>>) {
 /// GPS embedding (Rustamov 2007): #V × d, row-major, GPSᵢ(p) = φᵢ(p)/√λᵢ for the first d
 /// non-zero eigenpairs.
 pub fn gps(e: &Eigenpairs, d: usize) -> Vec<f32> {
-    let d = d.min(e.values.len());
-    let n = e.vectors.first().map_or(0, Vec::len);
+    gps_of(&e.values, &e.vectors, d)
+}
+
+/// [`gps`] of eigenvalues and their vectors not (yet) in an [`Eigenpairs`].
+pub fn gps_of(values: &[f64], vectors: &[Vec<f64>], d: usize) -> Vec<f32> {
+    let d = d.min(values.len());
+    let n = vectors.first().map_or(0, Vec::len);
     let mut out = vec![0f32; n * d];
-    for (i, (lam, phi)) in e.values.iter().zip(&e.vectors).take(d).enumerate() {
+    for (i, (lam, phi)) in values.iter().zip(vectors).take(d).enumerate() {
         let s = 1.0 / lam.sqrt();
         for (p, &x) in phi.iter().enumerate() {
             out[p * d + i] = (x * s) as f32;
