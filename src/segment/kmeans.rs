@@ -306,13 +306,16 @@ pub fn lloyd_subset(
     centres: &[f32],
     max_iter: usize,
 ) -> Result<Batch> {
-    let (points, weights) = gather_cpu(subset, table, d, area);
-    let Some(gpu) = gpu else {
-        return lloyd(None, &points, d, &weights, k, centres, max_iter);
+    let gpu = match gpu {
+        Some(g) if (1..=MAX_D).contains(&d) => g,
+        // The twins (or the kernels' own refusal of d) on points gathered here.
+        _ => {
+            let (points, weights) = gather_cpu(subset, table, d, area);
+            return lloyd(gpu, &points, d, &weights, k, centres, max_iter);
+        }
     };
-    if !(1..=MAX_D).contains(&d) {
-        return lloyd(Some(gpu), &points, d, &weights, k, centres, max_iter);
-    }
+    // The host keeps only the weights (for the inertia); the points are gathered on the device.
+    let weights: Vec<f32> = subset.iter().map(|&v| area[v as usize]).collect();
     let n = subset.len();
     let table_b = gpu.storage_shared("gps", table)?;
     let area_b = gpu.storage_shared("area", area)?;
