@@ -537,9 +537,10 @@ impl<'a> System<'a> {
     /// The output and the info of a solve of `cols` columns, before the batches run.
     fn plan(&self, gpu: Option<&GpuContext>, cols: usize) -> (Vec<f64>, PcgInfo) {
         let n = self.l.n;
-        let limit = gpu.map_or(u64::MAX, |g| g.max_binding_bytes());
         let levels = self.mg.as_ref().map_or(Vec::new(), |h| h.sizes(n));
-        let batch = ((limit / (4 * n.max(1) as u64)) as usize).clamp(1, cols.max(1));
+        let batch = gpu
+            .map_or(usize::MAX, |g| self.batch_columns(g))
+            .clamp(1, cols.max(1));
         let info = PcgInfo {
             device: gpu.map_or("cpu twins".into(), |g| g.info.name.clone()),
             batch_columns: batch,
@@ -578,11 +579,7 @@ impl<'a> System<'a> {
         let mut dir = z.clone();
         let mut ap = vec![0f32; nc * n];
         let mut rz = dot_cpu(&r, &z, n, nc);
-        let every = if self.mg.is_some() {
-            MG_CHECK_EVERY
-        } else {
-            CHECK_EVERY
-        };
+        let every = self.check_every();
         for it in 0..p.max_iter {
             if it % every == 0 && converged(&dot_cpu(&r, &r, n, nc), bb, p.tol) {
                 return (x, it, true);
@@ -612,25 +609,42 @@ impl<'a> System<'a> {
         bb: &[f64],
         nc: usize,
     ) -> Result<(Vec<f32>, usize, bool)> {
+        let n = self.l.n;
+        self.run_device(g, start, bb, nc, |cg| Ok(cg.read_x(g)?[..nc * n].to_vec()))
+    }
+
+    /// The device iteration for one batch of `nc` columns from `start`, then `finish` on its
+    /// buffers (reading X back, or handing it to the caller's kernels). A solve of fewer
+    /// columns than the last one runs in its buffers, the extra columns zero (and converged
+    /// from the start): the operator and the hierarchy stay put.
+    fn run_device<R>(
+        &self,
+        g: &GpuContext,
+        start: Start<'_>,
+        bb: &[f64],
+        nc: usize,
+        finish: impl FnOnce(&DeviceCg) -> Result<R>,
+    ) -> Result<(R, usize, bool)> {
         let mut cache = self.device.borrow_mut();
-        // A solve of fewer columns than the last one runs in its buffers, the extra columns
-        // zero (and converged from the start): the operator and the hierarchy stay put.
         if cache.as_ref().is_none_or(|d| d.nc < nc) {
             *cache = None;
             *cache = Some(DeviceCg::new(g, self, nc)?);
         }
         let cg = cache.as_ref().expect("just made");
         cg.start(g, start, nc)?;
-        let every = if self.mg.is_some() {
+        let mut bb = bb.to_vec();
+        bb.resize(cg.nc, 0.0);
+        let (it, ok) = cg.iterate(g, &bb, &self.p, self.check_every())?;
+        Ok((finish(cg)?, it, ok))
+    }
+
+    /// Iterations between convergence checks.
+    fn check_every(&self) -> usize {
+        if self.mg.is_some() {
             MG_CHECK_EVERY
         } else {
             CHECK_EVERY
-        };
-        let mut bb = bb.to_vec();
-        bb.resize(cg.nc, 0.0);
-        let (it, ok) = cg.iterate(g, &bb, &self.p, every)?;
-        let x = cg.read_x(g)?;
-        Ok((x[..nc * self.l.n].to_vec(), it, ok))
+        }
     }
 
     /// A solve that stays on the device: `fill` records the writing of the f32 right-hand
@@ -654,24 +668,11 @@ impl<'a> System<'a> {
                 info.batch_columns
             )));
         }
-        let mut cache = self.device.borrow_mut();
-        if cache.as_ref().is_none_or(|d| d.nc < nc) {
-            *cache = None;
-            *cache = Some(DeviceCg::new(g, self, nc)?);
-        }
-        let cg = cache.as_ref().expect("just made");
-        cg.start(g, Start::Device { fill }, nc)?;
-        let every = if self.mg.is_some() {
-            MG_CHECK_EVERY
-        } else {
-            CHECK_EVERY
-        };
-        let mut bb = bb.to_vec();
-        bb.resize(cg.nc, 0.0);
-        let (it, ok) = cg.iterate(g, &bb, &self.p, every)?;
-        let mut enc = g.encoder("heat.take");
-        take(&mut enc, &cg.b.x);
-        g.submit_wait(enc)?;
+        let ((), it, ok) = self.run_device(g, Start::Device { fill }, bb, nc, |cg| {
+            let mut enc = g.encoder("heat.take");
+            take(&mut enc, &cg.b.x);
+            g.submit_wait(enc)
+        })?;
         info.iterations = it;
         info.converged = ok;
         Ok(info)
