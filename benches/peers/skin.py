@@ -1,6 +1,8 @@
 """Skinning side by side: autorig's bone heat against Blender's Automatic Weights, both on the
 artist skeleton of each ground-truth rig, scored against the artist weights by `autorig eval`
-(per-vertex L1, influence precision / recall at weight >= 0.01).
+(per-vertex L1, influence precision / recall at weight >= 0.01, the share of vertices whose
+strongest bone is on the artist's body part, and the deformation error in the gt poses: mean
+vertex distance over the bounding box, where the rig has poses).
 
 Usage: skin.py AUTORIG_BINARY OUT_DIR GT.json [GT.json ...]
 
@@ -25,6 +27,17 @@ def score(binary, pred, gt):
     return json.loads(out.stdout).get("skin")
 
 
+def scores(s):
+    """The figures the table shows, from `autorig eval --json`'s `skin`."""
+    d = s.get("deformation")
+    return {"l1": s["l1_mean"], "precision": s["precision"], "recall": s["recall"],
+            "part": s.get("part_agreement"), "deformation": d["mean"] if d else None}
+
+
+def cell(x, fmt):
+    return "–" if x is None else fmt % x
+
+
 def main():
     binary, out_dir, rigs = sys.argv[1], sys.argv[2], sys.argv[3:]
     os.makedirs(out_dir, exist_ok=True)
@@ -46,8 +59,7 @@ def main():
         ours_s = json.load(open(report))["timings_s"]["skin"]
         a = score(binary, ours, gt)
         row = {"rig": name, "vertices": len(rig["vertices"]), "joints": len(rig["joints"]),
-               "autorig": {"l1": a["l1_mean"], "precision": a["precision"], "recall": a["recall"],
-                           "seconds": ours_s}}
+               "autorig": dict(scores(a), seconds=ours_s)}
         if blender:
             bl = os.path.join(out_dir, f"{name}.blender.json")
             subprocess.run([blender, "-b", "--factory-startup", "--python",
@@ -58,23 +70,25 @@ def main():
             row["blender"] = {"seconds": info["automatic_weights_s"], "version": info["version"],
                               "vertices_without_weights": info["vertices_without_weights"]}
             if b:
-                row["blender"].update({"l1": b["l1_mean"], "precision": b["precision"],
-                                       "recall": b["recall"]})
+                row["blender"].update(scores(b))
         rows.append(row)
-    print("| rig | vertices | joints | autorig L1 | Blender L1 | autorig precision / recall | "
+    print("| rig | vertices | joints | autorig L1 | Blender L1 | autorig same part | Blender same part | "
+          "autorig deformation | Blender deformation | autorig precision / recall | "
           "Blender precision / recall | autorig skinning | Blender Automatic Weights |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         a, b = r["autorig"], r.get("blender")
         if b and "l1" in b:
-            bl = (f"{b['l1']:.3f}", f"{b['precision']:.3f} / {b['recall']:.3f}", f"{b['seconds']:.2f} s")
+            bl = (f"{b['l1']:.3f}", cell(b["part"], "%.3f"), cell(b["deformation"], "%.4f"),
+                  f"{b['precision']:.3f} / {b['recall']:.3f}", f"{b['seconds']:.2f} s")
         elif b:
-            bl = (f"no weights ({b['vertices_without_weights']} vertices without)", "–",
+            bl = (f"no weights ({b['vertices_without_weights']} vertices without)", "–", "–", "–",
                   f"{b['seconds']:.2f} s")
         else:
-            bl = ("n/a (no blender)",) * 3
+            bl = ("n/a (no blender)",) * 5
         print(f"| {r['rig']} | {r['vertices']} | {r['joints']} | {a['l1']:.3f} | {bl[0]} | "
-              f"{a['precision']:.3f} / {a['recall']:.3f} | {bl[1]} | {a['seconds']:.2f} s | {bl[2]} |")
+              f"{cell(a['part'], '%.3f')} | {bl[1]} | {cell(a['deformation'], '%.4f')} | {bl[2]} | "
+              f"{a['precision']:.3f} / {a['recall']:.3f} | {bl[3]} | {a['seconds']:.2f} s | {bl[4]} |")
     json.dump(rows, open(os.path.join(out_dir, "skin.json"), "w"), indent=1)
 
 

@@ -77,6 +77,21 @@ pub fn run(a: &Args) -> Result<()> {
                     .map(|(n, x)| format!("{n} {x:.3}"))
                     .collect();
                 t += &format!("    largest shares of L1: {}\n", top.join(", "));
+                let off: Vec<String> = k
+                    .part_disagreement
+                    .iter()
+                    .take(3)
+                    .map(|(r, p, x)| format!("{r} taken by {p} {:.1}%", 100.0 * x))
+                    .collect();
+                t += &format!(
+                    "  body part   {:.1}% of vertices have their strongest bone on the artist's{}\n",
+                    100.0 * k.part_agreement,
+                    if off.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", off.join(", "))
+                    }
+                );
                 t += &deformation_line(k);
             }
             None => match (p.weights.is_some(), r.weights.is_some()) {

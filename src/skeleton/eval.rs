@@ -582,6 +582,9 @@ pub struct SkinScores {
     /// body part (head, torso, either arm, either leg: [`body_part`]) as their strongest
     /// reference joint (issue 19: no vertex weighted by a bone of another body part).
     pub part_agreement: f64,
+    /// Where the body parts disagree: (the artist's part, ours, share of the reference
+    /// vertices), largest first; an unweighted vertex counts as ours `"none"`.
+    pub part_disagreement: Vec<(String, String, f64)>,
     /// The deformation error in the reference's poses ([`super::deformation`]), when the
     /// reference has poses and every weighted predicted joint has a partner.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -699,6 +702,7 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
         group_part[g] = joint_body_part(&reference.skeleton, j);
     }
     let mut same_part = 0usize;
+    let mut confused: std::collections::BTreeMap<(&str, &str), usize> = Default::default();
     let near = nearest_vertices(rv, pv);
     let norm = if dim > 0.0 { dim } else { 1.0 };
     let (mut l1, mut offset, mut worst) = (0.0, 0f64, 0f64);
@@ -723,8 +727,14 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
                 .max_by(|&i, &k| w[i].total_cmp(&w[k]))
                 .filter(|&i| w[i] > 0.0)
         };
-        if let (Some(x), Some(y)) = (strongest(&a), strongest(&b)) {
-            same_part += (group_part[x] == group_part[y]) as usize;
+        match (strongest(&a), strongest(&b)) {
+            (Some(x), Some(y)) if group_part[x] == group_part[y] => same_part += 1,
+            (x, Some(y)) => {
+                *confused
+                    .entry((group_part[y], x.map_or("none", |x| group_part[x])))
+                    .or_default() += 1
+            }
+            _ => {}
         }
         for (g, (x, y)) in a.iter().zip(&b).enumerate() {
             l1 += (x - y).abs();
@@ -756,6 +766,14 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
             v
         },
         part_agreement: same_part as f64 / rv.len() as f64,
+        part_disagreement: {
+            let mut v: Vec<(String, String, f64)> = confused
+                .into_iter()
+                .map(|((r, p), k)| (r.into(), p.into(), k as f64 / rv.len() as f64))
+                .collect();
+            v.sort_by(|a, b| b.2.total_cmp(&a.2));
+            v
+        },
         deformation_absent: deformed.as_ref().err().cloned(),
         deformation: deformed.ok(),
     })
