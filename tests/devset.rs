@@ -1,5 +1,6 @@
 //! The dev set (issue 18): every character of `tests/devset.tsv` rigs or is refused as the
-//! table says, and a rig scores within the table's bounds against its artist skeleton.
+//! table says, and a rig scores within the table's bounds against its artist skeleton; and
+//! with the artist skeleton given, the weights score within the table's skinning bounds.
 
 use crate::support::{autorig, eval_json, report, shared};
 
@@ -10,6 +11,9 @@ struct Expectation {
     /// `Some((cd_j2j_max, named_mean_max))` for a model that must rig, `None` for one that
     /// must be refused.
     rig: Option<(f64, f64)>,
+    /// Skinning with the artist skeleton given: (L1 max, same-body-part share min, deformation
+    /// error max where the gt has poses).
+    skin: (f64, f64, Option<f64>),
 }
 
 fn expectations() -> Vec<Expectation> {
@@ -19,7 +23,7 @@ fn expectations() -> Vec<Expectation> {
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
         .map(|l| {
             let f: Vec<&str> = l.split('\t').collect();
-            assert_eq!(f.len(), 5, "{}: bad row {l:?}", path.display());
+            assert_eq!(f.len(), 8, "{}: bad row {l:?}", path.display());
             let bound = |s: &str| s.parse::<f64>().unwrap();
             Expectation {
                 model: f[0].into(),
@@ -32,6 +36,7 @@ fn expectations() -> Vec<Expectation> {
                         path.display()
                     ),
                 },
+                skin: (bound(f[5]), bound(f[6]), (f[7] != "-").then(|| bound(f[7]))),
             }
         })
         .collect()
@@ -99,6 +104,69 @@ fn every_dev_model_rigs_or_is_refused_as_the_table_says() {
                     ));
                 }
             }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// Issue 19: with the artist skeleton given (`rig --skeleton GT.json`, the model's own file), the
+/// weights are within the table's bounds: L1 to the artist's, the share of vertices whose
+/// strongest bone is on the artist's body part, and the deformation error in the gt poses.
+#[test]
+fn every_dev_model_skins_within_the_table_with_its_artist_skeleton() {
+    let mut failures = Vec::new();
+    for e in &expectations() {
+        let (Some(mesh), Some(gt)) = (shared(&e.mesh), shared(&format!("gt/{}.json", e.model)))
+        else {
+            report(&format!(
+                "SKIPPED devset skin {}: ../shared/data is not here",
+                e.model
+            ));
+            continue;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("skin.glb");
+        let (code, _, err) = autorig(&[
+            "--backend",
+            "cpu",
+            "--quiet",
+            "rig",
+            mesh.to_str().unwrap(),
+            "--skeleton",
+            gt.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        if code != 0 {
+            failures.push(format!("{}: --skeleton refused: {}", e.model, err.trim()));
+            continue;
+        }
+        let k = &eval_json(&out, &gt)["skin"];
+        let (l1_max, part_min, deform_max) = e.skin;
+        let l1 = k["l1_mean"].as_f64().unwrap();
+        let part = k["part_agreement"].as_f64().unwrap();
+        let deform = k["deformation"]["mean"].as_f64();
+        report(&format!(
+            "devset skin {}: L1 {l1:.4} (≤ {l1_max}), same body part {part:.4} (≥ {part_min}), \
+             deformation {deform:?} (≤ {deform_max:?})",
+            e.model
+        ));
+        if l1 > l1_max || part < part_min {
+            failures.push(format!(
+                "{}: L1 {l1:.4} > {l1_max} or same body part {part:.4} < {part_min}",
+                e.model
+            ));
+        }
+        match (deform, deform_max) {
+            (Some(d), Some(max)) if d > max => {
+                failures.push(format!("{}: deformation {d:.4} > {max}", e.model))
+            }
+            (None, Some(_)) => failures.push(format!("{}: no deformation error", e.model)),
+            (Some(_), None) => failures.push(format!(
+                "{}: scored a deformation error, the table has none (update tests/devset.tsv)",
+                e.model
+            )),
+            _ => {}
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

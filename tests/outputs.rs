@@ -1,6 +1,7 @@
 //! Issue 21, done-when 2: the rig's outputs are byte-identical to those recorded before the
 //! house was rebuilt (commit 9688c60). The table is the outputs' SHA-256; a change meant to
 //! move a rig (a better skeleton, say) updates its rows in the same commit and says why.
+//! Last updated with bone heat by the facing distance (decision 0040): every rig's weights moved.
 
 use crate::support::{data, report, shared};
 use sha2::{Digest, Sha256};
@@ -20,11 +21,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "adb4fbabf67a5efdc42aebe6e429bb0e2584a032c2fdebdae482e9e75da1a40f",
+                "80dd3775e514349d30d6976fa1e41ee217d0a65d4e1ca99f4374bb204f1aa083",
             ),
             (
                 "rig.png",
-                "6ff9733e59eed0cec52bae92ebd42280761b3053029c9bdc1ddd1ea34b535b51",
+                "f34c860c3c51bee0e23012e87a1d06c276fd73e4f43b6c806bc29d86d484ccd1",
             ),
         ],
     ),
@@ -34,11 +35,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "0e8c936ecc99429f36082e120715728aeb43c7ec71c10b761704f8a1451c619f",
+                "7ce0a19e7454433d0e566665e193258e13f381636143802f6ca2072287238c51",
             ),
             (
                 "rig.png",
-                "6b71dc18863c51aa33f4407459ff45ed0f3a21ffa502cbe94ae398a7197ec16f",
+                "45e9078a852decfa6cb404e57e433c437aee0563819958b03cf79d636d847f60",
             ),
         ],
     ),
@@ -48,11 +49,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "4d3d3483142c5e4ad1b07dc6c422f474d776d86c6cc19b0f3d6e488117945e5b",
+                "e9a7f7297bfa0574f47e8275fd988225768b4324aac7dea00779829b7f716439",
             ),
             (
                 "rig.png",
-                "f07af0d428d296fdbeef08fb4b94149273193f3137864922ab250857a1f5dce6",
+                "54b0126d6cc557f7d72f0f66f87cc64b0f8b0fe167bac54d955a5ef7aa7cc78d",
             ),
         ],
     ),
@@ -62,11 +63,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "b0acd8936001f66abb52bef5b172d2b6b35f0afb0a896b937400fbd41031e930",
+                "f5dbb9fa0f4b446ee5e12dd1bc1283213c01ce03f367442549db0c157baf06e1",
             ),
             (
                 "rig.png",
-                "77e63a81281db078430cfb2697c3cdeb11bea4b8ece7d144c2708cac5f3a361d",
+                "925dd714eb974bbdad8a70c328f7691fb49ab0387d6713dc6c0a1f7b095c4ea4",
             ),
         ],
     ),
@@ -79,11 +80,11 @@ const GPU_CASE: Case = (
     &[
         (
             "rig.glb",
-            "d16c552a876fcb26815bf9c2c21565e96459070f8692be10606593647426b5a9",
+            "68fdd6f6bb1327208cc900736db913b813f85a002c7be075fda4f5852a0f0cc1",
         ),
         (
             "rig.png",
-            "054c241be80ac8adee14d2b69cbaee28699e68f5977e561b52a66100450bd6d1",
+            "9af275bbdaf0e4019e4532dacbb7ed9301d4235595cf968f3441e686a219ab86",
         ),
     ],
 );

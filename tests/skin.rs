@@ -149,7 +149,7 @@ fn gt_obj(gt: &std::path::Path, out: &std::path::Path) {
 /// Issue 5, done-when 1: with the artist skeleton given, the L1 distance to the artist weights
 /// is no worse than Blender's Automatic Weights on the same skeleton and mesh. Blender 3.4 here
 /// (benches/peers/skin.py, same bone ends): 0.230 on CesiumMan, 0.780 on the MakeHuman body;
-/// autorig measured 0.138 and 0.748.
+/// autorig measured 0.198 and 0.674 (facing-distance heat, c = 4).
 #[test]
 fn skinning_with_the_artist_skeleton_is_no_worse_than_blender() {
     for (file, blender) in [("CesiumMan.json", 0.230), ("makehuman_cmu.json", 0.780)] {
@@ -198,7 +198,7 @@ fn every_vertex_of_a_many_component_scan_gets_weights() {
         assert!((s - 1.0).abs() <= 1e-6, "vertex {v}: {list:?}");
     }
     report(&format!(
-        "skin ogre: {} vertices in {} components all weighted; {} see no bone (nearest-bone heat), {} components with no vertex seeing a bone, {} zero-weight fallbacks",
+        "skin ogre: {} vertices in {} components all weighted; {} hidden from their nearest bone, {} components with no vertex seeing one, {} zero-weight fallbacks",
         w.len(),
         skin["components"],
         skin["unseen_vertices"],

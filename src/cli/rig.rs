@@ -330,12 +330,12 @@ fn summary(a: &Args, r: &Rig) -> String {
     let checks = match &r.report.skin {
         Some(k) => match k.proxy_vertices {
             None => format!(
-                "{checks}; weights on {} vertices ({} see no bone: nearest-bone heat), solve residual {:.1e}",
-                k.vertices, k.unseen_vertices + k.zero_vertices, k.relative_residual_max
+                "{checks}; weights on {} vertices ({} hidden from their nearest bone, {} given it outright), solve residual {:.1e}",
+                k.vertices, k.unseen_vertices, k.zero_vertices, k.relative_residual_max
             ),
             Some(pv) => format!(
-                "{checks}; weights on {} vertices, interpolated from a {pv}-vertex proxy ({} of its vertices see no bone: nearest-bone heat), solve residual {:.1e}",
-                k.vertices, k.unseen_vertices + k.zero_vertices, k.relative_residual_max
+                "{checks}; weights on {} vertices, interpolated from a {pv}-vertex proxy ({} of its vertices hidden from their nearest bone, {} given it outright), solve residual {:.1e}",
+                k.vertices, k.unseen_vertices, k.zero_vertices, k.relative_residual_max
             ),
         },
         None => match &r.report.proxy {

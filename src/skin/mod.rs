@@ -8,12 +8,11 @@
 //! ```
 //!
 //! on the whole cleaned mesh: L the cotangent stiffness (#V × #V, positive semi-definite), M the
-//! lumped mass (area per vertex), H_ii = 1/d_i² with d_i the distance from vertex i to the nearest
-//! bone *visible* from it, and p_j,i = 1 when that bone is j's (shared equally between bones at the
+//! lumped mass (area per vertex), H_ii = c/d_i² with d_i the *facing distance* from vertex i to
+//! its nearest bone, and p_j,i = 1 when that bone is j's (shared equally between bones at the
 //! same distance). This is the paper's (−Δ + H) w = H p with Δ = M⁻¹L, multiplied by M to keep
 //! the matrix symmetric; both terms are dimensionless, so the weights do not depend on the
-//! mesh's scale. A vertex that sees no bone gets H_ii = 0 and takes its weights from its
-//! neighbours by diffusion.
+//! mesh's scale.
 //!
 //! A joint's bone is the set of segments from it to its children; a leaf joint (hand, head,
 //! toes) gets a segment continuing its parent's direction to where that ray leaves the body
@@ -26,20 +25,21 @@
 //! through the gap, took its weights (m2m_sintel with its artist skeleton: the strongest bone
 //! on the artist's body part for 88.5 % of the vertices with it, 94.1 % without).
 //!
-//! Visibility: the segment from the vertex to the nearest point of the bone is ray-cast against
-//! the vertex's own connected component through a BVH (`obvhs`); bones are tried nearest first.
-//! Other components do not block (eyes, teeth and helper geometry inside a head would otherwise
-//! hide the head's bone from the head).
-//!
-//! Robustness (where Blender reports "failed to find solution for one or more bones"): a vertex
-//! that sees no bone (a fold such as an eyelid or the gap between fingers, an island with no
-//! bone inside, scanned debris) takes the heat of the nearest bone regardless of visibility
-//! instead of none, so every component has heat and the system is positive definite; such
-//! vertices are counted (`unseen_vertices`, `unseen_components`). Measured with the artist
-//! skeleton on the MakeHuman body (3 085 of 13 380 vertices see no bone, mostly around the eyes,
-//! mouth, fingers and toes): L1 to the artist weights 0.816 with Baran's H = 0 for them, 0.748
-//! with the nearest bone's heat. A vertex whose solved weights all fall below the cut gets
-//! weight 1 on its nearest bone (`zero_vertices`).
+//! Facing distance (the idea of Blender's `heat_source_distance`): the Euclidean distance to a
+//! bone divided by ½(1.001 + cos θ), θ between the vertex's outward normal and the direction
+//! from the bone to the vertex. A bone behind the surface — the other leg seen from the inner
+//! thigh, the torso seen from the inside of an arm — is up to 2 000 times farther, so no
+//! visibility test decides which bone a vertex takes, and every vertex has heat: folds
+//! (eyelids, between fingers), islands with no bone inside and scanned debris included, so the
+//! system is positive definite. Normals are turned outward per connected component (by the
+//! sign of its volume), so an inside-out part does not invert the rule. Measured with the
+//! artist skeletons on the 15 dev models (L1 to the artist weights, mean): 0.499 with the
+//! earlier rule (nearest bone *visible* by a ray cast, c = 2), 0.387 with the facing distance
+//! (c = 4); the facing distance restricted to visible bones measured 0.429, so the ray cast now
+//! only counts the vertices that do not see their bone (`unseen_vertices`,
+//! `unseen_components`, for the report): the segment to the bone's nearest point is cast
+//! against the vertex's own component through a BVH (`obvhs`). A vertex whose solved weights
+//! all fall below the cut gets weight 1 on its nearest bone (`zero_vertices`).
 //!
 //! CPU path: one faer sparse Cholesky factorisation of L + MH, then one solve per joint (the
 //! columns split across threads).
@@ -64,10 +64,10 @@ use std::time::Instant;
 pub struct SkinParams {
     /// Influences kept per vertex (glTF's JOINTS_0/WEIGHTS_0 hold 4).
     pub max_influences: usize,
-    /// The heat constant c of H = c/d². Baran & Popović use c = 1 with Meyer's Laplacian (ours);
-    /// Blender's Laplacian is half of it, so its c = 1 is our 2 (measured with `--skeleton`,
-    /// L1 to the artist weights, c = 1 / 2 / 4: CesiumMan 0.167 / 0.138 / 0.157, MakeHuman body
-    /// 0.768 / 0.748 / 0.741).
+    /// The heat constant c of H = c/d², d the facing distance. Baran & Popović use c = 1 with
+    /// Meyer's Laplacian (ours). Measured with `--skeleton` over the 15 dev models, mean L1 to
+    /// the artist weights, c = 2 / 3 / 4 / 5 / 6: 0.418 / 0.395 / 0.387 / 0.391 / 0.396, and
+    /// leave-one-out over the models picks 4 in every fold.
     pub heat: f64,
     /// Solved weights below this are dropped ...
     pub drop_below: f64,
@@ -83,7 +83,7 @@ impl Default for SkinParams {
     fn default() -> Self {
         SkinParams {
             max_influences: 4,
-            heat: 2.0,
+            heat: 4.0,
             drop_below: 0.025,
             fade_below: 0.05,
             keep_system: false,
@@ -159,12 +159,12 @@ pub struct SkinReport {
     pub proxy_vertices: Option<usize>,
     /// Connected components of the mesh.
     pub components: usize,
-    /// Fallback vertices: they see no bone and take the nearest bone's heat instead.
+    /// Vertices that do not see their nearest bone (a fold, an island with no bone inside); they
+    /// take its heat all the same (the facing distance decides, not visibility).
     pub unseen_vertices: usize,
-    /// Components in which no vertex sees a bone (islands with no bone inside, debris).
+    /// Components in which no vertex sees its nearest bone (islands with no bone inside, debris).
     pub unseen_components: usize,
-    /// Fallback vertices whose solved weights were all below the cut: weight 1 on the nearest
-    /// bone.
+    /// Vertices whose solved weights were all below the cut: weight 1 on the nearest bone.
     pub zero_vertices: usize,
     /// Largest relative residual ‖A w − b‖ / ‖b‖ over the joints' solves.
     pub relative_residual_max: f64,
@@ -189,7 +189,7 @@ pub struct SkinReport {
 /// Seconds per step of [`bone_heat`].
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct SkinTimings {
-    /// BVH build, nearest visible bone per vertex.
+    /// Normals, BVH build, nearest bone per vertex by the facing distance.
     pub heat: f64,
     /// Cholesky factorisation of L + MH.
     pub factor: f64,
@@ -238,11 +238,11 @@ fn closest_on_segment(p: DVec3, s: &Segment) -> (f64, DVec3) {
     ((p - q).length(), q)
 }
 
-/// The nearest visible bone of every vertex: (heat H_ii, the joints sharing it).
+/// The nearest bone of every vertex by the facing distance: (heat H_ii, the joints sharing it).
 struct Heat {
     h: Vec<f64>,
     joints: Vec<Vec<u32>>,
-    /// Whether the vertex saw its bone (else it took the nearest bone's heat).
+    /// Whether the vertex sees that bone (a straight segment inside its own component).
     seen: Vec<bool>,
 }
 
@@ -315,8 +315,70 @@ impl Caster {
     }
 }
 
-fn visible_heat(
+/// Unit vertex normals (the normalised sum of the unit normals of the faces around each vertex),
+/// each connected component turned outward: flipped where its signed volume about its own
+/// centroid is negative (an inside-out file, or one inside-out part).
+fn outward_normals(
     positions: &[[f32; 3]],
+    triangles: &[[u32; 3]],
+    component: &[u32],
+) -> Vec<DVec3> {
+    let p = |i: u32| DVec3::from(positions[i as usize].map(f64::from));
+    let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
+    let mut centroid = vec![(DVec3::ZERO, 0usize); ncomp];
+    for (i, &c) in component.iter().enumerate() {
+        centroid[c as usize].0 += p(i as u32);
+        centroid[c as usize].1 += 1;
+    }
+    let centroid: Vec<DVec3> = centroid
+        .iter()
+        .map(|&(sum, k)| sum / k.max(1) as f64)
+        .collect();
+    let mut volume = vec![0f64; ncomp];
+    let mut n = vec![DVec3::ZERO; positions.len()];
+    for t in triangles {
+        let c = component[t[0] as usize] as usize;
+        let (a, b, d) = (
+            p(t[0]) - centroid[c],
+            p(t[1]) - centroid[c],
+            p(t[2]) - centroid[c],
+        );
+        volume[c] += a.dot(b.cross(d));
+        let f = (b - a).cross(d - a).normalize_or_zero();
+        for &i in t {
+            n[i as usize] += f;
+        }
+    }
+    n.iter()
+        .zip(component)
+        .map(|(v, &c)| {
+            let v = v.normalize_or_zero();
+            if volume[c as usize] < 0.0 {
+                -v
+            } else {
+                v
+            }
+        })
+        .collect()
+}
+
+/// Blender's distance from a surface point to a bone (`heat_source_distance` in its bone heat):
+/// the Euclidean distance `d` divided by ½(1.001 + cos θ), θ between the vertex's outward
+/// normal and the direction from the bone's nearest point to the vertex. A bone the surface
+/// faces away from (cos θ = 1) keeps its distance; one on the far side of the surface — the
+/// other leg seen from the inner thigh, the torso seen from the inside of an arm — is 2 000
+/// times farther.
+fn facing_distance(d: f64, away: DVec3, normal: DVec3) -> f64 {
+    if d > 0.0 {
+        d / (0.5 * (away.dot(normal) / d + 1.001))
+    } else {
+        0.0
+    }
+}
+
+fn nearest_heat(
+    positions: &[[f32; 3]],
+    normals: &[DVec3],
     component: &[u32],
     caster: &Caster,
     segs: &[Segment],
@@ -327,48 +389,38 @@ fn visible_heat(
     let per_vertex: Vec<(f64, Vec<u32>, bool)> = positions
         .par_iter()
         .zip(component)
-        .map(|(&pv, &part)| {
+        .zip(normals)
+        .map(|((&pv, &part), &normal)| {
             let p = DVec3::from(pv.map(f64::from));
             let mut cand: Vec<(f64, DVec3, u32)> = segs
                 .iter()
                 .map(|s| {
                     let (d, q) = closest_on_segment(p, s);
-                    (d, q, s.joint as u32)
+                    (facing_distance(d, p - q, normal), q, s.joint as u32)
                 })
                 .collect();
             cand.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let visible = |d: f64, q: DVec3| -> bool {
-                if d <= 2.0 * eps {
-                    return true;
-                }
-                let dir = ((q - p) / d).as_vec3a();
-                caster.clear(
-                    glam::Vec3A::from(pv),
-                    dir,
-                    eps as f32,
-                    (d - eps) as f32,
-                    part,
-                )
-            };
-            let Some(first) = cand.iter().position(|&(d, q, _)| visible(d, q)) else {
-                // No bone visible (a fold: eyelids, between fingers): the nearest bone's heat.
-                let d = cand[0].0;
-                return (
-                    1.0 / (d * d).max(1e-12 * diag * diag),
-                    vec![cand[0].2],
-                    false,
-                );
-            };
-            let d = cand[first].0;
-            let mut js: Vec<u32> = cand[first..]
+            let d = cand[0].0;
+            let mut js: Vec<u32> = cand
                 .iter()
                 .take_while(|c| c.0 <= d * (1.0 + 1e-9) + 1e-300)
-                .filter(|c| visible(c.0, c.1))
                 .map(|c| c.2)
                 .collect();
             js.sort_unstable();
             js.dedup();
-            (1.0 / (d * d).max(1e-12 * diag * diag), js, true)
+            // Whether the vertex sees that bone (for the report): the straight segment to its
+            // nearest point misses the vertex's own component.
+            let q = cand[0].1;
+            let e = (q - p).length();
+            let seen = e <= 2.0 * eps
+                || caster.clear(
+                    glam::Vec3A::from(pv),
+                    ((q - p) / e).as_vec3a(),
+                    eps as f32,
+                    (e - eps) as f32,
+                    part,
+                );
+            (1.0 / (d * d).max(1e-12 * diag * diag), js, seen)
         })
         .collect();
     let mut heat = Heat {
@@ -477,18 +529,19 @@ pub fn bone_heat(
 struct Bones {
     /// The bone segments ([`segments`]).
     segs: Vec<Segment>,
-    /// Per vertex: the nearest visible bone's heat and joints.
+    /// Per vertex: the nearest bone's heat and joints.
     heat: Heat,
     /// Connected components of the mesh.
     components: usize,
-    /// Vertices that see no bone.
+    /// Vertices that do not see their nearest bone.
     unseen_vertices: usize,
-    /// Components in which no vertex sees a bone.
+    /// Components in which no vertex sees its nearest bone.
     unseen_components: usize,
 }
 
 /// The bones of `skeleton` (leaf bones cast to where they leave `mesh`) and each vertex's
-/// nearest visible bone, ray-cast through a BVH of the mesh's triangles.
+/// nearest bone by the facing distance; whether it sees that bone is ray-cast through a BVH of
+/// the mesh's triangles.
 fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     let SkinMesh {
         positions,
@@ -534,7 +587,8 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     if !kept.is_empty() {
         segs = kept;
     }
-    let heat = visible_heat(positions, component, &caster, &segs, diag);
+    let normals = outward_normals(positions, triangles, component);
+    let heat = nearest_heat(positions, &normals, component, &caster, &segs, diag);
     let unseen_vertices = heat.seen.iter().filter(|&&s| !s).count();
     let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
     let mut lit = vec![false; ncomp];
