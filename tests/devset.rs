@@ -42,31 +42,45 @@ fn expectations() -> Vec<Expectation> {
         .collect()
 }
 
+/// Rigs `e`'s mesh (`--backend cpu`, with `extra` arguments) into a temporary `.glb`: the
+/// folder (kept alive by the caller), the output, the exit code and stderr, and the gt file;
+/// `None` (reported as skipped) without ../shared/data.
+fn rig_dev(
+    e: &Expectation,
+    what: &str,
+    extra: &[&str],
+) -> Option<(
+    tempfile::TempDir,
+    std::path::PathBuf,
+    i32,
+    String,
+    std::path::PathBuf,
+)> {
+    let (Some(mesh), Some(gt)) = (shared(&e.mesh), shared(&format!("gt/{}.json", e.model))) else {
+        report(&format!(
+            "SKIPPED devset {what}{}: ../shared/data is not here",
+            e.model
+        ));
+        return None;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("rig.glb");
+    let mut args = vec!["--backend", "cpu", "--quiet", "rig", mesh.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["-o", out.to_str().unwrap()]);
+    let (code, _, err) = autorig(&args);
+    Some((dir, out, code, err, gt))
+}
+
 #[test]
 fn every_dev_model_rigs_or_is_refused_as_the_table_says() {
     let rows = expectations();
     assert!(rows.len() >= 15, "the table lists the whole dev set");
     let mut failures = Vec::new();
     for e in &rows {
-        let (Some(mesh), Some(gt)) = (shared(&e.mesh), shared(&format!("gt/{}.json", e.model)))
-        else {
-            report(&format!(
-                "SKIPPED devset {}: ../shared/data is not here",
-                e.model
-            ));
+        let Some((_dir, out, code, err, gt)) = rig_dev(e, "", &[]) else {
             continue;
         };
-        let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().join("rig.glb");
-        let (code, _, err) = autorig(&[
-            "--backend",
-            "cpu",
-            "--quiet",
-            "rig",
-            mesh.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ]);
         match (e.rig, code) {
             (Some((j2j_max, named_max)), 0) => {
                 let s = eval_json(&out, &gt);
@@ -116,27 +130,14 @@ fn every_dev_model_rigs_or_is_refused_as_the_table_says() {
 fn every_dev_model_skins_within_the_table_with_its_artist_skeleton() {
     let mut failures = Vec::new();
     for e in &expectations() {
-        let (Some(mesh), Some(gt)) = (shared(&e.mesh), shared(&format!("gt/{}.json", e.model)))
+        let gt = shared(&format!("gt/{}.json", e.model));
+        let skeleton = gt
+            .as_ref()
+            .map_or(String::new(), |g| g.display().to_string());
+        let Some((_dir, out, code, err, gt)) = rig_dev(e, "skin ", &["--skeleton", &skeleton])
         else {
-            report(&format!(
-                "SKIPPED devset skin {}: ../shared/data is not here",
-                e.model
-            ));
             continue;
         };
-        let dir = tempfile::tempdir().unwrap();
-        let out = dir.path().join("skin.glb");
-        let (code, _, err) = autorig(&[
-            "--backend",
-            "cpu",
-            "--quiet",
-            "rig",
-            mesh.to_str().unwrap(),
-            "--skeleton",
-            gt.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-        ]);
         if code != 0 {
             failures.push(format!("{}: --skeleton refused: {}", e.model, err.trim()));
             continue;
