@@ -14,7 +14,9 @@
 //! the matrix symmetric; both terms are dimensionless, so the weights do not depend on the
 //! mesh's scale.
 //!
-//! A joint's bone is the set of segments from it to its children; a leaf joint (hand, head,
+//! A joint's bone is the set of segments from it to its children, except a hand's: where the
+//! children are fingers ([`finger_fan`]), one segment to the finger that best continues the
+//! arm, as an armature's hand bone runs; a leaf joint (hand, head,
 //! toes) gets a segment continuing its parent's direction to where that ray leaves the body
 //! (half the parent bone's length if it never does), so the hand's vertices follow the hand
 //! joint, not the forearm, and the whole head follows the head.
@@ -110,7 +112,10 @@ pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>)
     let p = |i: usize| DVec3::from(js[i].position.map(f64::from));
     let mut out = Vec::new();
     for i in 0..js.len() {
-        let children: Vec<usize> = (0..js.len()).filter(|&c| js[c].parent == Some(i)).collect();
+        let mut children: Vec<usize> = (0..js.len()).filter(|&c| js[c].parent == Some(i)).collect();
+        if let Some(best) = finger_fan(skeleton, i, &children) {
+            children = vec![best];
+        }
         let mut any = false;
         for &c in &children {
             if (p(c) - p(i)).length() > 0.0 {
@@ -142,6 +147,58 @@ pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>)
         }
     }
     out
+}
+
+/// Where joint `i`'s children are a hand's fingers, the one child its bone runs to, as an
+/// armature's hand bone does (Blender's, and the Mesh2Motion rigs made with it): the child
+/// that best continues the parent's direction. The palm's edges then take the finger roots'
+/// bones, not the hand's. Fingers: two or more children that each start an unbranched chain
+/// of two or more joints, and either four or more of them, or each chain (from `i` to its
+/// leaf) shorter than `i`'s own bone. A chest's neck and arms, of which every chain is longer
+/// than the chest's bone, and a head's eyes (leaves) are not fingers. Measured with the artist
+/// skeletons on the 15 dev models (mean L1 0.384 → 0.367; BENCHMARKS.md, 2026-12-21).
+fn finger_fan(skeleton: &Skeleton, i: usize, children: &[usize]) -> Option<usize> {
+    let js = &skeleton.joints;
+    let p = |k: usize| DVec3::from(js[k].position.map(f64::from));
+    let q = js[i].parent?;
+    let bone = (p(i) - p(q)).length();
+    if bone <= 0.0 {
+        return None;
+    }
+    let up = (p(i) - p(q)) / bone;
+    let fingers: Vec<usize> = children
+        .iter()
+        .copied()
+        .filter(|&c| (p(c) - p(i)).length() > 0.0)
+        .collect();
+    if fingers.len() < 2 {
+        return None;
+    }
+    // Each finger's chain length from i, or None where it branches or is a single joint.
+    let chain = |c: usize| -> Option<f64> {
+        let (mut k, mut joints, mut len) = (c, 1, (p(c) - p(i)).length());
+        loop {
+            let mut next = (0..js.len()).filter(|&n| js[n].parent == Some(k));
+            match (next.next(), next.next()) {
+                (None, _) => return (joints >= 2).then_some(len),
+                (Some(n), None) => {
+                    len += (p(n) - p(k)).length();
+                    (k, joints) = (n, joints + 1);
+                }
+                _ => return None,
+            }
+        }
+    };
+    let lengths: Option<Vec<f64>> = fingers.iter().map(|&c| chain(c)).collect();
+    let lengths = lengths?;
+    if fingers.len() < 4 && lengths.iter().any(|&l| l >= bone) {
+        return None;
+    }
+    fingers.into_iter().max_by(|&x, &y| {
+        let cx = (p(x) - p(i)).normalize().dot(up);
+        let cy = (p(y) - p(i)).normalize().dot(up);
+        cx.total_cmp(&cy).then(y.cmp(&x))
+    })
 }
 
 /// What the skinning did, for the report.
@@ -910,4 +967,76 @@ pub(crate) fn normalised(list: &[(u32, f64)]) -> Vec<(u32, f32)> {
     let rest: f32 = out[1..].iter().map(|x| x.1).sum();
     out[0].1 = 1.0 - rest;
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::skeleton::Joint;
+
+    fn skeleton(joints: &[(&str, Option<usize>, [f32; 3])]) -> Skeleton {
+        Skeleton {
+            joints: joints
+                .iter()
+                .map(|&(name, parent, position)| Joint {
+                    name: name.into(),
+                    canonical: None,
+                    parent,
+                    position,
+                })
+                .collect(),
+        }
+    }
+
+    /// The bones from joint `j`: their far ends.
+    fn ends_of(sk: &Skeleton, j: usize) -> Vec<[f32; 3]> {
+        segments(sk, |_, _| None)
+            .iter()
+            .filter(|s| s.joint == j)
+            .map(|s| s.b.as_vec3().to_array())
+            .collect()
+    }
+
+    #[test]
+    fn a_hand_with_fingers_has_one_bone_to_the_middle_finger() {
+        // Forearm along −x; four fingers of two joints each fanning out from the wrist at x = 1.
+        let mut j = vec![
+            ("elbow", None, [2.0, 0.0, 0.0]),
+            ("wrist", Some(0), [1.0, 0.0, 0.0]),
+        ];
+        for z in [-0.06f32, -0.03, 0.0, 0.04] {
+            j.push(("root", Some(1), [0.7, 0.0, z]));
+            j.push(("tip", Some(j.len() - 1), [0.6, 0.0, z]));
+        }
+        let sk = skeleton(&j);
+        assert_eq!(ends_of(&sk, 1), vec![[0.7, 0.0, 0.0]]);
+        // Three fingers as long as the forearm: not a hand.
+        let sk = skeleton(&[
+            ("hips", None, [0.0, 0.0, 0.0]),
+            ("chest", Some(0), [0.0, 1.0, 0.0]),
+            ("neck", Some(1), [0.0, 1.3, 0.0]),
+            ("head", Some(2), [0.0, 1.6, 0.0]),
+            ("l_arm", Some(1), [0.3, 1.0, 0.0]),
+            ("l_hand", Some(4), [1.3, 1.0, 0.0]),
+            ("r_arm", Some(1), [-0.3, 1.0, 0.0]),
+            ("r_hand", Some(6), [-1.3, 1.0, 0.0]),
+        ]);
+        assert_eq!(
+            ends_of(&sk, 1).len(),
+            3,
+            "the chest keeps its neck and both arms"
+        );
+    }
+
+    #[test]
+    fn a_head_with_eyes_keeps_a_bone_to_each() {
+        // Eyes are leaves, not chains: the head's bones stay one per child.
+        let sk = skeleton(&[
+            ("neck", None, [0.0, 0.0, 0.0]),
+            ("head", Some(0), [0.0, 1.0, 0.0]),
+            ("eye_l", Some(1), [0.1, 1.2, 0.1]),
+            ("eye_r", Some(1), [-0.1, 1.2, 0.1]),
+        ]);
+        assert_eq!(ends_of(&sk, 1).len(), 2);
+    }
 }
