@@ -98,6 +98,14 @@ fn joint_nodes(skeleton: &Skeleton, first: usize, names: Names) -> Vec<serde_jso
                 .collect();
             let name = joint_name(j.canonical.as_deref(), &j.name, names);
             let mut node = json!({"name": name, "translation": local});
+            // Where the node's own name does not say its canonical name — a given skeleton's
+            // "J_Bip_L_UpperArm_78" is left_upper_arm, and MakeHuman's "Spine1" is not the
+            // chest a reader would take it for — the node's extras say it (null for none), so a
+            // reader (our preview, eval, retargeting) knows the same joints.
+            let c = j.canonical.as_deref();
+            if crate::skeleton::eval::canonical_name(&name) != c {
+                node["extras"] = json!({ "canonical": c });
+            }
             if !children.is_empty() {
                 node["children"] = json!(children);
             }

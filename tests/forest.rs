@@ -388,3 +388,51 @@ fn a_skeleton_in_its_own_order_animates_as_the_sorted_one() {
     ));
     assert!(worst < 1e-4, "{worst}");
 }
+
+/// A given skeleton whose names say nothing of the body ("J_Bip_L_UpperArm_78" style) keeps its
+/// canonical names in the written file (node extras), so `eval`, `preview` and retargeting read
+/// the same humanoid back: the preview's front view faces the character, left on the right.
+#[test]
+fn opaque_joint_names_keep_their_canonical_names_in_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let own = own_skeleton(dir.path());
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&own).unwrap()).unwrap();
+    let mut v = v;
+    for (k, j) in v["joints"].as_array_mut().unwrap().iter_mut().enumerate() {
+        j["name"] = serde_json::json!(format!("J_{k:02}"));
+    }
+    let given = dir.path().join("opaque.json");
+    std::fs::write(&given, serde_json::to_vec(&v).unwrap()).unwrap();
+    let glb = dir.path().join("opaque.glb");
+    rig_cpu(
+        &data("CesiumMan.glb"),
+        &glb,
+        &["--skeleton", given.to_str().unwrap()],
+    );
+    let back = load_rig(&glb).unwrap().skeleton;
+    let want: Vec<(String, Option<String>)> = v["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|j| {
+            (
+                j["name"].as_str().unwrap().to_string(),
+                j["canonical"].as_str().map(str::to_string),
+            )
+        })
+        .collect();
+    let got: Vec<(String, Option<String>)> = back
+        .joints
+        .iter()
+        .map(|j| (j.name.clone(), j.canonical.clone()))
+        .collect();
+    assert!(
+        want.iter().any(|(_, c)| c.is_some()),
+        "the own skeleton has canonical names"
+    );
+    assert_eq!(
+        got, want,
+        "names and canonical names read back from the file"
+    );
+    report("forest: opaque joint names keep their canonical names through the .glb");
+}

@@ -379,6 +379,20 @@ fn node_tree(doc: &gltf::Document) -> NodeTree {
     NodeTree { world, parent }
 }
 
+/// A node's canonical joint name from its extras (`{"canonical": "left_upper_arm"}`, or null
+/// for none, as [`crate::export`] writes it where the node's name does not say it): `None`
+/// where the extras do not say, `Some(None)` for null or a name not in [`super::CANONICAL`].
+fn extras_canonical(node: &gltf::Node<'_>) -> Option<Option<String>> {
+    let raw = node.extras().as_ref()?;
+    let v: serde_json::Value = serde_json::from_str(raw.get()).ok()?;
+    let c = v.get("canonical")?;
+    Some(
+        c.as_str()
+            .filter(|c| super::CANONICAL.contains(c))
+            .map(str::to_string),
+    )
+}
+
 /// The skin's joints, in the skin's order: node name, canonical name, world position (the
 /// node's local transform where no scene reaches it), and as parent the nearest ancestor node
 /// that is a joint too ([`joint_parents`]).
@@ -393,7 +407,8 @@ fn skin_joints(doc: &gltf::Document, tree: &NodeTree, joint_nodes: &[usize]) -> 
             let m = tree.world[nd]
                 .unwrap_or_else(|| glam::Mat4::from_cols_array_2d(&node.transform().matrix()));
             Joint {
-                canonical: canonical_name(&name).map(str::to_string),
+                canonical: extras_canonical(&node)
+                    .unwrap_or_else(|| canonical_name(&name).map(str::to_string)),
                 name,
                 parent,
                 position: m.w_axis.truncate().to_array(),
