@@ -92,6 +92,23 @@ for m in $models; do
   run skel "$bin" --backend cpu --quiet rig "$mesh" --skeleton "$gt" -o "$dir/skel.glb"
   if [ "$(cat "$dir/skel.rc")" = 0 ]; then
     run skel-eval "$bin" eval "$dir/skel.glb" "$gt" --json
+    # The weights alone (issue 19, done-when 4): a character of several skins or parts, with
+    # its artist skeleton, one arm's and one leg's weights (the artist's joints with those
+    # canonical names), so a wrong extracted skeleton does not hide how its parts are weighted.
+    if [ -n "$gallery" ] && python3 -c 'import json,sys; g=json.load(open(sys.argv[1])); n=len(g["vertices"]); p=list(range(n))
+def f(x):
+    while p[x]!=x: p[x]=p[p[x]]; x=p[x]
+    return x
+k={}; r=[k.setdefault(tuple(v),i) for i,v in enumerate(g["vertices"])]
+for t in g["triangles"]:
+    a,b,c=(f(r[i]) for i in t); p[a]=b; p[f(c)]=f(b)
+sys.exit(len({f(r[i]) for i in range(n)})<2)' "$gt"; then
+      for part in left_upper_leg left_upper_arm; do
+        joint=$(python3 -c 'import json,sys; print(next((j["name"] for j in json.load(open(sys.argv[1]))["joints"] if j.get("canonical")==sys.argv[2]),""))' "$gt" "$part")
+        [ -n "$joint" ] && run "skin-$part" "$bin" --backend cpu --quiet preview "$dir/skel.glb" \
+          -o "$gallery/$m-skin-$part.png" --weights "$joint" --width 800 --height 450 --no-skeleton
+      done
+    fi
   fi
 done
 python3 "$here/table.py" "$out" "$data" $models ${gallery:+--gallery "$gallery"}

@@ -257,6 +257,12 @@ def gallery_readme(rows, gdir):
         if os.path.exists(os.path.join(gdir, wpng)):
             line += (f"; [its left upper leg's weights]({wpng}) on every part, read back "
                      "from the file (`autorig preview --weights left_upper_leg`)")
+        skins = [(p, f"{r['model']}-skin-{p}.png") for p in ("left_upper_leg", "left_upper_arm")]
+        skins = [(p, f) for p, f in skins if os.path.exists(os.path.join(gdir, f))]
+        if skins:
+            line += ("; with its artist skeleton (`rig --skeleton`), a character of parts: the "
+                     + " and ".join(f"[{p.replace('_', ' ')}]({f})" for p, f in skins)
+                     + " weights on every part")
         lines.append(line)
     with open(os.path.join(gdir, "README.md"), "w", encoding="utf-8") as f:
         f.write("\n".join(lines) + "\n")
