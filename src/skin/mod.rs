@@ -15,7 +15,7 @@
 //! mesh's scale.
 //!
 //! A joint's bone is the set of segments from it to its children, except a hand's: where the
-//! children are fingers ([`finger_fan`]), one segment to the finger that best continues the
+//! children are fingers (`finger_fan`), one segment to the finger that best continues the
 //! arm, as an armature's hand bone runs; a leaf joint (hand, head,
 //! toes) gets a segment continuing its parent's direction to where that ray leaves the body
 //! (half the parent bone's length if it never does), so the hand's vertices follow the hand
