@@ -1,7 +1,7 @@
 //! GPU kernels against their CPU twins (and the f64 oracle), at sizes that straddle workgroup
 //! boundaries. Each test reports its figures on stderr so the run shows they executed.
 
-use crate::support::{gpu, report};
+use crate::support::{autorig, eval_json, gpu, report, shared};
 use autorig::geometry::{laplacian_and_mass, ncv, normals, normals_ncv_gpu};
 use autorig::linalg::spmv::{self, GpuCsr};
 use autorig::linalg::Csr;
@@ -925,4 +925,53 @@ fn lobpcg_block_kernels_match_their_twins() {
         g.info.name,
         lines.join(", ")
     ));
+}
+
+/// Issue 19, done-when 5: with the artist skeletons of dev rigs (`rig --skeleton GT.json`), the
+/// GPU heat solve's weights match the CPU Cholesky's within 1e-3 per entry. Mirrored bones tie
+/// at midline vertices (m2m_bunny's clavicles, q_robot's hips and abdomen), where a truncation
+/// to four influences that ranked the tied ones picked differently on the two (0.17 apart)
+/// before it was made continuous. The small dev rigs, so lavapipe takes seconds.
+#[test]
+fn gpu_skinning_matches_the_cpu_on_dev_rigs_with_their_artist_skeletons() {
+    let name = "gpu_skinning_matches_the_cpu_on_dev_rigs_with_their_artist_skeletons";
+    if gpu(name).is_none() {
+        return;
+    }
+    for (model, mesh) in [
+        ("m2m_bunny", "humanoids/m2m_bunny.glb"),
+        ("q_robot", "humanoids/q_robot.glb"),
+        ("godot_robot", "humanoids/godot_robot.glb"),
+        ("m2m_zombie", "humanoids/m2m_zombie.glb"),
+    ] {
+        let (Some(mesh), Some(gt)) = (shared(mesh), shared(&format!("gt/{model}.json"))) else {
+            report(&format!("SKIPPED {name}: ../shared/data is not here"));
+            return;
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let rig = |backend: &str| {
+            let out = dir.path().join(format!("{backend}.glb"));
+            let (code, _, err) = autorig(&[
+                "--backend",
+                backend,
+                "--quiet",
+                "rig",
+                mesh.to_str().unwrap(),
+                "--skeleton",
+                gt.to_str().unwrap(),
+                "-o",
+                out.to_str().unwrap(),
+            ]);
+            assert_eq!(code, 0, "{model} on {backend}: {err}");
+            out
+        };
+        let (cpu, dev) = (rig("cpu"), rig("gpu"));
+        let worst = eval_json(&dev, &cpu)["skin"]["max_abs_diff"]
+            .as_f64()
+            .unwrap();
+        report(&format!(
+            "skin {model} with its artist skeleton: GPU vs CPU max |Δw| {worst:.1e}"
+        ));
+        assert!(worst <= 1e-3, "{model}: max |Δw| {worst}");
+    }
 }

@@ -1,7 +1,7 @@
 //! Issue 21, done-when 2: the rig's outputs are byte-identical to those recorded before the
 //! house was rebuilt (commit 9688c60). The table is the outputs' SHA-256; a change meant to
 //! move a rig (a better skeleton, say) updates its rows in the same commit and says why.
-//! Last updated with bone heat by the facing distance (decision 0040): every rig's weights moved.
+//! Last updated with the continuous cut to four influences: every rig's weights moved.
 
 use crate::support::{data, report, shared};
 use sha2::{Digest, Sha256};
@@ -21,7 +21,7 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "80dd3775e514349d30d6976fa1e41ee217d0a65d4e1ca99f4374bb204f1aa083",
+                "15e00b7b563f8589f9710d6df2bc6a05e96ff6a02e00cc8b7391cff945a9bd1e",
             ),
             (
                 "rig.png",
@@ -35,7 +35,7 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "7ce0a19e7454433d0e566665e193258e13f381636143802f6ca2072287238c51",
+                "c1a5104604b7d0a9b61d5668d40f0b216d26eade99cf7462f7e546966e06c000",
             ),
             (
                 "rig.png",
@@ -49,7 +49,7 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "e9a7f7297bfa0574f47e8275fd988225768b4324aac7dea00779829b7f716439",
+                "313ccbe0fdbc6baa5e38d9aabd7e32d242caf5a1e0fbe8cd70481571f9954f2b",
             ),
             (
                 "rig.png",
@@ -63,7 +63,7 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "f5dbb9fa0f4b446ee5e12dd1bc1283213c01ce03f367442549db0c157baf06e1",
+                "32cb15adfeaece0f590fe55285439c1d98fc457b3d8123a6a2de0bd54bb5fa01",
             ),
             (
                 "rig.png",
@@ -80,7 +80,7 @@ const GPU_CASE: Case = (
     &[
         (
             "rig.glb",
-            "68fdd6f6bb1327208cc900736db913b813f85a002c7be075fda4f5852a0f0cc1",
+            "7a957d614e4c81e65706897b7a751b48383537dcfea3e067df0662a62b5be056",
         ),
         (
             "rig.png",

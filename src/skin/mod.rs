@@ -47,7 +47,9 @@
 //! columns split across threads).
 //!
 //! Output: weights below 0.025 dropped and those up to 0.05 faded in (Blender's limits), the
-//! `max_influences` (4) largest per vertex kept, renormalised to sum to 1.
+//! `max_influences` (4) largest per vertex kept less the fifth's weight (so the cut is
+//! continuous: two bones tied at the cut, mirrored ones at a midline vertex, do not make the
+//! GPU's and the CPU's weights differ by the tied weight), renormalised to sum to 1.
 
 use crate::linalg::pcg as gpu;
 pub mod transfer;
@@ -942,8 +944,16 @@ fn finish_weights(
             .collect();
         list.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
         if list.len() > k {
+            // Every kept influence less the first cut one's weight, so the truncation is
+            // continuous: where the last kept and the first cut tie (a midline vertex between
+            // two mirrored bones) the one that ranks first gets no weight, and the order among
+            // the kept does not matter, so a solve that differs in the last digits (the
+            // GPU's) gives the same weights.
             truncated_vertices += 1;
+            let next = list[k].1;
             list.truncate(k);
+            list.iter_mut().for_each(|e| e.1 -= next);
+            list.retain(|e| e.1 > 0.0);
         }
         let sum: f64 = list.iter().map(|x| x.1).sum();
         if sum.is_nan() || sum <= 0.0 {
