@@ -149,7 +149,7 @@ fn gt_obj(gt: &std::path::Path, out: &std::path::Path) {
 /// Issue 5, done-when 1: with the artist skeleton given, the L1 distance to the artist weights
 /// is no worse than Blender's Automatic Weights on the same skeleton and mesh. Blender 3.4 here
 /// (benches/peers/skin.py, same bone ends): 0.230 on CesiumMan, 0.780 on the MakeHuman body;
-/// autorig measured 0.198 and 0.674 (facing-distance heat, c = 4).
+/// autorig measured 0.198 and 0.673 (facing-distance heat, c = 4, BENCHMARKS.md 2026-12-21).
 #[test]
 fn skinning_with_the_artist_skeleton_is_no_worse_than_blender() {
     for (file, blender) in [("CesiumMan.json", 0.230), ("makehuman_cmu.json", 0.780)] {
