@@ -1,7 +1,7 @@
 //! GPU kernels against their CPU twins (and the f64 oracle), at sizes that straddle workgroup
 //! boundaries. Each test reports its figures on stderr so the run shows they executed.
 
-use crate::support::{autorig, eval_json, gpu, report, shared};
+use crate::support::{eval_json, gpu, report, rig_on, shared};
 use autorig::geometry::{laplacian_and_mass, ncv, normals, normals_ncv_gpu};
 use autorig::linalg::spmv::{self, GpuCsr};
 use autorig::linalg::Csr;
@@ -951,18 +951,8 @@ fn gpu_skinning_matches_the_cpu_on_dev_rigs_with_their_artist_skeletons() {
         let dir = tempfile::tempdir().unwrap();
         let rig = |backend: &str| {
             let out = dir.path().join(format!("{backend}.glb"));
-            let (code, _, err) = autorig(&[
-                "--backend",
-                backend,
-                "--quiet",
-                "rig",
-                mesh.to_str().unwrap(),
-                "--skeleton",
-                gt.to_str().unwrap(),
-                "-o",
-                out.to_str().unwrap(),
-            ]);
-            assert_eq!(code, 0, "{model} on {backend}: {err}");
+            let skeleton = ["--quiet", "--skeleton", gt.to_str().unwrap()];
+            rig_on(backend, &mesh, &out, &skeleton);
             out
         };
         let (cpu, dev) = (rig("cpu"), rig("gpu"));

@@ -106,9 +106,14 @@ pub fn validate_gltf(what: &str, path: &Path) {
 
 /// `autorig --backend cpu rig MESH -o OUT EXTRA…`, asserting it succeeds.
 pub fn rig_cpu(mesh: &Path, out: &Path, extra: &[&str]) {
+    rig_on("cpu", mesh, out, extra)
+}
+
+/// `autorig --backend BACKEND rig MESH -o OUT EXTRA…`, asserting it succeeds.
+pub fn rig_on(backend: &str, mesh: &Path, out: &Path, extra: &[&str]) {
     let mut args = vec![
         "--backend",
-        "cpu",
+        backend,
         "rig",
         mesh.to_str().unwrap(),
         "-o",

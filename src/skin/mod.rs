@@ -112,14 +112,24 @@ pub struct Segment {
 pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>) -> Vec<Segment> {
     let js = &skeleton.joints;
     let p = |i: usize| DVec3::from(js[i].position.map(f64::from));
+    let mut kids: Vec<Vec<usize>> = vec![Vec::new(); js.len()];
+    for (c, j) in js.iter().enumerate() {
+        if let Some(q) = j.parent {
+            kids[q].push(c);
+        }
+    }
     let mut out = Vec::new();
     for i in 0..js.len() {
-        let mut children: Vec<usize> = (0..js.len()).filter(|&c| js[c].parent == Some(i)).collect();
-        if let Some(best) = finger_fan(skeleton, i, &children) {
-            children = vec![best];
-        }
+        let one;
+        let children: &[usize] = match finger_fan(skeleton, &kids, i) {
+            Some(best) => {
+                one = [best];
+                &one
+            }
+            None => &kids[i],
+        };
         let mut any = false;
-        for &c in &children {
+        for &c in children {
             if (p(c) - p(i)).length() > 0.0 {
                 out.push(Segment {
                     joint: i,
@@ -159,7 +169,8 @@ pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>)
 /// leaf) shorter than `i`'s own bone. A chest's neck and arms, of which every chain is longer
 /// than the chest's bone, and a head's eyes (leaves) are not fingers. Measured with the artist
 /// skeletons on the 15 dev models (mean L1 0.384 → 0.367; BENCHMARKS.md, 2026-12-21).
-fn finger_fan(skeleton: &Skeleton, i: usize, children: &[usize]) -> Option<usize> {
+/// `kids[k]` lists joint k's children.
+fn finger_fan(skeleton: &Skeleton, kids: &[Vec<usize>], i: usize) -> Option<usize> {
     let js = &skeleton.joints;
     let p = |k: usize| DVec3::from(js[k].position.map(f64::from));
     let q = js[i].parent?;
@@ -168,7 +179,7 @@ fn finger_fan(skeleton: &Skeleton, i: usize, children: &[usize]) -> Option<usize
         return None;
     }
     let up = (p(i) - p(q)) / bone;
-    let fingers: Vec<usize> = children
+    let fingers: Vec<usize> = kids[i]
         .iter()
         .copied()
         .filter(|&c| (p(c) - p(i)).length() > 0.0)
@@ -180,10 +191,9 @@ fn finger_fan(skeleton: &Skeleton, i: usize, children: &[usize]) -> Option<usize
     let chain = |c: usize| -> Option<f64> {
         let (mut k, mut joints, mut len) = (c, 1, (p(c) - p(i)).length());
         loop {
-            let mut next = (0..js.len()).filter(|&n| js[n].parent == Some(k));
-            match (next.next(), next.next()) {
-                (None, _) => return (joints >= 2).then_some(len),
-                (Some(n), None) => {
+            match kids[k][..] {
+                [] => return (joints >= 2).then_some(len),
+                [n] => {
                     len += (p(n) - p(k)).length();
                     (k, joints) = (n, joints + 1);
                 }
@@ -376,7 +386,9 @@ impl Caster {
 
 /// Unit vertex normals (the normalised sum of the unit normals of the faces around each vertex),
 /// each connected component turned outward: flipped where its signed volume about its own
-/// centroid is negative (an inside-out file, or one inside-out part).
+/// centroid is negative (an inside-out file, or one inside-out part). Not
+/// [`crate::geometry::normals::cpu`]'s area weighting: with it the dev set's mean L1 measured
+/// 0.394 against 0.387 (BENCHMARKS.md, 2026-12-21).
 fn outward_normals(
     positions: &[[f32; 3]],
     triangles: &[[u32; 3]],
@@ -451,25 +463,26 @@ fn nearest_heat(
         .zip(normals)
         .map(|((&pv, &part), &normal)| {
             let p = DVec3::from(pv.map(f64::from));
-            let mut cand: Vec<(f64, DVec3, u32)> = segs
+            let cand: Vec<(f64, DVec3, u32)> = segs
                 .iter()
                 .map(|s| {
                     let (d, q) = closest_on_segment(p, s);
                     (facing_distance(d, p - q, normal), q, s.joint as u32)
                 })
                 .collect();
-            cand.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let d = cand[0].0;
+            let &(d, q, _) = cand
+                .iter()
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .expect("a skeleton has a bone");
             let mut js: Vec<u32> = cand
                 .iter()
-                .take_while(|c| c.0 <= d * (1.0 + 1e-9) + 1e-300)
+                .filter(|c| c.0 <= d * (1.0 + 1e-9) + 1e-300)
                 .map(|c| c.2)
                 .collect();
             js.sort_unstable();
             js.dedup();
             // Whether the vertex sees that bone (for the report): the straight segment to its
             // nearest point misses the vertex's own component.
-            let q = cand[0].1;
             let e = (q - p).length();
             let seen = e <= 2.0 * eps
                 || caster.clear(
