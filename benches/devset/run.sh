@@ -89,20 +89,15 @@ for m in $models; do
       fi
     fi
   fi
-  run skel "$bin" --backend cpu --quiet rig "$mesh" --skeleton "$gt" -o "$dir/skel.glb"
+  run skel "$bin" --backend cpu --quiet rig "$mesh" --skeleton "$gt" -o "$dir/skel.glb" \
+    --report "$dir/skel-report.json"
   if [ "$(cat "$dir/skel.rc")" = 0 ]; then
     run skel-eval "$bin" eval "$dir/skel.glb" "$gt" --json
-    # The weights alone (issue 19, done-when 4): a character of several skins or parts, with
-    # its artist skeleton, one arm's and one leg's weights (the artist's joints with those
-    # canonical names), so a wrong extracted skeleton does not hide how its parts are weighted.
-    if [ -n "$gallery" ] && python3 -c 'import json,sys; g=json.load(open(sys.argv[1])); n=len(g["vertices"]); p=list(range(n))
-def f(x):
-    while p[x]!=x: p[x]=p[p[x]]; x=p[x]
-    return x
-k={}; r=[k.setdefault(tuple(v),i) for i,v in enumerate(g["vertices"])]
-for t in g["triangles"]:
-    a,b,c=(f(r[i]) for i in t); p[a]=b; p[f(c)]=f(b)
-sys.exit(len({f(r[i]) for i in range(n)})<2)' "$gt"; then
+    # The weights alone (issue 19, done-when 4): a character of several parts (the skinned
+    # mesh's connected components, from the rig's report), with its artist skeleton, one arm's
+    # and one leg's weights (the artist's joints with those canonical names), so a wrong
+    # extracted skeleton does not hide how its parts are weighted.
+    if [ -n "$gallery" ] && python3 -c 'import json,sys; sys.exit(json.load(open(sys.argv[1]))["skin"]["components"] < 2)' "$dir/skel-report.json"; then
       for part in left_upper_leg left_upper_arm; do
         joint=$(python3 -c 'import json,sys; print(next((j["name"] for j in json.load(open(sys.argv[1]))["joints"] if j.get("canonical")==sys.argv[2]),""))' "$gt" "$part")
         [ -n "$joint" ] && run "skin-$part" "$bin" --backend cpu --quiet preview "$dir/skel.glb" \
