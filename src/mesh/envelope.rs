@@ -49,7 +49,7 @@ pub struct EnvelopeParams {
 impl Default for EnvelopeParams {
     fn default() -> Self {
         EnvelopeParams {
-            resolution: 96,
+            resolution: 160,
             closing: 0,
             smoothing: 10,
         }

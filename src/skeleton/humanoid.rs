@@ -1175,6 +1175,8 @@ fn move_inside(
 /// so a part wound inside out, or a shell around the body, neither hides nor cancels another;
 /// the push ([`push_inside`] on the nearest part, its faces turned outward by the sign of its
 /// enclosed volume) puts the joint in the middle of that part behind its nearest surface point.
+/// Where that fails (an open shell such as a hood, with no surface behind the nearest point, or
+/// a push that lands outside the part) the next nearest part is tried.
 pub fn move_inside_parts(
     joints: &mut [Joint],
     positions: &[[f32; 3]],
@@ -1211,17 +1213,29 @@ pub fn move_inside_parts(
                 return None;
             }
             let q = v3(j.position);
-            let nearest = by_part
+            // Parts by their distance to the joint; the nearest one the push lands inside (an
+            // open shell, a hood, may have no surface behind its nearest point).
+            let mut near: Vec<(f64, usize)> = by_part
                 .iter()
                 .enumerate()
-                .flat_map(|(c, tris)| tris.iter().map(move |t| (c, t)))
-                .map(|(c, t)| {
-                    let [a, b, cc] = t.map(|i| v3(positions[i as usize]));
-                    let (s, _) = crate::geometry::closest_on_triangle(q, a, b, cc);
-                    ((s - q).length_squared(), c)
+                .filter(|(_, tris)| !tris.is_empty())
+                .map(|(c, tris)| {
+                    let d = tris
+                        .iter()
+                        .map(|t| {
+                            let [a, b, cc] = t.map(|i| v3(positions[i as usize]));
+                            let (s, _) = crate::geometry::closest_on_triangle(q, a, b, cc);
+                            (s - q).length_squared()
+                        })
+                        .fold(f64::INFINITY, f64::min);
+                    (d, c)
                 })
-                .min_by(|x, y| x.0.total_cmp(&y.0))?;
-            push_inside(j.position, positions, &by_part[nearest.1])
+                .collect();
+            near.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
+            near.iter().find_map(|&(_, c)| {
+                push_inside(j.position, positions, &by_part[c])
+                    .filter(|&r| super::eval::winding_number(r, positions, &by_part[c]).abs() > 0.5)
+            })
         })
         .collect();
     let mut names = Vec::new();
