@@ -49,11 +49,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "313ccbe0fdbc6baa5e38d9aabd7e32d242caf5a1e0fbe8cd70481571f9954f2b",
+                "9253d8536d8137580f6644098cf71b2a9b465863930eb0eaa8bbc7dca8e89309",
             ),
             (
                 "rig.png",
-                "54b0126d6cc557f7d72f0f66f87cc64b0f8b0fe167bac54d955a5ef7aa7cc78d",
+                "0547992cccd5cf960d14c8145d96de4f0d697ed343369b95916c6c0dfeb70beb",
             ),
         ],
     ),

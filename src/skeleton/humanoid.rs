@@ -44,6 +44,9 @@ pub struct HumanoidParams {
     pub max_iter: usize,
     /// A limb ends where its cross-section grows past this multiple of its median.
     pub root_jump: f64,
+    /// Where one limb of a pair (arms, legs) measures, from its wrist or ankle to its root,
+    /// less than this fraction of the other, it takes the other's length (see `split_limbs`).
+    pub limb_symmetry: f64,
     /// Elbow: this fraction of the way from the wrist's level to the arm's root (in geodesic
     /// distance from the hand).
     pub elbow_at: f64,
@@ -58,6 +61,7 @@ impl Default for HumanoidParams {
             d: 8,
             max_iter: 100,
             root_jump: 1.8,
+            limb_symmetry: 0.9,
             elbow_at: 0.5,
             knee_at: 0.42,
         }
@@ -820,6 +824,9 @@ fn split_limbs(
     let segment = &s1.segment;
     let mut part = vec![0u32; b.n()];
     let mut limb_joints: Vec<LimbJoints> = Vec::new();
+    // Per limb: its wrist/ankle level of its extremity's distance field and its length from
+    // there to its root, where the root was found.
+    let mut levels: Vec<Option<(f64, f64)>> = Vec::new();
     for limb in 2..6u32 {
         let l = limb_vertices(b, segment, limb);
         let root_joint = cut_centre(&b.g, b.positions, segment, limb, TORSO);
@@ -830,6 +837,7 @@ fn split_limbs(
             ));
             verdict.confidence -= 0.5;
             limb_joints.push([root_joint, None, None]);
+            levels.push(None);
             continue;
         }
         let lab = limb_parts(b, &l, p.max_iter, gpu)?;
@@ -837,9 +845,39 @@ fn split_limbs(
             part[v] = lab[v];
         }
         let field = &x.fields[f.order[limb as usize - 1]];
-        limb_joints.push(limb_joints_from_parts(
-            b, &lab, field, root_joint, s1.centre, limb, p,
-        ));
+        let (joints, found) =
+            limb_joints_from_parts(b, &lab, field, root_joint, s1.centre, limb, p);
+        limb_joints.push(joints);
+        levels.push(found);
+    }
+    // Left and right limbs are as long as each other, measured along the surface from the
+    // wrist/ankle (intrinsic, so in any pose). Where one's root came out much nearer its end
+    // than the other's, the cross-section jump that stopped it was not the torso — a coat's
+    // hem, a sleeve's cuff, a belt touching the thigh — so it takes the other's length. On the
+    // dev set (2026-12-22) the ratio is 0.93–1.00 for every pair whose roots are both right,
+    // and 0.82 for q_zombie's legs (the right one stopped at its coat's hem: right upper leg
+    // 0.175 off, 0.072 after; named mean 0.063 → 0.053).
+    for pair in [[0usize, 1], [2, 3]] {
+        let [Some(a), Some(c)] = pair.map(|k| levels[k]) else {
+            continue;
+        };
+        let ((ea, la), (ec, lc)) = (a, c);
+        if la.min(lc) >= p.limb_symmetry * la.max(lc) {
+            continue;
+        }
+        let (short, t_end, long) = if la < lc {
+            (pair[0], ea, lc)
+        } else {
+            (pair[1], ec, la)
+        };
+        let limb = short as u32 + 2;
+        let field = &x.fields[f.order[limb as usize - 1]];
+        let t_root = t_end + long;
+        let (l, c) = contour(b.positions, b.triangles, field, t_root);
+        if l > 0.0 {
+            limb_joints[short][0] = Some(c);
+            limb_joints[short][1] = limb_mid(b, field, t_end, t_root, limb, p);
+        }
     }
     Ok(Stage2 { part, limb_joints })
 }
@@ -913,6 +951,7 @@ fn limb_parts(
 /// (shoulder/hip) where the cross-sections of the extremity's distance `field` stop being the
 /// limb's ([`limb_root`], searched up to the level of the geodesic `centre`); elbow/knee between
 /// them. Where that fails, the cut to the torso (`root_joint`) and the first stage-2 cut.
+/// Also the wrist/ankle level and the length from it to the root, where the root was found.
 fn limb_joints_from_parts(
     b: &Body,
     lab: &[u32],
@@ -921,33 +960,50 @@ fn limb_joints_from_parts(
     centre: usize,
     limb: u32,
     p: &HumanoidParams,
-) -> LimbJoints {
+) -> (LimbJoints, Option<(f64, f64)>) {
     let (positions, triangles) = (b.positions, b.triangles);
     let end = cut_centre(&b.g, positions, lab, 1, 2);
     let level_at = |q: DVec3| field[nearest_vertex(positions, q)];
-    let (root, mid) = match end {
-        Some(e) => {
-            let t_end = level_at(e);
-            match limb_root(
-                positions,
-                triangles,
-                field,
-                t_end,
-                field[centre],
-                p.root_jump,
-            ) {
-                Some((t_root, c)) => {
-                    let f = if limb >= 4 { p.knee_at } else { p.elbow_at };
-                    let t_mid = t_end + f * (t_root - t_end);
-                    let (l, m) = contour(positions, triangles, field, t_mid);
-                    (Some(c), (l > 0.0).then_some(m))
-                }
-                None => (root_joint, cut_centre(&b.g, positions, lab, 0, 1)),
-            }
-        }
-        None => (root_joint, cut_centre(&b.g, positions, lab, 0, 1)),
+    let fallback = |end| [root_joint, cut_centre(&b.g, positions, lab, 0, 1), end];
+    let Some(e) = end else {
+        return (fallback(None), None);
     };
-    [root, mid, end]
+    let t_end = level_at(e);
+    match limb_root(
+        positions,
+        triangles,
+        field,
+        t_end,
+        field[centre],
+        p.root_jump,
+    ) {
+        Some((t_root, c)) => {
+            let mid = limb_mid(b, field, t_end, t_root, limb, p);
+            ([Some(c), mid, end], Some((t_end, t_root - t_end)))
+        }
+        None => (fallback(end), None),
+    }
+}
+
+/// The elbow or knee: the centre of the limb's cross-section `knee_at` / `elbow_at` of the way
+/// from the wrist/ankle level `t_end` to the root level `t_root` of the extremity's distance
+/// `field`.
+fn limb_mid(
+    b: &Body,
+    field: &[f64],
+    t_end: f64,
+    t_root: f64,
+    limb: u32,
+    p: &HumanoidParams,
+) -> Option<DVec3> {
+    let f = if limb >= 4 { p.knee_at } else { p.elbow_at };
+    let (l, m) = contour(
+        b.positions,
+        b.triangles,
+        field,
+        t_end + f * (t_root - t_end),
+    );
+    (l > 0.0).then_some(m)
 }
 
 /// The vertex nearest to `q` (the first of equals).
