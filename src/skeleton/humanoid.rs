@@ -879,6 +879,18 @@ fn split_limbs(
             limb_joints[short][1] = limb_mid(b, field, t_end, t_root, limb, p);
         }
     }
+    // The left limb's root is left of the right one's. Where the cuts between the limbs'
+    // segments and the torso cross over (a low-poly robot's hip plates: each leg's segment
+    // reached round the crotch to the other side), the roots are swapped back, so the thigh
+    // bones do not cross.
+    for [l, r] in [[0usize, 1], [2, 3]] {
+        if let (Some(a), Some(c)) = (limb_joints[l][0], limb_joints[r][0]) {
+            if (a - c).dot(f.left) < 0.0 {
+                limb_joints[l][0] = Some(c);
+                limb_joints[r][0] = Some(a);
+            }
+        }
+    }
     Ok(Stage2 { part, limb_joints })
 }
 
