@@ -1215,9 +1215,15 @@ fn joint_tree(named: &[NamedJoint]) -> Vec<Joint> {
     joints
 }
 
+/// Points tried along a bone by [`move_inside`].
+const BONE_STEPS: usize = 20;
+
 /// Moves every joint outside the mesh to the middle of the body ([`push_inside`]); returns the
 /// names of those moved, in joint order. Each joint's test reads the whole mesh (a winding
-/// number over every triangle): joints in parallel, applied in order.
+/// number over every triangle): joints in parallel, applied in order. A push farther than the
+/// joint's own bone went through a hole (an eye socket, the mouth of a head without its eyes
+/// and teeth: valid_asian_m2_milit's head went 0.6 m down into the chest); such a joint goes
+/// instead to the first point inside on its bone towards its parent, or stays.
 fn move_inside(
     joints: &mut [Joint],
     positions: &[[f32; 3]],
@@ -1226,7 +1232,23 @@ fn move_inside(
     let mut moved_inside = Vec::new();
     let inside: Vec<Option<[f32; 3]>> = joints
         .par_iter()
-        .map(|j| push_inside(j.position, positions, triangles))
+        .map(|j| {
+            let q = push_inside(j.position, positions, triangles)?;
+            let Some(parent) = j.parent.map(|k| v3(joints[k].position)) else {
+                return Some(q);
+            };
+            let p = v3(j.position);
+            let bone = (parent - p).length();
+            if (v3(q) - p).length() <= bone {
+                return Some(q);
+            }
+            (1..=BONE_STEPS).find_map(|k| {
+                let r = lerp(p, parent, k as f64 / BONE_STEPS as f64)
+                    .as_vec3()
+                    .to_array();
+                (super::eval::winding_number(r, positions, triangles) > 0.5).then_some(r)
+            })
+        })
         .collect();
     for (j, q) in joints.iter_mut().zip(inside) {
         if let Some(q) = q {
@@ -1543,5 +1565,24 @@ mod tests {
             r < 0.45,
             "moved to {q:?}, {r} from the separate part's centre"
         );
+    }
+
+    /// A joint just above the top of a tall closed tube, its parent inside below it: the push
+    /// from the top cap's inward normal would run to the far cap and put the joint in the
+    /// middle of the tube, 5 units away on a bone of 1.1; it goes to the first point inside
+    /// on its bone instead.
+    #[test]
+    fn a_joint_is_not_pushed_farther_than_its_bone() {
+        let (pos, tris) = crate::testing::cylinder(0.5, 10.0, 16, 20, true);
+        let mut joints = vec![
+            joint("neck", [0.0, 9.0, 0.0]),
+            joint("head", [0.0, 10.1, 0.0]),
+        ];
+        joints[1].parent = Some(0);
+        let moved = move_inside(&mut joints, &pos, &tris);
+        assert_eq!(moved, vec!["head".to_string()]);
+        let y = joints[1].position[1];
+        assert!(y > 9.0 && y < 10.0, "head moved to y = {y}");
+        assert_eq!(joints[0].position, [0.0, 9.0, 0.0]);
     }
 }
