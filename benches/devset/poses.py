@@ -64,7 +64,9 @@ def one(gt, name, vertices, joints, tmp):
         ev = json.loads(e.stdout) if e.returncode == 0 else {}
         row["named_mean"] = ev.get("named_mean")
         row["cd_j2j"] = ev.get("cd_j2j")
-        row["joints"] = len(json.load(open(rig))["joints"])
+        joints = json.load(open(rig))["joints"]
+        row["joints"] = len(joints)
+        row["rig"] = {j["name"]: j["position"] for j in joints}
     return row
 
 

@@ -424,7 +424,10 @@ fn body_and_joints(
         // Only a character of parts has fragments: scan dust far from the body does not make
         // the body one.
         if parts && share < MIN_EXTENT_SHARE {
-            h.confidence = (h.confidence - 0.6).max(0.0);
+            // A structural doubt: it comes off the confidence a refusal looks at.
+            let structural = (h.confidence + h.rig_doubt - 0.6).max(0.0);
+            h.rig_doubt = h.rig_doubt.min(structural);
+            h.confidence = structural - h.rig_doubt;
             h.reasons.push(format!(
                 "the largest part spans {:.0}% of the character's extent (a fragment of a \
                  character made of parts)",
@@ -483,7 +486,7 @@ fn body_and_joints(
         }
     }
     if let Some(h) = joints.humanoid.as_ref() {
-        if h.confidence < humanoid::MIN_CONFIDENCE && !p.force {
+        if h.confidence + h.rig_doubt < humanoid::MIN_CONFIDENCE && !p.force {
             return Err(Error::InvalidMesh {
                 path: path.to_path_buf(),
                 message: format!(

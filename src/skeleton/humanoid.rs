@@ -104,8 +104,17 @@ const TORSO: u32 = 1;
 /// What [`skeleton`] found besides the skeleton.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct HumanoidReport {
-    /// 0 (not a humanoid) ..= 1; below [`MIN_CONFIDENCE`] the input is refused.
+    /// 0 (not a humanoid, or a wrong rig) ..= 1. Below [`MIN_CONFIDENCE`] the input is refused
+    /// unless the shortfall is `rig_doubt`'s: a humanoid whose rig may be wrong is written, with
+    /// the reason.
     pub confidence: f64,
+    /// The part of the confidence lost to evidence that the rig is wrong rather than that the
+    /// mesh is not a humanoid (left and right bones of very different lengths, see
+    /// [`BONE_ASYMMETRY`]); refusal looks at `confidence + rig_doubt`.
+    pub rig_doubt: f64,
+    /// The largest relative length difference between a left bone and its right twin (upper
+    /// arm, forearm, thigh, shin).
+    pub bone_asymmetry: f64,
     /// Why the confidence is what it is (each failed check, with its figure).
     pub reasons: Vec<String>,
     /// Vertex ids (of the main body) of head, left hand, right hand, left foot, right foot
@@ -461,6 +470,16 @@ pub fn skeleton(
     );
     let mut joints = joint_tree(&named_joints(&torso, &s2.limb_joints, &tips));
     let moved_inside = move_inside(&mut joints, positions, triangles);
+    let (bone_asymmetry, worst_bone) = bone_asymmetry(&joints);
+    let confidence = verdict.confidence.clamp(0.0, 1.0);
+    let mut rig_doubt = 0.0;
+    if bone_asymmetry > BONE_ASYMMETRY {
+        rig_doubt = RIG_DOUBT.min(confidence);
+        verdict.reasons.push(format!(
+            "the left and right {worst_bone} differ in length by {:.0}%: the rig may be wrong",
+            100.0 * bone_asymmetry
+        ));
+    }
     let Frame {
         up,
         fwd,
@@ -473,7 +492,9 @@ pub fn skeleton(
         segment: s1.segment,
         part: s2.part,
         report: HumanoidReport {
-            confidence: verdict.confidence.clamp(0.0, 1.0),
+            confidence: confidence - rig_doubt,
+            rig_doubt,
+            bone_asymmetry,
             reasons: verdict.reasons,
             extremities,
             extremity_positions: extremities.map(|v| positions[v]),
@@ -1213,6 +1234,47 @@ fn joint_tree(named: &[NamedJoint]) -> Vec<Joint> {
         });
     }
     joints
+}
+
+/// Above this relative difference between a left bone's length and its right twin's the rig
+/// is doubted ([`HumanoidReport::rig_doubt`]). A body's left and right bones are equally long in
+/// every pose, so a large difference means a joint is misplaced: a limb's segment that stops
+/// at the knee, legs merged by the envelope. Over the 67 rigs of the dev models' bind and baked
+/// poses (`benches/devset/poses.py`, 2026-12-22), wrong rigs (CD-J2J > 0.06 or named error
+/// > 0.08) are on the wrong side of 0.25 in 4 of 29 and right ones in 6 of 38 (0.20 and 0.25
+/// separate as well as any threshold tried, 0.15–0.35).
+pub const BONE_ASYMMETRY: f64 = 0.25;
+
+/// What a doubted rig loses of its confidence: enough to put a rig of full confidence below
+/// 0.5.
+const RIG_DOUBT: f64 = 0.6;
+
+/// The largest relative length difference of the left and right upper arms, forearms, thighs
+/// and shins of a named skeleton, and that bone pair's name (0 and "" without them).
+fn bone_asymmetry(joints: &[Joint]) -> (f64, &'static str) {
+    let at = |name: &str| {
+        joints
+            .iter()
+            .find(|j| j.name == name)
+            .map(|j| v3(j.position))
+    };
+    let mut worst = (0.0, "");
+    for (a, b, what) in [
+        ("upper_arm", "lower_arm", "upper arms"),
+        ("lower_arm", "hand", "forearms"),
+        ("upper_leg", "lower_leg", "thighs"),
+        ("lower_leg", "foot", "shins"),
+    ] {
+        let len =
+            |side: &str| Some((at(&format!("{side}_{a}"))? - at(&format!("{side}_{b}"))?).length());
+        if let (Some(l), Some(r)) = (len("left"), len("right")) {
+            let d = (l - r).abs() / l.max(r).max(f64::MIN_POSITIVE);
+            if d > worst.0 {
+                worst = (d, what);
+            }
+        }
+    }
+    worst
 }
 
 /// Points tried along a bone by [`move_inside`].
