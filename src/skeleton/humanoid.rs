@@ -1240,9 +1240,9 @@ fn joint_tree(named: &[NamedJoint]) -> Vec<Joint> {
 /// is doubted ([`HumanoidReport::rig_doubt`]). A body's left and right bones are equally long in
 /// every pose, so a large difference means a joint is misplaced: a limb's segment that stops
 /// at the knee, legs merged by the envelope. Over the 67 rigs of the dev models' bind and baked
-/// poses (`benches/devset/poses.py`, 2026-12-22), wrong rigs (CD-J2J > 0.06 or named error
-/// > 0.08) are on the wrong side of 0.25 in 4 of 29 and right ones in 6 of 38 (0.20 and 0.25
-/// separate as well as any threshold tried, 0.15–0.35).
+/// poses (`benches/devset/poses.py`, 2026-12-22), wrong rigs (CD-J2J above 0.06 or named
+/// error above 0.08) are on the wrong side of 0.25 in 4 of 29 and right ones in 6 of 38 (0.20
+/// and 0.25 separate as well as any threshold tried, 0.15–0.35).
 pub const BONE_ASYMMETRY: f64 = 0.25;
 
 /// What a doubted rig loses of its confidence: enough to put a rig of full confidence below
