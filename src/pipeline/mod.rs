@@ -450,7 +450,16 @@ fn body_and_joints(
             tried.push(Candidate::of("envelope of all parts", &env, &second));
             let better = match (&best.1, &second) {
                 (Err(_), Ok(_)) => true,
-                (Ok(a), Ok(b)) => confidence(b) > confidence(a),
+                // The more confident; at equal confidence (both 0, say) the one with less
+                // doubt about the body itself.
+                (Ok(a), Ok(b)) => {
+                    let structural = |j: &Joints| {
+                        j.humanoid
+                            .as_ref()
+                            .map_or(1.0, |h| h.confidence + h.rig_doubt)
+                    };
+                    (confidence(b), structural(b)) > (confidence(a), structural(a))
+                }
                 _ => false,
             };
             if better {
