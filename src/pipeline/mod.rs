@@ -500,7 +500,7 @@ fn body_and_joints(
                 path: path.to_path_buf(),
                 message: format!(
                     "not a humanoid (confidence {:.2}: {}); --force writes the rig anyway",
-                    h.confidence,
+                    h.confidence + h.rig_doubt,
                     h.reasons.join("; ")
                 ),
             });
