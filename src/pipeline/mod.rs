@@ -425,9 +425,7 @@ fn body_and_joints(
         // the body one.
         if parts && share < MIN_EXTENT_SHARE {
             // A structural doubt: it comes off the confidence a refusal looks at.
-            let structural = (h.confidence + h.rig_doubt - 0.6).max(0.0);
-            h.rig_doubt = h.rig_doubt.min(structural);
-            h.confidence = structural - h.rig_doubt;
+            h.lower_structural(0.6);
             h.reasons.push(format!(
                 "the largest part spans {:.0}% of the character's extent (a fragment of a \
                  character made of parts)",
@@ -456,7 +454,7 @@ fn body_and_joints(
                     let structural = |j: &Joints| {
                         j.humanoid
                             .as_ref()
-                            .map_or(1.0, |h| h.confidence + h.rig_doubt)
+                            .map_or(1.0, HumanoidReport::structural_confidence)
                     };
                     (confidence(b), structural(b)) > (confidence(a), structural(a))
                 }
@@ -495,12 +493,12 @@ fn body_and_joints(
         }
     }
     if let Some(h) = joints.humanoid.as_ref() {
-        if h.confidence + h.rig_doubt < humanoid::MIN_CONFIDENCE && !p.force {
+        if h.structural_confidence() < humanoid::MIN_CONFIDENCE && !p.force {
             return Err(Error::InvalidMesh {
                 path: path.to_path_buf(),
                 message: format!(
                     "not a humanoid (confidence {:.2}: {}); --force writes the rig anyway",
-                    h.confidence + h.rig_doubt,
+                    h.structural_confidence(),
                     h.reasons.join("; ")
                 ),
             });

@@ -110,7 +110,7 @@ pub struct HumanoidReport {
     pub confidence: f64,
     /// The part of the confidence lost to evidence that the rig is wrong rather than that the
     /// mesh is not a humanoid (left and right bones of very different lengths, see
-    /// [`BONE_ASYMMETRY`]); refusal looks at `confidence + rig_doubt`.
+    /// [`BONE_ASYMMETRY`]); refusal looks at [`Self::structural_confidence`].
     pub rig_doubt: f64,
     /// The largest relative length difference between a left bone and its right twin (upper
     /// arm, forearm, thigh, shin).
@@ -137,6 +137,22 @@ pub struct HumanoidReport {
     pub prior_penalty: f64,
     /// Tip candidates the roles were chosen among.
     pub tip_candidates: usize,
+}
+
+impl HumanoidReport {
+    /// The confidence that the mesh is a humanoid, before the doubt about its rig: what a
+    /// refusal looks at.
+    pub fn structural_confidence(&self) -> f64 {
+        self.confidence + self.rig_doubt
+    }
+
+    /// Lowers the structural confidence by `by` (at least to 0), the doubt about the rig kept
+    /// within what is left.
+    pub fn lower_structural(&mut self, by: f64) {
+        let structural = (self.structural_confidence() - by).max(0.0);
+        self.rig_doubt = self.rig_doubt.min(structural);
+        self.confidence = structural - self.rig_doubt;
+    }
 }
 
 /// The result of [`skeleton`]: skeleton, per-vertex stage-1 labels and stage-2 labels (0..3 along
@@ -1385,7 +1401,7 @@ pub fn move_inside_parts(
                 .collect();
             near.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.cmp(&y.1)));
             near.iter().find_map(|&(_, c)| {
-                push_inside(j.position, positions, &by_part[c])
+                push_to_middle(j.position, positions, &by_part[c])
                     .filter(|&r| super::eval::winding_number(r, positions, &by_part[c]).abs() > 0.5)
             })
         })
@@ -1513,6 +1529,12 @@ pub fn push_inside(
     if super::eval::winding_number(p, positions, triangles) > 0.5 {
         return None;
     }
+    push_to_middle(p, positions, triangles)
+}
+
+/// [`push_inside`] for a joint already known to be outside: the middle of the body behind the
+/// nearest surface point, `None` when the inward ray meets no surface.
+fn push_to_middle(p: [f32; 3], positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Option<[f32; 3]> {
     let q = v3(p);
     // Nearest triangle.
     let mut best = (f64::INFINITY, DVec3::ZERO, DVec3::ZERO);
