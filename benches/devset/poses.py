@@ -18,34 +18,19 @@ every rig (one topology), and how each rig's confidence sits against its error: 
 when CD-J2J > 0.06 or the named error > 0.08 (issue 18 done-when 4), and should then report a
 confidence below 0.5.
 """
-import json, os, subprocess, sys, tempfile
+import json, os, sys, tempfile
 
-root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-data = os.environ.get("DEVSET_DATA", os.path.join(root, "..", "shared", "data"))
-binary = os.environ.get("AUTORIG_BIN", os.path.join(root, "target", "release", "autorig"))
+from common import data, root, run, write_case
+
 out_dir = os.path.join(root, "bench-out", "poses")
 
 WRONG_CD, WRONG_NAMED, CONFIDENT = 0.06, 0.08, 0.5
 
 
-def run(args):
-    return subprocess.run([binary] + args, capture_output=True, text=True)
-
-
 def one(gt, name, vertices, joints, tmp):
     """Rig one pose; its row."""
-    obj = os.path.join(tmp, f"{name}.obj")
-    with open(obj, "w") as f:
-        for v in vertices:
-            f.write("v %.7g %.7g %.7g\n" % tuple(v))
-        for t in gt["triangles"]:
-            f.write("f %d %d %d\n" % (t[0] + 1, t[1] + 1, t[2] + 1))
-    posed = dict(gt)
-    posed["vertices"] = vertices
-    posed["joints"] = [dict(j, position=p) for j, p in zip(gt["joints"], joints)]
-    posed["poses"] = []
-    gt_path = os.path.join(tmp, f"{name}.json")
-    json.dump(posed, open(gt_path, "w"))
+    obj, gt_path = os.path.join(tmp, f"{name}.obj"), os.path.join(tmp, f"{name}.json")
+    write_case(gt, vertices, joints, obj, gt_path)
     rig, report = os.path.join(tmp, f"{name}.rig.json"), os.path.join(tmp, f"{name}.report.json")
     r = run(["--backend", "cpu", "--quiet", "rig", obj, "-o", rig, "--report", report])
     row = {"pose": name, "rigged": r.returncode == 0,

@@ -13,11 +13,10 @@ so no loader is involved; the gt joints are rotated with it. Per model: rotation
 and over the rigged ones the mean and worst named-joint error (divided by the bbox max dimension),
 and the worst distance of a named joint from where the unrotated OBJ put it (rotated back).
 """
-import itertools, json, math, os, subprocess, sys, tempfile
+import itertools, json, math, os, sys, tempfile
 
-root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-data = os.environ.get("DEVSET_DATA", os.path.join(root, "..", "shared", "data"))
-binary = os.environ.get("AUTORIG_BIN", os.path.join(root, "target", "release", "autorig"))
+from common import data, root, run, write_case
+
 out_dir = os.path.join(root, "bench-out", "rotations")
 
 
@@ -58,27 +57,15 @@ def apply(m, p):
     return [sum(m[r][k] * p[k] for k in range(3)) for r in range(3)]
 
 
-def run(args):
-    return subprocess.run([binary] + args, capture_output=True, text=True)
-
-
 def model_rows(model, tmp):
     gt = json.load(open(os.path.join(data, "gt", model + ".json")))
     rows = []
     base = None
     for name, m in [("identity", [[1, 0, 0], [0, 1, 0], [0, 0, 1]])] + rotations():
         obj = os.path.join(tmp, f"{model}-{name}.obj")
-        with open(obj, "w") as f:
-            for v in gt["vertices"]:
-                f.write("v %.7g %.7g %.7g\n" % tuple(apply(m, v)))
-            for t in gt["triangles"]:
-                f.write("f %d %d %d\n" % (t[0] + 1, t[1] + 1, t[2] + 1))
-        rgt = dict(gt)
-        rgt["vertices"] = [apply(m, v) for v in gt["vertices"]]
-        rgt["joints"] = [dict(j, position=apply(m, j["position"])) for j in gt["joints"]]
-        rgt["poses"] = []
         gt_path = os.path.join(tmp, f"{model}-{name}.json")
-        json.dump(rgt, open(gt_path, "w"))
+        write_case(gt, [apply(m, v) for v in gt["vertices"]],
+                   [apply(m, j["position"]) for j in gt["joints"]], obj, gt_path)
         rig = os.path.join(tmp, f"{model}-{name}.rig.json")
         r = run(["--backend", "cpu", "--quiet", "rig", obj, "-o", rig])
         row = {"rotation": name, "rigged": r.returncode == 0,
