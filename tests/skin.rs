@@ -132,6 +132,52 @@ fn bone_heat_on_a_tube_is_normalised_local_and_scale_free() {
     }
 }
 
+#[test]
+fn an_eyeball_moves_with_its_eye_and_the_face_with_the_head() {
+    // A head (unit sphere) with two eyeballs inside it, separate parts, one eye joint in each;
+    // the head joint low in the sphere, its crown above.
+    let (hp, ht) = autorig::testing::icosphere(3);
+    let (ep, et) = autorig::testing::icosphere(2);
+    let (mut p, mut t) = (hp.clone(), ht.clone());
+    let mut comp = vec![0u32; hp.len()];
+    let eyes = [[0.3f32, 0.2, 0.7], [-0.3, 0.2, 0.7]];
+    for (k, c) in eyes.iter().enumerate() {
+        let base = p.len() as u32;
+        p.extend(ep.iter().map(|q| [0.15 * q[0] + c[0], 0.15 * q[1] + c[1], 0.15 * q[2] + c[2]]));
+        t.extend(et.iter().map(|f| f.map(|i| i + base)));
+        comp.extend(std::iter::repeat(k as u32 + 1).take(ep.len()));
+    }
+    let s = Skeleton {
+        joints: vec![
+            joint("head", None, [0.0, -0.5, 0.0]),
+            joint("crown", Some(0), [0.0, 0.8, 0.0]),
+            joint("eye_l", Some(0), eyes[0]),
+            joint("eye_r", Some(0), eyes[1]),
+        ],
+    };
+    let segs = segments(&s, |_, _| None);
+    for j in [2, 3] {
+        let eye: Vec<_> = segs.iter().filter(|g| g.joint == j).collect();
+        assert!(eye.len() == 1 && eye[0].eye && eye[0].a == eye[0].b, "{eye:?}");
+    }
+    let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&p, &t);
+    let mesh = SkinMesh {
+        positions: &p,
+        triangles: &t,
+        laplacian: &l,
+        mass: &m,
+        component: &comp,
+        symbolic: None,
+    };
+    let sk = bone_heat(&mesh, &s, &SkinParams::default(), None).unwrap();
+    for (v, list) in sk.weights.iter().enumerate() {
+        match comp[v] {
+            0 => assert!(list.iter().all(|x| x.0 < 2), "head vertex {v}: {list:?}"),
+            c => assert_eq!(list, &vec![(c + 1, 1.0)], "eyeball vertex {v}"),
+        }
+    }
+}
+
 /// Writes a gt rig's bind mesh as an OBJ.
 fn gt_obj(gt: &std::path::Path, out: &std::path::Path) {
     let v: serde_json::Value = serde_json::from_slice(&std::fs::read(gt).unwrap()).unwrap();

@@ -19,7 +19,11 @@
 //! arm, as an armature's hand bone runs; a leaf joint (hand, head,
 //! toes) gets a segment continuing its parent's direction to where that ray leaves the body
 //! (half the parent bone's length if it never does), so the hand's vertices follow the hand
-//! joint, not the forearm, and the whole head follows the head.
+//! joint, not the forearm, and the whole head follows the head. Eyes (a mirrored pair of leaf
+//! children, `eyes`) are the exception: an eye's bone is a point at its joint, and where the
+//! joint sits alone inside a separate part (an eyeball) that part takes the eye alone and no
+//! other vertex does (`eye_parts`). The head keeps its segments to the eyes, which hold the
+//! face and mouth in front of a head joint at the neck.
 //!
 //! A root's segment mostly outside the body — the surface's generalized winding number ≤ ½ at
 //! most of its sample points — is left out: an armature root on the floor whose bone runs up
@@ -105,6 +109,9 @@ pub struct Segment {
     pub a: DVec3,
     /// Second end point.
     pub b: DVec3,
+    /// An eye's bone ([`eyes`]): a point at the joint, which attracts only the vertices of the
+    /// separate part it sits in alone (an eyeball) where there is one.
+    pub eye: bool,
 }
 
 /// The bone segments of a skeleton (see the module docs). `exit(origin, direction)` is the
@@ -112,14 +119,25 @@ pub struct Segment {
 pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>) -> Vec<Segment> {
     let js = &skeleton.joints;
     let p = |i: usize| DVec3::from(js[i].position.map(f64::from));
-    let mut kids: Vec<Vec<usize>> = vec![Vec::new(); js.len()];
+    let mut all: Vec<Vec<usize>> = vec![Vec::new(); js.len()];
     for (c, j) in js.iter().enumerate() {
         if let Some(q) = j.parent {
-            kids[q].push(c);
+            all[q].push(c);
         }
     }
+    let eye = eyes(skeleton, &all);
+    let kids = all;
     let mut out = Vec::new();
     for i in 0..js.len() {
+        if eye[i] {
+            out.push(Segment {
+                joint: i,
+                a: p(i),
+                b: p(i),
+                eye: true,
+            });
+            continue;
+        }
         let one;
         let children: &[usize] = match finger_fan(skeleton, &kids, i) {
             Some(best) => {
@@ -135,14 +153,15 @@ pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>)
                     joint: i,
                     a: p(i),
                     b: p(c),
+                    eye: false,
                 });
                 any = true;
             }
         }
         if !any {
-            // A leaf (or a joint whose children all sit on it): continue the parent's direction
-            // to where that ray leaves the body (the crown, the finger tips, the toe tips), or
-            // for half the parent bone where it does not.
+            // A leaf (or a joint whose children all sit on it, or are eyes): continue the
+            // parent's direction to where that ray leaves the body (the crown, the finger tips,
+            // the toe tips), or for half the parent bone where it does not.
             let tail = match js[i].parent {
                 Some(q) if (p(i) - p(q)).length() > 0.0 => {
                     let dir = (p(i) - p(q)).normalize();
@@ -155,10 +174,44 @@ pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>)
                 joint: i,
                 a: p(i),
                 b: tail,
+                eye: false,
             });
         }
     }
     out
+}
+
+/// Which joints are eyes: two leaf children of one joint that mirror each other, as far (within
+/// 5 %) from that joint and from its parent, and apart. A leaf's bone otherwise continues its
+/// parent's direction out of the body: from a head joint at the neck through an eye, that runs
+/// up through the skull (anime_boy's eye bones took 5 300 of its head's vertices), and a
+/// head's bone to its eyes ties with them at every face vertex nearest the eye. Artists weight
+/// an eye bone with the eyeball alone, or nothing where the eyes are painted on. Clavicles and
+/// thighs are mirrored children too, but not leaves; a hand and a foot are leaves of different
+/// parents. `kids[k]` lists joint k's children.
+fn eyes(skeleton: &Skeleton, kids: &[Vec<usize>]) -> Vec<bool> {
+    let js = &skeleton.joints;
+    let p = |k: usize| DVec3::from(js[k].position.map(f64::from));
+    let near = |x: f64, y: f64| (x - y).abs() <= 0.05 * x.max(y);
+    let mut eye = vec![false; js.len()];
+    for (i, k) in kids.iter().enumerate() {
+        let leaves: Vec<usize> = k.iter().copied().filter(|&c| kids[c].is_empty()).collect();
+        for (a, &x) in leaves.iter().enumerate() {
+            for &y in &leaves[a + 1..] {
+                let (dx, dy) = ((p(x) - p(i)).length(), (p(y) - p(i)).length());
+                let apart = (p(x) - p(y)).length();
+                let from_parent = match js[i].parent {
+                    Some(q) => near((p(x) - p(q)).length(), (p(y) - p(q)).length()),
+                    None => true,
+                };
+                if dx > 0.0 && near(dx, dy) && from_parent && apart > 0.05 * dx.max(dy) {
+                    eye[x] = true;
+                    eye[y] = true;
+                }
+            }
+        }
+    }
+    eye
 }
 
 /// Where joint `i`'s children are a hand's fingers, the one child its bone runs to, as an
@@ -453,19 +506,25 @@ fn nearest_heat(
     component: &[u32],
     caster: &Caster,
     segs: &[Segment],
+    part: &[Option<u32>],
     diag: f64,
 ) -> Heat {
+    // The parts an eye's bone holds: their vertices take that bone alone.
+    let held: std::collections::HashSet<u32> = part.iter().flatten().copied().collect();
     // Rays start and stop this far from their ends, so the vertex's own faces do not count.
     let eps = 1e-6 * diag;
     let per_vertex: Vec<(f64, Vec<u32>, bool)> = positions
         .par_iter()
         .zip(component)
         .zip(normals)
-        .map(|((&pv, &part), &normal)| {
+        .map(|((&pv, &part_of), &normal)| {
             let p = DVec3::from(pv.map(f64::from));
+            let mine = held.contains(&part_of).then_some(part_of);
             let cand: Vec<(f64, DVec3, u32)> = segs
                 .iter()
-                .map(|s| {
+                .zip(part)
+                .filter(|(_, c)| **c == mine)
+                .map(|(s, _)| {
                     let (d, q) = closest_on_segment(p, s);
                     (facing_distance(d, p - q, normal), q, s.joint as u32)
                 })
@@ -490,7 +549,7 @@ fn nearest_heat(
                     ((q - p) / e).as_vec3a(),
                     eps as f32,
                     (e - eps) as f32,
-                    part,
+                    part_of,
                 );
             (1.0 / (d * d).max(1e-12 * diag * diag), js, seen)
         })
@@ -558,7 +617,7 @@ pub fn bone_heat(
     let relative_residual_max = max_relative_residual(l, &mh, &rhs, &solved.w, nj);
     let t = Instant::now();
     let finished = finish_weights(&solved.w, n, nj, p, |i| {
-        nearest_joint(positions[i], &bones.segs)
+        nearest_joint(positions[i], mesh.component[i], &bones.segs, &bones.part)
     });
     let finish_s = t.elapsed().as_secs_f64();
     let system = p.keep_system.then(|| HeatSystem {
@@ -601,6 +660,8 @@ pub fn bone_heat(
 struct Bones {
     /// The bone segments ([`segments`]).
     segs: Vec<Segment>,
+    /// Per segment, the part an eye's bone holds ([`eye_parts`]).
+    part: Vec<Option<u32>>,
     /// Per vertex: the nearest bone's heat and joints.
     heat: Heat,
     /// Connected components of the mesh.
@@ -659,8 +720,9 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     if !kept.is_empty() {
         segs = kept;
     }
+    let part = eye_parts(mesh, skeleton, &segs);
     let normals = outward_normals(positions, triangles, component);
-    let heat = nearest_heat(positions, &normals, component, &caster, &segs, diag);
+    let heat = nearest_heat(positions, &normals, component, &caster, &segs, &part, diag);
     let unseen_vertices = heat.seen.iter().filter(|&&s| !s).count();
     let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
     let mut lit = vec![false; ncomp];
@@ -670,6 +732,7 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     let unseen_components = lit.iter().filter(|&&x| !x).count();
     Bones {
         segs,
+        part,
         heat,
         components: ncomp,
         unseen_vertices,
@@ -677,14 +740,61 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     }
 }
 
+/// For each segment, the separate part an eye's bone holds (the connected component whose
+/// surface has the eye joint inside, winding number > ½, and no other joint inside): that
+/// part's vertices take the eye alone, and no other vertex does. `None` for the other bones,
+/// and for an eye in no such part (painted eyes, a joint in the head itself), whose point then
+/// competes with the other bones as any bone does.
+fn eye_parts(mesh: &SkinMesh<'_>, skeleton: &Skeleton, segs: &[Segment]) -> Vec<Option<u32>> {
+    let SkinMesh {
+        positions,
+        triangles,
+        component,
+        ..
+    } = *mesh;
+    if !segs.iter().any(|s| s.eye) {
+        return vec![None; segs.len()];
+    }
+    let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
+    let mut tris: Vec<Vec<[u32; 3]>> = vec![Vec::new(); ncomp];
+    for t in triangles {
+        tris[component[t[0] as usize] as usize].push(*t);
+    }
+    let inside = |p: [f32; 3], c: usize| {
+        crate::skeleton::eval::winding_number(p, positions, &tris[c]).abs() > 0.5
+    };
+    segs.iter()
+        .map(|s| {
+            if !s.eye {
+                return None;
+            }
+            let at = skeleton.joints[s.joint].position;
+            (0..ncomp)
+                .filter(|&c| inside(at, c))
+                .find(|&c| {
+                    skeleton
+                        .joints
+                        .iter()
+                        .enumerate()
+                        .all(|(k, j)| k == s.joint || !inside(j.position, c))
+                })
+                .map(|c| c as u32)
+        })
+        .collect()
+}
+
 /// Points along a bone segment tested for being inside the body (see [`bones_and_heat`]).
 const INSIDE_SAMPLES: usize = 9;
 
-/// The joint of the bone segment nearest to the vertex at `position`, visible or not.
-fn nearest_joint(position: [f32; 3], segs: &[Segment]) -> u32 {
+/// The joint of the bone segment nearest to the vertex at `position` in component `of`, visible
+/// or not (an eye's bone only in the part it holds).
+fn nearest_joint(position: [f32; 3], of: u32, segs: &[Segment], part: &[Option<u32>]) -> u32 {
     let q = DVec3::from(position.map(f64::from));
+    let mine = part.contains(&Some(of)).then_some(of);
     segs.iter()
-        .map(|s| (closest_on_segment(q, s).0, s.joint as u32))
+        .zip(part)
+        .filter(|(_, c)| **c == mine)
+        .map(|(s, _)| (closest_on_segment(q, s).0, s.joint as u32))
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .expect("a skeleton has a joint")
         .1
@@ -1049,10 +1159,12 @@ mod tests {
             3,
             "the chest keeps its neck and both arms"
         );
+        // Mirrored arms and hands, but no two leaves of one joint: no eyes.
+        assert!(segments(&sk, |_, _| None).iter().all(|s| !s.eye));
     }
 
     #[test]
-    fn a_head_with_eyes_keeps_a_bone_to_each() {
+    fn a_head_keeps_a_bone_to_each_eye_and_an_eye_is_a_point() {
         // Eyes are leaves, not chains: the head's bones stay one per child.
         let sk = skeleton(&[
             ("neck", None, [0.0, 0.0, 0.0]),
@@ -1061,5 +1173,12 @@ mod tests {
             ("eye_r", Some(1), [-0.1, 1.2, 0.1]),
         ]);
         assert_eq!(ends_of(&sk, 1).len(), 2);
+        // Each eye's own bone is a point at the eye, not a ray on up through the skull.
+        let segs = segments(&sk, |_, _| Some(1.0));
+        for j in [2, 3] {
+            let eye: Vec<&Segment> = segs.iter().filter(|s| s.joint == j).collect();
+            assert!(eye.len() == 1 && eye[0].eye && eye[0].a == eye[0].b, "{eye:?}");
+        }
+        assert!(segs.iter().filter(|s| s.joint < 2).all(|s| !s.eye));
     }
 }
