@@ -133,6 +133,43 @@ fn bone_heat_on_a_tube_is_normalised_local_and_scale_free() {
 }
 
 #[test]
+fn a_leaf_joint_outside_the_body_takes_no_weight() {
+    // A tube to x = 3 whose last bone ends in a marker 0.3 beyond its cap (an armature's tail,
+    // a Mixamo *_End joint): the cap belongs to j2, not to the marker.
+    let (p, t) = tube(3.0, 0.3, 61, 24);
+    let s = Skeleton {
+        joints: vec![
+            joint("j0", None, [0.2, 0.0, 0.0]),
+            joint("j1", Some(0), [1.5, 0.0, 0.0]),
+            joint("j2", Some(1), [2.5, 0.0, 0.0]),
+            joint("end", Some(2), [3.3, 0.0, 0.0]),
+        ],
+    };
+    let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&p, &t);
+    let comp = vec![0u32; p.len()];
+    let mesh = SkinMesh {
+        positions: &p,
+        triangles: &t,
+        laplacian: &l,
+        mass: &m,
+        component: &comp,
+        symbolic: None,
+    };
+    let sk = bone_heat(&mesh, &s, &SkinParams::default(), None).unwrap();
+    assert_eq!(sk.report.segments, 3, "the marker has no bone of its own");
+    for (v, list) in sk.weights.iter().enumerate() {
+        assert!(
+            list.iter().all(|x| x.0 != 3),
+            "vertex {v} at {:?}: {list:?}",
+            p[v]
+        );
+        if p[v][0] > 2.8 {
+            assert!(list[0].0 == 2 && list[0].1 > 0.9, "vertex {v}: {list:?}");
+        }
+    }
+}
+
+#[test]
 fn an_eyeball_moves_with_its_eye_and_the_face_with_the_head() {
     // A head (unit sphere) with two eyeballs inside it, separate parts, one eye joint in each;
     // the head joint low in the sphere, its crown above.
@@ -143,7 +180,10 @@ fn an_eyeball_moves_with_its_eye_and_the_face_with_the_head() {
     let eyes = [[0.3f32, 0.2, 0.7], [-0.3, 0.2, 0.7]];
     for (k, c) in eyes.iter().enumerate() {
         let base = p.len() as u32;
-        p.extend(ep.iter().map(|q| [0.15 * q[0] + c[0], 0.15 * q[1] + c[1], 0.15 * q[2] + c[2]]));
+        p.extend(
+            ep.iter()
+                .map(|q| [0.15 * q[0] + c[0], 0.15 * q[1] + c[1], 0.15 * q[2] + c[2]]),
+        );
         t.extend(et.iter().map(|f| f.map(|i| i + base)));
         comp.extend(std::iter::repeat(k as u32 + 1).take(ep.len()));
     }
@@ -158,7 +198,10 @@ fn an_eyeball_moves_with_its_eye_and_the_face_with_the_head() {
     let segs = segments(&s, |_, _| None);
     for j in [2, 3] {
         let eye: Vec<_> = segs.iter().filter(|g| g.joint == j).collect();
-        assert!(eye.len() == 1 && eye[0].eye && eye[0].a == eye[0].b, "{eye:?}");
+        assert!(
+            eye.len() == 1 && eye[0].eye && eye[0].a == eye[0].b,
+            "{eye:?}"
+        );
     }
     let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&p, &t);
     let mesh = SkinMesh {

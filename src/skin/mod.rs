@@ -712,9 +712,32 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
             .count();
         2 * inside < INSIDE_SAMPLES
     };
+    // A leaf joint outside the body is a marker of where its parent's bone ends (an armature's
+    // tail, Mixamo's `*_End`, the VALID avatars' finger tips): 43 of the 47 leaves outside the
+    // dev set's bind meshes have no artist weight. Its own bone would run on through the air
+    // from there and take the tip's vertices, which the parent's bone, reaching it, holds.
+    let mut leaf = vec![true; skeleton.joints.len()];
+    for j in &skeleton.joints {
+        if let Some(q) = j.parent {
+            leaf[q] = false;
+        }
+    }
+    let tip_outside = |s: &Segment| {
+        leaf[s.joint]
+            && !s.eye
+            && skeleton.joints[s.joint].parent.is_some()
+            && crate::skeleton::eval::winding_number(
+                skeleton.joints[s.joint].position,
+                positions,
+                triangles,
+            )
+            .abs()
+                <= 0.5
+    };
     let kept: Vec<Segment> = segs
         .iter()
         .filter(|s| skeleton.joints[s.joint].parent.is_some() || !outside(s))
+        .filter(|s| !tip_outside(s))
         .copied()
         .collect();
     if !kept.is_empty() {
@@ -1177,7 +1200,10 @@ mod tests {
         let segs = segments(&sk, |_, _| Some(1.0));
         for j in [2, 3] {
             let eye: Vec<&Segment> = segs.iter().filter(|s| s.joint == j).collect();
-            assert!(eye.len() == 1 && eye[0].eye && eye[0].a == eye[0].b, "{eye:?}");
+            assert!(
+                eye.len() == 1 && eye[0].eye && eye[0].a == eye[0].b,
+                "{eye:?}"
+            );
         }
         assert!(segs.iter().filter(|s| s.joint < 2).all(|s| !s.eye));
     }
