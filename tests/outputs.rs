@@ -21,7 +21,7 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "15e00b7b563f8589f9710d6df2bc6a05e96ff6a02e00cc8b7391cff945a9bd1e",
+                "0018f56dc5d800b0b38ccaf814ef2557e6a435e63074497f29fa113338d5300d",
             ),
             (
                 "rig.png",
@@ -35,11 +35,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "c1a5104604b7d0a9b61d5668d40f0b216d26eade99cf7462f7e546966e06c000",
+                "9dcd8b774e5b58ad9b35e8d04dfc837a70c65657744eecab3d184ccca336c332",
             ),
             (
                 "rig.png",
-                "45e9078a852decfa6cb404e57e433c437aee0563819958b03cf79d636d847f60",
+                "fa8dcc784da27ccdf6cfc508b436d9289b12db181d7661c614a7fce66b1cdb26",
             ),
         ],
     ),
@@ -49,7 +49,7 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "9253d8536d8137580f6644098cf71b2a9b465863930eb0eaa8bbc7dca8e89309",
+                "5e40c1bbd886b8af84a90fd63ffd45fddd9b69854d8e0ce83b3cebcbfc882e0a",
             ),
             (
                 "rig.png",
@@ -63,11 +63,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "32cb15adfeaece0f590fe55285439c1d98fc457b3d8123a6a2de0bd54bb5fa01",
+                "52acfab46479d6fad5d0ba7432977395004eccdd6a42ef85dfb0a6c27bb794ef",
             ),
             (
                 "rig.png",
-                "925dd714eb974bbdad8a70c328f7691fb49ab0387d6713dc6c0a1f7b095c4ea4",
+                "13ad472f9a0b7f07729e05a163a767aaa11bc3ab91caeb167978d2f6dd50c963",
             ),
         ],
     ),
@@ -80,7 +80,7 @@ const GPU_CASE: Case = (
     &[
         (
             "rig.glb",
-            "7a957d614e4c81e65706897b7a751b48383537dcfea3e067df0662a62b5be056",
+            "c032f5d8ffaa910f34cd292ffc6facae95d34d49c77a23c8d1922adf4c463ef0",
         ),
         (
             "rig.png",

@@ -185,7 +185,7 @@ fn an_eyeball_moves_with_its_eye_and_the_face_with_the_head() {
                 .map(|q| [0.15 * q[0] + c[0], 0.15 * q[1] + c[1], 0.15 * q[2] + c[2]]),
         );
         t.extend(et.iter().map(|f| f.map(|i| i + base)));
-        comp.extend(std::iter::repeat(k as u32 + 1).take(ep.len()));
+        comp.extend(std::iter::repeat_n(k as u32 + 1, ep.len()));
     }
     let s = Skeleton {
         joints: vec![

@@ -19,7 +19,10 @@
 //! arm, as an armature's hand bone runs; a leaf joint (hand, head,
 //! toes) gets a segment continuing its parent's direction to where that ray leaves the body
 //! (half the parent bone's length if it never does), so the hand's vertices follow the hand
-//! joint, not the forearm, and the whole head follows the head. Eyes (a mirrored pair of leaf
+//! joint, not the forearm, and the whole head follows the head. That ray often stops short,
+//! at an inner surface or the back of curled fingers, so each leaf's bone is then re-aimed at
+//! the vertices nearest it (`aim_leaves`). A leaf joint outside the body marks where its
+//! parent's bone ends and gets no bone of its own. Eyes (a mirrored pair of leaf
 //! children, `eyes`) are the exception: an eye's bone is a point at its joint, and where the
 //! joint sits alone inside a separate part (an eyeball) that part takes the eye alone and no
 //! other vertex does (`eye_parts`). The head keeps its segments to the eyes, which hold the
@@ -504,7 +507,7 @@ fn nearest_heat(
     positions: &[[f32; 3]],
     normals: &[DVec3],
     component: &[u32],
-    caster: &Caster,
+    caster: Option<&Caster>,
     segs: &[Segment],
     part: &[Option<u32>],
     diag: f64,
@@ -541,16 +544,18 @@ fn nearest_heat(
             js.sort_unstable();
             js.dedup();
             // Whether the vertex sees that bone (for the report): the straight segment to its
-            // nearest point misses the vertex's own component.
+            // nearest point misses the vertex's own component. Not cast without a caster.
             let e = (q - p).length();
             let seen = e <= 2.0 * eps
-                || caster.clear(
-                    glam::Vec3A::from(pv),
-                    ((q - p) / e).as_vec3a(),
-                    eps as f32,
-                    (e - eps) as f32,
-                    part_of,
-                );
+                || caster.is_none_or(|c| {
+                    c.clear(
+                        glam::Vec3A::from(pv),
+                        ((q - p) / e).as_vec3a(),
+                        eps as f32,
+                        (e - eps) as f32,
+                        part_of,
+                    )
+                });
             (1.0 / (d * d).max(1e-12 * diag * diag), js, seen)
         })
         .collect();
@@ -700,14 +705,13 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     // number of the surface (robust to the holes of a body cut away under its clothes; its sign
     // ignored, for an inside-out file) ≤ ½ at most of the segment's sample points. Kept when it
     // is all there is.
+    let parts = by_component(triangles, component);
     let outside = |s: &Segment| {
         let inside = (0..INSIDE_SAMPLES)
             .filter(|&k| {
                 let t = (k as f64 + 0.5) / INSIDE_SAMPLES as f64;
                 let q = s.a + t * (s.b - s.a);
-                crate::skeleton::eval::winding_number(q.as_vec3().to_array(), positions, triangles)
-                    .abs()
-                    > 0.5
+                inside_parts(q.as_vec3().to_array(), positions, &parts)
             })
             .count();
         2 * inside < INSIDE_SAMPLES
@@ -726,13 +730,7 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
         leaf[s.joint]
             && !s.eye
             && skeleton.joints[s.joint].parent.is_some()
-            && crate::skeleton::eval::winding_number(
-                skeleton.joints[s.joint].position,
-                positions,
-                triangles,
-            )
-            .abs()
-                <= 0.5
+            && !inside_parts(skeleton.joints[s.joint].position, positions, &parts)
     };
     let kept: Vec<Segment> = segs
         .iter()
@@ -743,9 +741,19 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     if !kept.is_empty() {
         segs = kept;
     }
-    let part = eye_parts(mesh, skeleton, &segs);
+    let part = eye_parts(mesh, skeleton, &segs, &parts);
     let normals = outward_normals(positions, triangles, component);
-    let heat = nearest_heat(positions, &normals, component, &caster, &segs, &part, diag);
+    let first = nearest_heat(positions, &normals, component, None, &segs, &part, diag);
+    aim_leaves(&mut segs, skeleton, &leaf, positions, &first);
+    let heat = nearest_heat(
+        positions,
+        &normals,
+        component,
+        Some(&caster),
+        &segs,
+        &part,
+        diag,
+    );
     let unseen_vertices = heat.seen.iter().filter(|&&s| !s).count();
     let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
     let mut lit = vec![false; ncomp];
@@ -763,28 +771,103 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     }
 }
 
+/// A leaf joint this close to the nearest vertex, relative to its parent bone, sits in a thin
+/// shell (a hair card's tip): its bone is not re-aimed ([`aim_leaves`]). Mean L1 with the artist
+/// skeletons on the 15 dev models: 0.3024 at 0.01, 0.02 and 0.03, 0.3116 at 0.1 (makehuman's
+/// fingers left as cast), 0.306 at 0.05.
+const AIM_MIN_DEPTH: f64 = 0.02;
+
+/// Leaf bones aimed where their part of the body goes. A leaf's bone continues its parent's
+/// direction to where that ray first leaves the mesh, which is often far short of the part it
+/// holds: a head's ray stops at the inside of a helmet (q_alien's ran 0.03 of a 1.3 head), a
+/// hand's at the back of curled fingers (makehuman's ran 0.26 along fingers 0.92 long, 57° off).
+/// From the first nearest-bone pass (`first`), each leaf's region — the vertices whose only
+/// nearest bone is the leaf's, less strays beyond twice their median distance from the joint —
+/// sets the bone: from the joint towards the region's centroid (kept only if not backwards), as
+/// long as the region's 90th-percentile extent that way. Leaves with fewer than three such
+/// vertices, and leaves in thin shells ([`AIM_MIN_DEPTH`]), keep their cast bone. Measured with
+/// the artist skeletons on the dev set (mean L1 0.3315 → 0.3024; BENCHMARKS.md, 2026-12-22).
+fn aim_leaves(
+    segs: &mut [Segment],
+    skeleton: &Skeleton,
+    leaf: &[bool],
+    positions: &[[f32; 3]],
+    first: &Heat,
+) {
+    let js = &skeleton.joints;
+    let at = |p: &[f32; 3]| DVec3::from(p.map(f64::from));
+    let mut region: Vec<Vec<DVec3>> = vec![Vec::new(); js.len()];
+    for (nearest, p) in first.joints.iter().zip(positions) {
+        if let [j] = nearest[..] {
+            region[j as usize].push(at(p));
+        }
+    }
+    for s in segs.iter_mut() {
+        let Some(q) = js[s.joint].parent else {
+            continue;
+        };
+        if s.eye || !leaf[s.joint] {
+            continue;
+        }
+        let bone = (s.a - at(&js[q].position)).length();
+        let depth = positions
+            .iter()
+            .map(|p| (at(p) - s.a).length())
+            .fold(f64::INFINITY, f64::min);
+        if bone <= 0.0 || depth < AIM_MIN_DEPTH * bone {
+            continue;
+        }
+        let mut dist: Vec<f64> = region[s.joint]
+            .iter()
+            .map(|v| (*v - s.a).length())
+            .collect();
+        if dist.len() < 3 {
+            continue;
+        }
+        dist.sort_by(f64::total_cmp);
+        let reach = 2.0 * dist[dist.len() / 2];
+        let kept: Vec<DVec3> = region[s.joint]
+            .iter()
+            .copied()
+            .filter(|v| (*v - s.a).length() <= reach)
+            .collect();
+        if kept.len() < 3 {
+            continue;
+        }
+        let centroid = kept.iter().copied().sum::<DVec3>() / kept.len() as f64;
+        let Some(dir) = (centroid - s.a).try_normalize() else {
+            continue;
+        };
+        if (s.b - s.a).dot(dir) < 0.0 {
+            continue;
+        }
+        let mut extent: Vec<f64> = kept.iter().map(|v| (*v - s.a).dot(dir)).collect();
+        extent.sort_by(f64::total_cmp);
+        let len = extent[extent.len() * 9 / 10];
+        if len > 0.0 {
+            s.b = s.a + len * dir;
+        }
+    }
+}
+
 /// For each segment, the separate part an eye's bone holds (the connected component whose
 /// surface has the eye joint inside, winding number > ½, and no other joint inside): that
 /// part's vertices take the eye alone, and no other vertex does. `None` for the other bones,
 /// and for an eye in no such part (painted eyes, a joint in the head itself), whose point then
 /// competes with the other bones as any bone does.
-fn eye_parts(mesh: &SkinMesh<'_>, skeleton: &Skeleton, segs: &[Segment]) -> Vec<Option<u32>> {
-    let SkinMesh {
-        positions,
-        triangles,
-        component,
-        ..
-    } = *mesh;
+fn eye_parts(
+    mesh: &SkinMesh<'_>,
+    skeleton: &Skeleton,
+    segs: &[Segment],
+    parts: &[Vec<[u32; 3]>],
+) -> Vec<Option<u32>> {
+    let positions = mesh.positions;
     if !segs.iter().any(|s| s.eye) {
         return vec![None; segs.len()];
     }
-    let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
-    let mut tris: Vec<Vec<[u32; 3]>> = vec![Vec::new(); ncomp];
-    for t in triangles {
-        tris[component[t[0] as usize] as usize].push(*t);
-    }
+    let ncomp = parts.len();
     let inside = |p: [f32; 3], c: usize| {
-        crate::skeleton::eval::winding_number(p, positions, &tris[c]).abs() > 0.5
+        crate::skeleton::eval::winding_number(p, positions, &parts[c]).abs() > 0.5
     };
     segs.iter()
         .map(|s| {
@@ -804,6 +887,28 @@ fn eye_parts(mesh: &SkinMesh<'_>, skeleton: &Skeleton, segs: &[Segment]) -> Vec<
                 .map(|c| c as u32)
         })
         .collect()
+}
+
+/// The triangles of each connected component (`component` per vertex).
+fn by_component(triangles: &[[u32; 3]], component: &[u32]) -> Vec<Vec<[u32; 3]>> {
+    let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
+    let mut parts: Vec<Vec<[u32; 3]>> = vec![Vec::new(); ncomp];
+    for t in triangles {
+        parts[component[t[0] as usize] as usize].push(*t);
+    }
+    parts
+}
+
+/// Whether `p` is inside the body: the generalized winding numbers of the components, each
+/// taken unsigned, sum to more than ½. Unsigned per component, so a part wound inside out, or
+/// a messy file whose cleaning turned some patches the other way, counts as the same solid
+/// (the whole surface's signed sum put MakeHuman's head joint outside its inside-out copy).
+fn inside_parts(p: [f32; 3], positions: &[[f32; 3]], parts: &[Vec<[u32; 3]>]) -> bool {
+    parts
+        .iter()
+        .map(|t| crate::skeleton::eval::winding_number(p, positions, t).abs())
+        .sum::<f64>()
+        > 0.5
 }
 
 /// Points along a bone segment tested for being inside the body (see [`bones_and_heat`]).
