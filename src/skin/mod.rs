@@ -777,16 +777,24 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
 /// fingers left as cast), 0.306 at 0.05.
 const AIM_MIN_DEPTH: f64 = 0.02;
 
+/// A leaf's bone is not re-aimed more than 120° from its cast direction ([`aim_leaves`]):
+/// beyond that its region lies back towards its parent. MakeHuman's head region lies 88.5° off
+/// on its devset mesh and 91° on its gt bind mesh, so a bound at 90° re-aimed one and not the
+/// other (L1 0.356 against 0.582). Mean L1 on the dev set at 60° / 90° / 120° / no bound:
+/// 0.3229 / 0.3024 / 0.3025 / 0.3120 (godot_robot 0.578 → 0.551 and q_robot 0.720 → 0.748 from
+/// 90° to 120°).
+const AIM_MIN_COS: f64 = -0.5;
+
 /// Leaf bones aimed where their part of the body goes. A leaf's bone continues its parent's
 /// direction to where that ray first leaves the mesh, which is often far short of the part it
 /// holds: a head's ray stops at the inside of a helmet (q_alien's ran 0.03 of a 1.3 head), a
 /// hand's at the back of curled fingers (makehuman's ran 0.26 along fingers 0.92 long, 57° off).
 /// From the first nearest-bone pass (`first`), each leaf's region — the vertices whose only
 /// nearest bone is the leaf's, less strays beyond twice their median distance from the joint —
-/// sets the bone: from the joint towards the region's centroid (kept only if not backwards), as
+/// sets the bone: from the joint towards the region's centroid (within [`AIM_MIN_COS`]), as
 /// long as the region's 90th-percentile extent that way. Leaves with fewer than three such
 /// vertices, and leaves in thin shells ([`AIM_MIN_DEPTH`]), keep their cast bone. Measured with
-/// the artist skeletons on the dev set (mean L1 0.3315 → 0.3024; BENCHMARKS.md, 2026-12-22).
+/// the artist skeletons on the dev set (mean L1 0.3315 → 0.3025; BENCHMARKS.md, 2026-12-22).
 fn aim_leaves(
     segs: &mut [Segment],
     skeleton: &Skeleton,
@@ -838,7 +846,7 @@ fn aim_leaves(
         let Some(dir) = (centroid - s.a).try_normalize() else {
             continue;
         };
-        if (s.b - s.a).dot(dir) < 0.0 {
+        if (s.b - s.a).normalize_or_zero().dot(dir) < AIM_MIN_COS {
             continue;
         }
         let mut extent: Vec<f64> = kept.iter().map(|v| (*v - s.a).dot(dir)).collect();
