@@ -15,6 +15,21 @@ fn joint(name: &str, parent: Option<usize>, position: [f32; 3]) -> Joint {
     }
 }
 
+/// Bone-heat weights for skeleton `s` on the mesh (`p`, `t`) with components `comp`, default
+/// parameters, on the CPU.
+fn heat(p: &[[f32; 3]], t: &[[u32; 3]], comp: &[u32], s: &Skeleton) -> autorig::skin::Skinning {
+    let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(p, t);
+    let mesh = SkinMesh {
+        positions: p,
+        triangles: t,
+        laplacian: &l,
+        mass: &m,
+        component: comp,
+        symbolic: None,
+    };
+    bone_heat(&mesh, s, &SkinParams::default(), None).unwrap()
+}
+
 /// A closed tube along +x from 0 to `len`, radius `r`, `rings` × `around` vertices plus two caps.
 fn tube(len: f32, r: f32, rings: usize, around: usize) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
     let mut p = Vec::new();
@@ -77,17 +92,7 @@ fn bone_heat_on_a_tube_is_normalised_local_and_scale_free() {
                 joint("j2", Some(1), [2.5 * scale, 0.0, 0.0]),
             ],
         };
-        let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&p, &t);
-        let comp = vec![0u32; p.len()];
-        let mesh = SkinMesh {
-            positions: &p,
-            triangles: &t,
-            laplacian: &l,
-            mass: &m,
-            component: &comp,
-            symbolic: None,
-        };
-        let sk = bone_heat(&mesh, &s, &SkinParams::default(), None).unwrap();
+        let sk = heat(&p, &t, &vec![0u32; p.len()], &s);
         (p, sk)
     };
     let (p, sk) = run(1.0);
@@ -145,17 +150,7 @@ fn a_leaf_joint_outside_the_body_takes_no_weight() {
             joint("end", Some(2), [3.3, 0.0, 0.0]),
         ],
     };
-    let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&p, &t);
-    let comp = vec![0u32; p.len()];
-    let mesh = SkinMesh {
-        positions: &p,
-        triangles: &t,
-        laplacian: &l,
-        mass: &m,
-        component: &comp,
-        symbolic: None,
-    };
-    let sk = bone_heat(&mesh, &s, &SkinParams::default(), None).unwrap();
+    let sk = heat(&p, &t, &vec![0u32; p.len()], &s);
     assert_eq!(sk.report.segments, 3, "the marker has no bone of its own");
     for (v, list) in sk.weights.iter().enumerate() {
         assert!(
@@ -203,16 +198,7 @@ fn an_eyeball_moves_with_its_eye_and_the_face_with_the_head() {
             "{eye:?}"
         );
     }
-    let (l, m, _) = autorig::geometry::laplacian::laplacian_and_mass(&p, &t);
-    let mesh = SkinMesh {
-        positions: &p,
-        triangles: &t,
-        laplacian: &l,
-        mass: &m,
-        component: &comp,
-        symbolic: None,
-    };
-    let sk = bone_heat(&mesh, &s, &SkinParams::default(), None).unwrap();
+    let sk = heat(&p, &t, &comp, &s);
     for (v, list) in sk.weights.iter().enumerate() {
         match comp[v] {
             0 => assert!(list.iter().all(|x| x.0 < 2), "head vertex {v}: {list:?}"),
