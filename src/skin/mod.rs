@@ -112,8 +112,9 @@ pub struct Segment {
     pub a: DVec3,
     /// Second end point.
     pub b: DVec3,
-    /// An eye's bone (two mirrored leaf children of one joint): a point at the joint, which attracts only the vertices of the
-    /// separate part it sits in alone (an eyeball) where there is one.
+    /// An eye's bone (one of two mirrored leaf children of a joint): a point at the joint,
+    /// which attracts only the vertices of the separate part it sits in alone (an eyeball)
+    /// where there is one.
     pub eye: bool,
 }
 
