@@ -123,14 +123,13 @@ pub struct Segment {
 pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>) -> Vec<Segment> {
     let js = &skeleton.joints;
     let p = |i: usize| DVec3::from(js[i].position.map(f64::from));
-    let mut all: Vec<Vec<usize>> = vec![Vec::new(); js.len()];
+    let mut kids: Vec<Vec<usize>> = vec![Vec::new(); js.len()];
     for (c, j) in js.iter().enumerate() {
         if let Some(q) = j.parent {
-            all[q].push(c);
+            kids[q].push(c);
         }
     }
-    let eye = eyes(skeleton, &all);
-    let kids = all;
+    let eye = eyes(skeleton, &kids);
     let mut out = Vec::new();
     for i in 0..js.len() {
         if eye[i] {
@@ -163,9 +162,9 @@ pub fn segments(skeleton: &Skeleton, exit: impl Fn(DVec3, DVec3) -> Option<f64>)
             }
         }
         if !any {
-            // A leaf (or a joint whose children all sit on it, or are eyes): continue the
-            // parent's direction to where that ray leaves the body (the crown, the finger tips,
-            // the toe tips), or for half the parent bone where it does not.
+            // A leaf (or a joint whose children all sit on it): continue the parent's direction
+            // to where that ray leaves the body (the crown, the finger tips, the toe tips), or
+            // for half the parent bone where it does not.
             let tail = match js[i].parent {
                 Some(q) if (p(i) - p(q)).length() > 0.0 => {
                     let dir = (p(i) - p(q)).normalize();
@@ -513,8 +512,6 @@ fn nearest_heat(
     part: &[Option<u32>],
     diag: f64,
 ) -> Heat {
-    // The parts an eye's bone holds: their vertices take that bone alone.
-    let held: std::collections::HashSet<u32> = part.iter().flatten().copied().collect();
     // Rays start and stop this far from their ends, so the vertex's own faces do not count.
     let eps = 1e-6 * diag;
     let per_vertex: Vec<(f64, Vec<u32>, bool)> = positions
@@ -523,7 +520,7 @@ fn nearest_heat(
         .zip(normals)
         .map(|((&pv, &part_of), &normal)| {
             let p = DVec3::from(pv.map(f64::from));
-            let mine = held.contains(&part_of).then_some(part_of);
+            let mine = held_part(part, part_of);
             let cand: Vec<(f64, DVec3, u32)> = segs
                 .iter()
                 .zip(part)
@@ -742,7 +739,7 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
     if !kept.is_empty() {
         segs = kept;
     }
-    let part = eye_parts(mesh, skeleton, &segs, &parts);
+    let part = eye_parts(positions, skeleton, &segs, &parts);
     let normals = outward_normals(positions, triangles, component);
     let first = nearest_heat(positions, &normals, component, None, &segs, &part, diag);
     aim_leaves(&mut segs, skeleton, &leaf, positions, &first);
@@ -756,7 +753,7 @@ fn bones_and_heat(mesh: &SkinMesh<'_>, skeleton: &Skeleton) -> Bones {
         diag,
     );
     let unseen_vertices = heat.seen.iter().filter(|&&s| !s).count();
-    let ncomp = component.iter().map(|&c| c as usize + 1).max().unwrap_or(0);
+    let ncomp = parts.len();
     let mut lit = vec![false; ncomp];
     for (i, &c) in component.iter().enumerate() {
         lit[c as usize] |= heat.seen[i];
@@ -819,20 +816,20 @@ fn aim_leaves(
             continue;
         }
         let bone = (s.a - at(&js[q].position)).length();
+        if bone <= 0.0 || region[s.joint].len() < 3 {
+            continue;
+        }
         let depth = positions
             .iter()
             .map(|p| (at(p) - s.a).length())
             .fold(f64::INFINITY, f64::min);
-        if bone <= 0.0 || depth < AIM_MIN_DEPTH * bone {
+        if depth < AIM_MIN_DEPTH * bone {
             continue;
         }
         let mut dist: Vec<f64> = region[s.joint]
             .iter()
             .map(|v| (*v - s.a).length())
             .collect();
-        if dist.len() < 3 {
-            continue;
-        }
         dist.sort_by(f64::total_cmp);
         let reach = 2.0 * dist[dist.len() / 2];
         let kept: Vec<DVec3> = region[s.joint]
@@ -865,12 +862,11 @@ fn aim_leaves(
 /// and for an eye in no such part (painted eyes, a joint in the head itself), whose point then
 /// competes with the other bones as any bone does.
 fn eye_parts(
-    mesh: &SkinMesh<'_>,
+    positions: &[[f32; 3]],
     skeleton: &Skeleton,
     segs: &[Segment],
     parts: &[Vec<[u32; 3]>],
 ) -> Vec<Option<u32>> {
-    let positions = mesh.positions;
     if !segs.iter().any(|s| s.eye) {
         return vec![None; segs.len()];
     }
@@ -920,6 +916,13 @@ fn inside_parts(p: [f32; 3], positions: &[[f32; 3]], parts: &[Vec<[u32; 3]>]) ->
         > 0.5
 }
 
+/// The part (component `of`) when an eye's bone holds it (`part`, per segment, from
+/// [`eye_parts`]): its vertices take that bone alone, and the bones of `None` only serve the
+/// other vertices. A vertex takes the segments whose part equals this.
+fn held_part(part: &[Option<u32>], of: u32) -> Option<u32> {
+    part.contains(&Some(of)).then_some(of)
+}
+
 /// Points along a bone segment tested for being inside the body (see [`bones_and_heat`]).
 const INSIDE_SAMPLES: usize = 9;
 
@@ -927,7 +930,7 @@ const INSIDE_SAMPLES: usize = 9;
 /// or not (an eye's bone only in the part it holds).
 fn nearest_joint(position: [f32; 3], of: u32, segs: &[Segment], part: &[Option<u32>]) -> u32 {
     let q = DVec3::from(position.map(f64::from));
-    let mine = part.contains(&Some(of)).then_some(of);
+    let mine = held_part(part, of);
     segs.iter()
         .zip(part)
         .filter(|(_, c)| **c == mine)
