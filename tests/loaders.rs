@@ -206,6 +206,50 @@ fn gltf_node_transforms_are_applied() {
     assert_eq!(m.groups, vec!["tri"]);
 }
 
+#[test]
+fn gltf_meshes_hung_on_a_joint_are_held_by_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bin = Vec::new();
+    for c in [0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
+        bin.extend(c.to_le_bytes());
+    }
+    for i in [0u16, 1, 2, 0] {
+        bin.extend(i.to_le_bytes());
+    }
+    use base64_uri::encode;
+    // An armature node (not a joint) above joint "Hips" → its child "Spine"; a plate hangs
+    // under "Spine" through a plain group node, a second plate under the armature, and the
+    // skinned body beside them.
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
+        "nodes":[{{"name":"Armature","children":[1,5,4]}},{{"name":"Hips","children":[2]}},
+                 {{"name":"Spine","children":[3]}},{{"name":"group","children":[6]}},
+                 {{"name":"Body","mesh":0,"skin":0}},{{"name":"Loose","mesh":0}},{{"name":"Plate","mesh":0}}],
+        "skins":[{{"joints":[1,2]}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                     {{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":6}}],
+        "buffers":[{{"byteLength":{},"uri":"data:application/octet-stream;base64,{}"}}]}}"#,
+        bin.len(),
+        encode(&bin)
+    );
+    let m = Mesh::load(write(&dir, "t.gltf", json.as_bytes())).unwrap();
+    let held: Vec<(Option<usize>, Option<&str>)> = m
+        .source
+        .parts
+        .iter()
+        .map(|p| (p.node, p.held_by.as_deref()))
+        .collect();
+    assert_eq!(held.len(), 3);
+    assert!(held.contains(&(Some(6), Some("Spine"))), "{held:?}");
+    assert!(
+        held.contains(&(Some(5), None)),
+        "not under a joint: {held:?}"
+    );
+    assert!(held.contains(&(Some(4), None)), "skinned: {held:?}");
+}
+
 /// Minimal base64 for the data URI above (no dependency for one test).
 mod base64_uri {
     pub fn encode(b: &[u8]) -> String {

@@ -343,6 +343,13 @@ fn summary(a: &Args, r: &Rig) -> String {
             None => checks,
         },
     };
+    let checks = match r.report.skin.as_ref().map(|k| k.held) {
+        Some(h) if h.parts > 0 => format!(
+            "{checks}; {} parts the file hangs on a bone kept rigid on it ({} vertices)",
+            h.parts, h.vertices
+        ),
+        _ => checks,
+    };
     let repairs = r.report.clean.repairs();
     let repairs = if repairs.is_empty() {
         String::new()

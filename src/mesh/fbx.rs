@@ -37,10 +37,17 @@ pub(super) fn load_with_skin(bytes: &[u8], path: &Path) -> Result<(Mesh, Option<
 fn mesh_of(scene: &ufbx::Scene, worlds: &[ufbx::Matrix], path: &Path) -> Result<Mesh> {
     let err = |m: String| Error::parse(path, m);
     let mut out = Builder::default();
+    let bones = bone_nodes(scene);
     for (node, world) in scene.nodes.iter().zip(worlds) {
         if let Some(mesh) = &node.mesh {
             let placed = ufbx::matrix_mul(world, &node.geometry_to_node);
-            add_instance(node, mesh, &placed, &mut out).map_err(err)?;
+            let held_by = mesh
+                .skin_deformers
+                .is_empty()
+                .then(|| bone_above(scene, node, &bones))
+                .flatten()
+                .map(|b| scene.nodes[b].element.name.to_string());
+            add_instance(node, mesh, &placed, held_by, &mut out).map_err(err)?;
         }
     }
     if out.scene.triangles.is_empty() {
@@ -165,6 +172,7 @@ fn add_instance(
     node: &ufbx::Node,
     mesh: &ufbx::Mesh,
     placed: &ufbx::Matrix,
+    held_by: Option<String>,
     out: &mut Builder,
 ) -> std::result::Result<(), String> {
     let label = format!(
@@ -220,6 +228,7 @@ fn add_instance(
         primitive: None,
         vertices: nv,
         placement: Some(m.map(|x| x as f32)),
+        held_by,
     });
     Ok(())
 }
@@ -295,10 +304,9 @@ pub struct FbxSkin {
 /// Per vertex of one part, its (bone index into [`FbxSkin::bones`], weight) pairs.
 pub type PartWeights = Vec<Vec<(u32, f32)>>;
 
-/// [`FbxSkin`] of a parsed scene placed at `worlds`; `None` when no mesh has a skin deformer.
-fn skin(scene: &ufbx::Scene, worlds: &[ufbx::Matrix]) -> Option<FbxSkin> {
-    let n = scene.nodes.len();
-    let mut is_bone = vec![false; n];
+/// Per node of the scene, whether a skin cluster names it as its bone.
+fn bone_nodes(scene: &ufbx::Scene) -> Vec<bool> {
+    let mut is_bone = vec![false; scene.nodes.len()];
     for node in scene.nodes.iter() {
         for d in node.mesh.iter().flat_map(|m| m.skin_deformers.iter()) {
             for c in d.clusters.iter() {
@@ -308,6 +316,27 @@ fn skin(scene: &ufbx::Scene, worlds: &[ufbx::Matrix]) -> Option<FbxSkin> {
             }
         }
     }
+    is_bone
+}
+
+/// The nearest strict ancestor of `node` that [`bone_nodes`] marks, as a node index.
+fn bone_above(scene: &ufbx::Scene, node: &ufbx::Node, is_bone: &[bool]) -> Option<usize> {
+    let mut up = node.parent.as_ref().map(|p| p.element.typed_id as usize);
+    while let Some(p) = up {
+        if is_bone[p] {
+            return Some(p);
+        }
+        up = scene.nodes[p]
+            .parent
+            .as_ref()
+            .map(|q| q.element.typed_id as usize);
+    }
+    None
+}
+
+/// [`FbxSkin`] of a parsed scene placed at `worlds`; `None` when no mesh has a skin deformer.
+fn skin(scene: &ufbx::Scene, worlds: &[ufbx::Matrix]) -> Option<FbxSkin> {
+    let is_bone = bone_nodes(scene);
     if !is_bone.iter().any(|&b| b) {
         return None;
     }
@@ -378,17 +407,9 @@ fn skin(scene: &ufbx::Scene, worlds: &[ufbx::Matrix]) -> Option<FbxSkin> {
         if !any {
             // A rigid part parented to a bone (a robot's plate, a prop in a hand) moves with
             // that bone: weight 1 on its nearest bone ancestor.
-            let mut up = node.parent.as_ref().map(|p| p.element.typed_id as usize);
-            while let Some(p) = up {
-                if let Some(b) = slot[p] {
-                    per.iter_mut().for_each(|row| *row = vec![(b as u32, 1.0)]);
-                    any = true;
-                    break;
-                }
-                up = scene.nodes[p]
-                    .parent
-                    .as_ref()
-                    .map(|q| q.element.typed_id as usize);
+            if let Some(b) = bone_above(scene, node, &is_bone).and_then(|p| slot[p]) {
+                per.iter_mut().for_each(|row| *row = vec![(b as u32, 1.0)]);
+                any = true;
             }
         }
         weights.push(any.then_some(per));

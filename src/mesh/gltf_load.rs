@@ -164,12 +164,17 @@ fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
                 worlds[node.index()] = Some(m);
                 stack.extend(node.children().map(|c| (c, m)));
             }
+            let mut joints = vec![false; document.nodes().len()];
+            for j in document.skins().flat_map(|s| s.joints()) {
+                joints[j.index()] = true;
+            }
             let ctx = Walk {
                 buffers: &buffers,
                 worlds: &worlds,
+                joints: &joints,
             };
             for node in scene.nodes() {
-                walk(&node, Mat4::IDENTITY, &ctx, &mut visited, &mut out).map_err(err)?;
+                walk(&node, Mat4::IDENTITY, None, &ctx, &mut visited, &mut out).map_err(err)?;
             }
         }
         None => {
@@ -177,7 +182,7 @@ fn load_checked(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh> {
             out.notes
                 .push("file has no scene: meshes read without node transforms".into());
             for mesh in document.meshes() {
-                add_mesh(&mesh, None, Mat4::IDENTITY, &buffers, &mut out).map_err(err)?;
+                add_mesh(&mesh, None, Mat4::IDENTITY, None, &buffers, &mut out).map_err(err)?;
             }
         }
     }
@@ -192,6 +197,8 @@ struct Walk<'a> {
     buffers: &'a [gltf::buffer::Data],
     /// World transform of every node reachable from the scene.
     worlds: &'a [Option<Mat4>],
+    /// Whether each node is a joint of some skin.
+    joints: &'a [bool],
 }
 
 /// Where a skinned mesh is in its bind pose: joint world × inverse bind matrix, when every joint
@@ -217,9 +224,11 @@ fn bind_transform(skin: &gltf::Skin, ctx: &Walk) -> Option<Mat4> {
     first.filter(|m| m.is_finite())
 }
 
+/// `holder`: the name of the nearest joint above `node` ([`Part::held_by`]).
 fn walk(
     node: &gltf::Node,
     parent: Mat4,
+    holder: Option<&str>,
     ctx: &Walk,
     visited: &mut [bool],
     out: &mut SceneBuilder,
@@ -234,15 +243,26 @@ fn walk(
     if !world.is_finite() {
         return Err(format!("node {i} has a non-finite transform"));
     }
+    let own;
+    let holder = if ctx.joints[i] {
+        own = node
+            .name()
+            .map_or_else(|| format!("node {i}"), str::to_string);
+        Some(own.as_str())
+    } else {
+        holder
+    };
     if let Some(mesh) = node.mesh() {
-        let placed = node
-            .skin()
-            .and_then(|s| bind_transform(&s, ctx))
+        let skin = node.skin();
+        let placed = skin
+            .as_ref()
+            .and_then(|s| bind_transform(s, ctx))
             .unwrap_or(world);
-        add_mesh(&mesh, Some(node), placed, ctx.buffers, out)?;
+        let held_by = holder.filter(|_| skin.is_none());
+        add_mesh(&mesh, Some(node), placed, held_by, ctx.buffers, out)?;
     }
     for child in node.children() {
-        walk(&child, world, ctx, visited, out)?;
+        walk(&child, world, holder, ctx, visited, out)?;
     }
     Ok(())
 }
@@ -251,6 +271,7 @@ fn add_mesh(
     mesh: &gltf::Mesh,
     node: Option<&gltf::Node>,
     world: Mat4,
+    held_by: Option<&str>,
     buffers: &[gltf::buffer::Data],
     out: &mut SceneBuilder,
 ) -> std::result::Result<(), String> {
@@ -361,6 +382,7 @@ fn add_mesh(
             primitive: Some(prim.index()),
             vertices: nv,
             placement: Some(world.to_cols_array()),
+            held_by: held_by.map(str::to_string),
         });
     }
     Ok(())

@@ -121,6 +121,12 @@ pub struct Part {
     /// skinned mesh its bind placement, joint world × inverse bind matrix), column-major.
     #[serde(skip)]
     pub placement: Option<[f32; 16]>,
+    /// For a mesh the file does not skin but hangs under a joint of one of its skins (a
+    /// robot's plate, a helmet, a prop in a hand): that joint's name, the nearest such
+    /// ancestor. The file moves the part rigidly with that bone; the skinning keeps it so
+    /// ([`crate::skin::held`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub held_by: Option<String>,
 }
 
 /// Where a loaded vertex came from: `part` indexes [`SourceInfo::parts`], `index` is the vertex's
@@ -344,6 +350,7 @@ impl Mesh {
                     primitive: None,
                     vertices: n,
                     placement: None,
+                    held_by: None,
                 }],
                 notes,
             },

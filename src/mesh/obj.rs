@@ -197,6 +197,7 @@ pub(super) fn load(bytes: &[u8], path: &Path) -> Result<Mesh> {
                 primitive: None,
                 vertices: file_vertices,
                 placement: None,
+                held_by: None,
             }],
             notes,
         },

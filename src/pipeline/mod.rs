@@ -229,6 +229,8 @@ pub struct Rig {
     /// The main body's L and M when the body is the whole working mesh (one component): the
     /// skinning's operators, assembled once.
     body_operators: Option<(Csr, Vec<f64>)>,
+    /// Per source part, the joint the file holds it on ([`crate::mesh::Part::held_by`]).
+    held: Vec<Option<String>>,
 }
 
 /// Rigs `mesh`: cleaning, the working copy of a large mesh, the main body's operators, the
@@ -262,6 +264,12 @@ pub fn rig(
     count_input(gpu, &body);
     let (body, joints) = body_and_joints(path, mesh, &cleaned, body, p, gpu, progress)?;
     let mut rig = assemble(path, cleaned, clean_s, proxy, body, joints);
+    rig.held = mesh
+        .source
+        .parts
+        .iter()
+        .map(|x| x.held_by.clone())
+        .collect();
     if let Some(sp) = &p.skin {
         progress.stage("skinning (bone heat)");
         rig.skin(sp, gpu)?;
@@ -777,6 +785,7 @@ fn assemble(
         proxy,
         symbolic: joints.symbolic,
         body_operators: whole.then_some((body.laplacian, body.mass)),
+        held: Vec::new(),
     }
 }
 
@@ -896,6 +905,12 @@ impl Rig {
             s.report.vertices = s.weights.len();
             s.report.timings_s.transfer = t.elapsed().as_secs_f64();
         }
+        s.report.held = crate::skin::held::hold(
+            &mut s.weights,
+            &self.cleaned.origins,
+            &self.held,
+            &self.skeleton,
+        );
         self.report.timings_s.skin = t.elapsed().as_secs_f64();
         self.report.skin = Some(s.report.clone());
         Ok(self.skinning.insert(s))

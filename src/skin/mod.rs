@@ -59,6 +59,7 @@
 //! GPU's and the CPU's weights differ by the tied weight), renormalised to sum to 1.
 
 use crate::linalg::pcg as gpu;
+pub mod held;
 pub mod transfer;
 
 use crate::error::{Error, Result};
@@ -307,6 +308,8 @@ pub struct SkinReport {
     pub max_influences: usize,
     /// Vertices whose weights were truncated to `max_influences`.
     pub truncated_vertices: usize,
+    /// Parts the file holds on a bone, given weight 1 on one joint ([`held`]).
+    pub held: held::Held,
     /// Seconds: visibility and heat, factorisation, solves, truncation.
     pub timings_s: SkinTimings,
 }
@@ -647,6 +650,7 @@ pub fn bone_heat(
             ordering_reused: solved.ordering_reused,
             max_influences: finished.max_influences,
             truncated_vertices: finished.truncated_vertices,
+            held: held::Held::default(),
             timings_s: SkinTimings {
                 heat: heat_s,
                 factor: solved.factor_s,
