@@ -473,9 +473,17 @@ pub fn skeleton(
             x.penalty
         ));
     }
-    let s1 = segment_body(&body, &x, &frame, p.max_iter, gpu)?;
+    let mut s1 = segment_body(&body, &x, &frame, p.max_iter, gpu)?;
     let s2 = split_limbs(&body, &x, &frame, &s1, p, gpu, &mut verdict)?;
     let tips = frame.extremities.map(|v| v3(positions[v]));
+    let arm_roots = [s2.limb_joints[0][0], s2.limb_joints[1][0]];
+    neck_constriction(
+        &body,
+        &mut s1.segment,
+        tips[0],
+        v3(positions[s1.centre]),
+        arm_roots,
+    );
     let torso = torso_joints(
         &body,
         &s1.segment,
@@ -1122,6 +1130,87 @@ fn torso_joints(
     }
 }
 
+/// Step 5's neck, from the head's shape. The k-means cut between head and torso falls where
+/// the GPS embedding puts it, which on a head as large as the torso (a cartoon, a helmet) is
+/// halfway up the head. The head and torso are cut by planes across the axis from the body's
+/// geodesic centre `middle` to the head tip `top`, from the tip down to the arms' roots; below
+/// the head's widest section (at or above the cut) the narrowest one is the neck's. Where it
+/// lies below the cut and is distinctly narrower than the cut's section ([`NECK_NARROWER`]),
+/// the cut moves down to the neck's base, where the sections have grown
+/// [`NECK_BASE_GROWTH`] times past the narrowest (the artists' neck joint sits there, at the
+/// top of the shoulders): the head segment becomes the head and torso vertices above that
+/// plane, the torso the rest, and the neck joint is the new cut's centre. Nothing moves when
+/// either arm root is missing; a cut already at or below the narrowest section stays.
+fn neck_constriction(
+    b: &Body,
+    segment: &mut [u32],
+    top: DVec3,
+    middle: DVec3,
+    arm_roots: [Option<DVec3>; 2],
+) {
+    let [Some(l), Some(r)] = arm_roots else {
+        return;
+    };
+    let Some(cut) = cut_centre(&b.g, b.positions, segment, HEAD, TORSO) else {
+        return;
+    };
+    let axis = (top - middle).normalize_or_zero();
+    let level_at = |p: DVec3| (top - p).dot(axis);
+    let t_max = level_at(l).min(level_at(r));
+    let t_cut = level_at(cut);
+    if !(t_max > t_cut && t_cut > 0.0) {
+        return;
+    }
+    let field: Vec<f64> = (0..b.n())
+        .map(|v| {
+            if segment[v] == HEAD || segment[v] == TORSO {
+                level_at(v3(b.positions[v]))
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect();
+    let steps = 120;
+    let levels: Vec<f64> = (1..steps)
+        .map(|i| t_max * i as f64 / steps as f64)
+        .collect();
+    let sections = contours(b.positions, b.triangles, &field, &levels);
+    let Some(widest) = (0..levels.len())
+        .filter(|&i| levels[i] <= t_cut)
+        .max_by(|&i, &j| sections[i].0.total_cmp(&sections[j].0))
+    else {
+        return;
+    };
+    let Some(neck) = (widest..levels.len())
+        .filter(|&i| sections[i].0 > 0.0)
+        .min_by(|&i, &j| sections[i].0.total_cmp(&sections[j].0))
+    else {
+        return;
+    };
+    let at_cut = contour(b.positions, b.triangles, &field, t_cut).0;
+    let narrowest = sections[neck].0;
+    if levels[neck] <= t_cut || narrowest >= NECK_NARROWER * at_cut {
+        return;
+    }
+    let t = (neck..levels.len())
+        .find(|&i| sections[i].0 > NECK_BASE_GROWTH * narrowest)
+        .map_or(t_max, |i| levels[i]);
+    for v in 0..b.n() {
+        if field[v].is_finite() {
+            segment[v] = if field[v] < t { HEAD } else { TORSO };
+        }
+    }
+}
+
+/// The neck moves to the narrowest section below the head only where that section is
+/// narrower than this fraction of the k-means cut's.
+const NECK_NARROWER: f64 = 0.9;
+
+/// The neck's base: where the sections below the narrowest have grown to this multiple of it.
+/// On the dev set the artists' neck joints sit where it has grown 1.1-3.3x; 1.2, 1.3
+/// and 1.4 give the same dev-set means within 0.0003 (BENCHMARKS.md, 2026-12-22).
+const NECK_BASE_GROWTH: f64 = 1.3;
+
 /// The head segment's vertex farthest from the `neck` (the crown: the GPS extremity can be the
 /// chin or the face), if the head has vertices.
 fn crown(b: &Body, segment: &[u32], neck: DVec3) -> Option<DVec3> {
@@ -1668,5 +1757,79 @@ mod tests {
         let y = joints[1].position[1];
         assert!(y > 9.0 && y < 10.0, "head moved to y = {y}");
         assert_eq!(joints[0].position, [0.0, 9.0, 0.0]);
+    }
+
+    /// A body of revolution about +Y: a torso (radius 0.5) up to y = 1.5, a neck (0.15) from
+    /// 1.6 to 1.85 and a head (a sphere of radius 0.6 about y = 2.4) wider than the neck, with
+    /// closed ends; `segment` labels HEAD above `cut_y` and TORSO below.
+    fn headed_column(cut_y: f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>, Vec<u32>) {
+        let radius = |y: f32| -> f32 {
+            if y < 1.5 {
+                0.5
+            } else if y < 1.6 {
+                0.5 - 3.5 * (y - 1.5)
+            } else if y < 1.85 {
+                0.15
+            } else {
+                (0.36 - (y - 2.4) * (y - 2.4)).max(0.0).sqrt().max(0.02)
+            }
+        };
+        let (rings, around) = (119, 48);
+        let mut pos = vec![[0.0, 0.0, 0.0]];
+        for k in 1..=rings {
+            let y = 3.0 * k as f32 / (rings + 1) as f32;
+            let r = radius(y);
+            for a in 0..around {
+                let th = std::f32::consts::TAU * a as f32 / around as f32;
+                pos.push([r * th.cos(), y, r * th.sin()]);
+            }
+        }
+        pos.push([0.0, 3.0, 0.0]);
+        let at = |k: u32, a: u32| 1 + k * around + a % around;
+        let mut tris = Vec::new();
+        for a in 0..around {
+            tris.push([0, at(0, a + 1), at(0, a)]);
+            for k in 0..rings - 1 {
+                tris.push([at(k, a), at(k, a + 1), at(k + 1, a + 1)]);
+                tris.push([at(k, a), at(k + 1, a + 1), at(k + 1, a)]);
+            }
+            let last = pos.len() as u32 - 1;
+            tris.push([last, at(rings - 1, a), at(rings - 1, a + 1)]);
+        }
+        let segment = pos
+            .iter()
+            .map(|p| if p[1] > cut_y { HEAD } else { TORSO })
+            .collect();
+        (pos, tris, segment)
+    }
+
+    /// A cut halfway up a head wider than its neck moves down to the neck's base; a cut already
+    /// at the neck or below it stays.
+    #[test]
+    fn a_cut_inside_the_head_moves_down_to_the_neck_base() {
+        let arms = [
+            Some(DVec3::new(0.5, 1.4, 0.0)),
+            Some(DVec3::new(-0.5, 1.4, 0.0)),
+        ];
+        let (top, middle) = (DVec3::new(0.0, 3.0, 0.0), DVec3::new(0.0, 0.75, 0.0));
+        for (cut_y, moves) in [(2.4, true), (1.7, false), (1.55, false)] {
+            let (pos, tris, mut segment) = headed_column(cut_y);
+            let gps = vec![0f32; pos.len()];
+            let body = Body::new(&pos, &tris, &gps, 1);
+            let before = cut_centre(&body.g, &pos, &segment, HEAD, TORSO).unwrap();
+            neck_constriction(&body, &mut segment, top, middle, arms);
+            let after = cut_centre(&body.g, &pos, &segment, HEAD, TORSO).unwrap();
+            if moves {
+                assert!(
+                    (1.5..1.62).contains(&after.y),
+                    "cut at {cut_y}: the neck's base is at 1.59, the cut went to {after}"
+                );
+            } else {
+                assert!(
+                    (after - before).length() < 1e-9,
+                    "cut at {cut_y} should stay, went from {before} to {after}"
+                );
+            }
+        }
     }
 }
