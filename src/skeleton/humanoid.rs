@@ -126,6 +126,10 @@ pub struct HumanoidReport {
     pub frame: [[f64; 3]; 3],
     /// cos of the angle between the found up and the file's declared up axis, if any.
     pub up_alignment: Option<f64>,
+    /// Where the feet show no toes: the vote of the weak toe direction and the file's declared
+    /// front that chose which way the body faces (and so its left), -1.5..=1.5; near 0 the
+    /// facing, and left and right with it, is a guess.
+    pub facing_vote: Option<f64>,
     /// Geodesic head-to-hand distances (left, right) and head-to-foot (left, right).
     pub limb_lengths: [f64; 4],
     /// Surface area of each stage-1 segment (same order as [`SEGMENTS`]).
@@ -348,6 +352,9 @@ struct Frame {
     fwd: DVec3,
     /// Length of the summed toe directions before normalising.
     fwd_len: f64,
+    /// Where the toes did not decide forward: the vote that chose its sign
+    /// ([`facing_without_toes`]), from -1.5 to 1.5; near 0 the facing is a guess.
+    facing_vote: Option<f64>,
     /// up × forward.
     left: DVec3,
     /// Indices into [`Extremities::ext`] of head, left hand, right hand, left foot, right foot.
@@ -504,11 +511,23 @@ pub fn skeleton(
             100.0 * bone_asymmetry
         ));
     }
+    // Without toes the facing's sign comes from a toe direction too weak to count as one, and
+    // the file declares no front: left and right are a guess (q_alien written as OBJ: its
+    // bind pose and a pose mirrored, votes -0.38 and 0.72, benches/devset/poses.py).
+    if frame.facing_vote.is_some() && front.is_none() {
+        rig_doubt = RIG_DOUBT.min(confidence);
+        verdict.reasons.push(
+            "no toes and no declared front say which way the body faces: left and right may be \
+             swapped"
+                .into(),
+        );
+    }
     let Frame {
         up,
         fwd,
         left,
         extremities,
+        facing_vote,
         ..
     } = frame;
     Ok(Humanoid {
@@ -524,6 +543,7 @@ pub fn skeleton(
             extremity_positions: extremities.map(|v| positions[v]),
             frame: [up.to_array(), fwd.to_array(), left.to_array()],
             up_alignment: checks.up_alignment,
+            facing_vote,
             limb_lengths: [checks.arm[0], checks.arm[1], checks.leg[0], checks.leg[1]],
             segment_area: s1.segment_area,
             moved_inside,
@@ -649,10 +669,11 @@ fn orient(b: &Body, x: &Extremities, front: Option<DVec3>, verdict: &mut Verdict
             .reasons
             .push("the feet show no forward direction (toes)".into());
     }
-    let fwd = if fwd_len >= 0.01 * height {
-        fwd / fwd_len
+    let (fwd, facing_vote) = if fwd_len >= 0.01 * height {
+        (fwd / fwd_len, None)
     } else {
-        facing_without_toes(b, x, up, fwd, height, front)
+        let (fwd, vote) = facing_without_toes(b, x, up, fwd, height, front);
+        (fwd, Some(vote))
     };
     let left = up.cross(fwd).normalize_or_zero();
     let side = |i: usize| (pe(i) - mid_feet).dot(left);
@@ -674,6 +695,7 @@ fn orient(b: &Body, x: &Extremities, front: Option<DVec3>, verdict: &mut Verdict
         height,
         fwd,
         fwd_len,
+        facing_vote,
         left,
         order,
         extremities: order.map(|i| x.ext[i]),
@@ -684,7 +706,7 @@ fn orient(b: &Body, x: &Extremities, front: Option<DVec3>, verdict: &mut Verdict
 /// line (hand to hand and foot to foot, signs aligned: in any standing pose the limbs come in
 /// left-right pairs), its sign voted by the weak toe direction `toes` (weight up to 1 as it
 /// nears the 1 % of `height` a toe direction needs) and the file's declared `front` (weight
-/// 0.5); + on a tie.
+/// 0.5); + on a tie. Also the vote (its magnitude: how sure the sign is).
 fn facing_without_toes(
     b: &Body,
     x: &Extremities,
@@ -692,7 +714,7 @@ fn facing_without_toes(
     toes: DVec3,
     height: f64,
     front: Option<DVec3>,
-) -> DVec3 {
+) -> (DVec3, f64) {
     let pe = |i: usize| v3(b.positions[x.ext[i]]);
     let flat = |v: DVec3| v - v.dot(up) * up;
     let hands = flat(pe(x.hands[0]) - pe(x.hands[1]));
@@ -703,15 +725,12 @@ fn facing_without_toes(
     let lateral = (hands + feet).normalize_or_zero();
     let axis = up.cross(lateral).normalize_or_zero();
     if axis == DVec3::ZERO {
-        return up.any_orthonormal_vector();
+        return (up.any_orthonormal_vector(), 0.0);
     }
     let toe_vote = toes.dot(axis) / (0.01 * height).max(f64::MIN_POSITIVE);
     let front_vote = front.map_or(0.0, |f| 0.5 * f.dot(axis));
-    if toe_vote.clamp(-1.0, 1.0) + front_vote < 0.0 {
-        -axis
-    } else {
-        axis
-    }
+    let vote = toe_vote.clamp(-1.0, 1.0) + front_vote;
+    (if vote < 0.0 { -axis } else { axis }, vote)
 }
 
 /// The summed toe directions (not normalised): for each foot, its tip against the area-weighted
