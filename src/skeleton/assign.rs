@@ -13,6 +13,10 @@
 //!   junctions (shoulders and pelvis): the quartet hands | feet has an inner edge at least a
 //!   tenth of the height long (a tree metric's four-point condition);
 //! - **upright**: the head above the feet along the declared up axis (when declared);
+//! - **feet lowest**: along the declared up axis, no foot above a hand (by more than a tenth
+//!   of the body's extent): a file that declares up is in its rest pose, where the feet are
+//!   the lowest tips (a T-posed robot with big hands has arms as long as its legs along the
+//!   surface, and the intrinsic terms alone took a hand for a foot);
 //! - **coverage**: no candidate left out is a long branch of its own (a real limb left out
 //!   while an ear or a strand of hair was taken).
 
@@ -43,6 +47,10 @@ const W_ORDER: f64 = 2.0;
 const W_GAP: f64 = 2.0;
 const W_SPINE: f64 = 2.0;
 const W_UPRIGHT: f64 = 2.0;
+const W_LOWEST: f64 = 2.0;
+/// How far (in the five tips' extent along the declared up axis) a foot may be above
+/// a hand before the feet-lowest term counts: a crouch with the hands on the ground.
+const LOW_SLACK: f64 = 0.1;
 const W_COVERAGE: f64 = 1.0;
 /// The spine's inner edge, in heights, below which the split hands | feet is penalised.
 const MIN_SPINE: f64 = 0.1;
@@ -112,6 +120,16 @@ fn penalty(
         let c = (positions[head] - mid).normalize_or_zero().dot(u);
         (0.5 - c).max(0.0)
     });
+    let lowest = up.map_or(0.0, |u| {
+        let s = |i: usize| positions[i].dot(u);
+        let foot_top = s(feet[0]).max(s(feet[1]));
+        let hand_bottom = s(hands[0]).min(s(hands[1]));
+        let tips = [head, hands[0], hands[1], feet[0], feet[1]].map(s);
+        let extent = tips.iter().fold(f64::NEG_INFINITY, |a, &b| a.max(b))
+            - tips.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+        let extent = extent.max(f64::MIN_POSITIVE);
+        ((foot_top - hand_bottom) / extent - LOW_SLACK).max(0.0)
+    });
     let coverage = (0..k)
         .filter(|c| !chosen.contains(c))
         .map(|c| {
@@ -130,6 +148,7 @@ fn penalty(
         + W_GAP * gap
         + W_SPINE * (MIN_SPINE - spine).max(0.0)
         + W_UPRIGHT * upright
+        + W_LOWEST * lowest
         + W_COVERAGE * (coverage - FREE_BRANCH).max(0.0)
 }
 
@@ -232,8 +251,40 @@ mod tests {
         let upright = penalty(&d, 5, &chosen, roles, &pos, Some(DVec3::Y));
         let flipped = penalty(&d, 5, &chosen, roles, &flipped, Some(DVec3::Y));
         assert!(upright < 1e-9, "{upright}");
-        // cos = −1: 2 × (0.5 + 1).
-        assert!((flipped - 3.0).abs() < 1e-9, "{flipped}");
+        // cos = −1: 2 × (0.5 + 1); and the feet, now at the top, 1.4 of the 1.7 extent above
+        // the hands, less the slack, twice.
+        let lowest = 2.0 * (1.4 / 1.7 - LOW_SLACK);
+        assert!((flipped - 3.0 - lowest).abs() < 1e-9, "{flipped}");
+    }
+
+    /// A T-posed figure whose arms are as long as its legs along the surface: the intrinsic
+    /// terms cannot tell a hand from a foot, the declared up axis can.
+    #[test]
+    fn with_a_declared_up_a_hand_is_not_taken_for_a_foot() {
+        let (dist, pos) = figure(&[]);
+        let d = |a: usize, b: usize| dist[a][b];
+        let chosen = [0, 1, 2, 3, 4];
+        let right = Roles {
+            head: 0,
+            hands: [1, 2],
+            feet: [3, 4],
+        };
+        let swapped = Roles {
+            head: 0,
+            hands: [1, 3],
+            feet: [2, 4],
+        };
+        let p = |r: Roles, up| penalty(&d, 5, &chosen, r, &pos, up);
+        assert!(p(right, Some(DVec3::Y)) < 1e-9);
+        // The hand at 1.4 taken for a foot while a foot at 0 is a hand: 1.4 of the 1.7
+        // extent, less the slack, twice.
+        let lowest = 2.0 * (1.4 / 1.7 - LOW_SLACK);
+        assert!(
+            (p(swapped, Some(DVec3::Y)) - p(swapped, None) - lowest).abs() < 1e-9,
+            "{} {}",
+            p(swapped, Some(DVec3::Y)),
+            p(swapped, None)
+        );
     }
 
     #[test]
