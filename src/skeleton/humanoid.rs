@@ -484,13 +484,13 @@ pub fn skeleton(
     let s2 = split_limbs(&body, &x, &frame, &s1, p, gpu, &mut verdict)?;
     let tips = frame.extremities.map(|v| v3(positions[v]));
     let arm_roots = [s2.limb_joints[0][0], s2.limb_joints[1][0]];
-    neck_constriction(
-        &body,
-        &mut s1.segment,
-        tips[0],
-        v3(positions[s1.centre]),
-        arm_roots,
-    );
+    // The neck's sections are across the declared up axis (a file that declares one is in
+    // its rest pose), else across the axis from the body's geodesic centre to the head tip.
+    let head_axis = declared_up
+        .map(|u| DVec3::from(u).normalize_or_zero())
+        .filter(|u| *u != DVec3::ZERO)
+        .unwrap_or_else(|| (tips[0] - v3(positions[s1.centre])).normalize_or_zero());
+    neck_constriction(&body, &mut s1.segment, tips[0], head_axis, arm_roots);
     let torso = torso_joints(
         &body,
         &s1.segment,
@@ -1151,8 +1151,8 @@ fn torso_joints(
 
 /// Step 5's neck, from the head's shape. The k-means cut between head and torso falls where
 /// the GPS embedding puts it, which on a head as large as the torso (a cartoon, a helmet) is
-/// halfway up the head. The head and torso are cut by planes across the axis from the body's
-/// geodesic centre `middle` to the head tip `top`, from the tip down to the arms' roots; below
+/// halfway up the head. The head and torso are cut by planes across the unit `axis` (towards
+/// the head), from the head tip `top` down to the arms' roots; below
 /// the head's widest section (at or above the cut) the narrowest one is the neck's. Where it
 /// lies below the cut and is distinctly narrower than the cut's section ([`NECK_NARROWER`]),
 /// the cut moves down to the neck's base, where the sections have grown
@@ -1164,7 +1164,7 @@ fn neck_constriction(
     b: &Body,
     segment: &mut [u32],
     top: DVec3,
-    middle: DVec3,
+    axis: DVec3,
     arm_roots: [Option<DVec3>; 2],
 ) {
     let [Some(l), Some(r)] = arm_roots else {
@@ -1173,7 +1173,6 @@ fn neck_constriction(
     let Some(cut) = cut_centre(&b.g, b.positions, segment, HEAD, TORSO) else {
         return;
     };
-    let axis = (top - middle).normalize_or_zero();
     let level_at = |p: DVec3| (top - p).dot(axis);
     let t_max = level_at(l).min(level_at(r));
     let t_cut = level_at(cut);
@@ -1830,13 +1829,13 @@ mod tests {
             Some(DVec3::new(0.5, 1.4, 0.0)),
             Some(DVec3::new(-0.5, 1.4, 0.0)),
         ];
-        let (top, middle) = (DVec3::new(0.0, 3.0, 0.0), DVec3::new(0.0, 0.75, 0.0));
+        let top = DVec3::new(0.0, 3.0, 0.0);
         for (cut_y, moves) in [(2.4, true), (1.7, false), (1.55, false)] {
             let (pos, tris, mut segment) = headed_column(cut_y);
             let gps = vec![0f32; pos.len()];
             let body = Body::new(&pos, &tris, &gps, 1);
             let before = cut_centre(&body.g, &pos, &segment, HEAD, TORSO).unwrap();
-            neck_constriction(&body, &mut segment, top, middle, arms);
+            neck_constriction(&body, &mut segment, top, DVec3::Y, arms);
             let after = cut_centre(&body.g, &pos, &segment, HEAD, TORSO).unwrap();
             if moves {
                 assert!(
