@@ -53,6 +53,18 @@ pub struct HumanoidParams {
     /// Knee: this fraction of the way from the ankle's level to the leg's root. All three
     /// reference skeletons put the knee below the midpoint (0.42 fits them).
     pub knee_at: f64,
+    /// Chest: this far along the hips-to-neck line (artists: 0.40, 0.43, 0.86 on the three
+    /// first reference rigs). Each dev rig's own best fraction ranges 0.27–0.80, and their
+    /// leave-one-out medians are 0.362–0.367; that value lowers the dev-set named mean by
+    /// 0.0003 but raises the pose runs' CesiumMan, mannequiny and q_zombie (BENCHMARKS.md,
+    /// 2026-12-22, stop 33), so it is not the default.
+    pub chest_at: f64,
+    /// Head: this far from the neck to the crown (the head segment's point farthest from the
+    /// neck; artists: 0.14, 0.22, 0.40). The dev rigs' own fractions range −0.34–0.42 (the
+    /// skull's base or mid-skull, by convention), their leave-one-out medians 0.111–0.118;
+    /// that value lowers the dev-set named mean by 0.0006 but takes MakeHuman's CD-J2J past
+    /// its 0.022, so it is not the default.
+    pub head_at: f64,
 }
 
 impl Default for HumanoidParams {
@@ -64,6 +76,8 @@ impl Default for HumanoidParams {
             limb_symmetry: 0.9,
             elbow_at: 0.5,
             knee_at: 0.42,
+            chest_at: 0.45,
+            head_at: 0.25,
         }
     }
 }
@@ -78,10 +92,6 @@ const HIP_SPREAD: f64 = 1.5;
 const PELVIS_RISE: f64 = 0.1;
 /// Spine: the centre of the torso's cross-section this far from the hips towards the neck.
 const SPINE_AT: f64 = 0.2;
-/// Chest: this far along the hips-to-neck line (artists: 0.40, 0.43, 0.86).
-const CHEST_AT: f64 = 0.45;
-/// Head: this far from the neck to the crown (artists: 0.14, 0.22, 0.40).
-const HEAD_AT: f64 = 0.25;
 /// Clavicle (shoulder) joints: this far from the neck towards the arm's root, ...
 const CLAVICLE_ALONG: f64 = 0.25;
 /// ... then this far down the torso axis ...
@@ -499,7 +509,7 @@ pub fn skeleton(
         &tips,
         &mut verdict,
     );
-    let mut joints = joint_tree(&named_joints(&torso, &s2.limb_joints, &tips));
+    let mut joints = joint_tree(&named_joints(&torso, &s2.limb_joints, &tips, p));
     let moved_inside = move_inside(&mut joints, positions, triangles);
     let (bone_asymmetry, worst_bone) = bone_asymmetry(&joints);
     let confidence = verdict.confidence.clamp(0.0, 1.0);
@@ -1280,7 +1290,12 @@ impl Torso {
 /// Step 5, the named skeleton: the torso's joints, the limbs' joints where found (else by
 /// proportion between the limb's root and its extremity's position in `tips`), and the toes.
 /// Parents are listed before their children.
-fn named_joints(t: &Torso, limb_joints: &[LimbJoints], tips: &[DVec3; 5]) -> Vec<NamedJoint> {
+fn named_joints(
+    t: &Torso,
+    limb_joints: &[LimbJoints],
+    tips: &[DVec3; 5],
+    p: &HumanoidParams,
+) -> Vec<NamedJoint> {
     let get = |limb: usize, j: usize, fallback: DVec3| limb_joints[limb][j].unwrap_or(fallback);
     let tip = |i: usize| tips[i];
     let (neck, hips, l_sh, r_sh, l_hip, r_hip) = (t.neck, t.hips, t.l_sh, t.r_sh, t.l_hip, t.r_hip);
@@ -1289,9 +1304,9 @@ fn named_joints(t: &Torso, limb_joints: &[LimbJoints], tips: &[DVec3; 5]) -> Vec
     vec![
         ("hips", None, hips),
         ("spine", Some("hips"), t.spine),
-        ("chest", Some("spine"), lerp(hips, neck, CHEST_AT)),
+        ("chest", Some("spine"), lerp(hips, neck, p.chest_at)),
         ("neck", Some("chest"), neck),
-        ("head", Some("neck"), lerp(neck, t.crown, HEAD_AT)),
+        ("head", Some("neck"), lerp(neck, t.crown, p.head_at)),
         ("left_shoulder", Some("chest"), t.clavicle(l_sh)),
         ("left_upper_arm", Some("left_shoulder"), l_sh),
         (
