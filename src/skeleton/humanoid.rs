@@ -1217,17 +1217,67 @@ fn neck_constriction(
     };
     let at_cut = contour(b.positions, b.triangles, &field, t_cut).0;
     let narrowest = sections[neck].0;
-    if levels[neck] <= t_cut || narrowest >= NECK_NARROWER * at_cut {
+    let t = if levels[neck] > t_cut && narrowest < NECK_NARROWER * at_cut {
+        (neck..levels.len())
+            .find(|&i| sections[i].0 > NECK_BASE_GROWTH * narrowest)
+            .map_or(t_max, |i| levels[i])
+    } else if neck == widest && loops(b.triangles, &field, 0.5 * t_cut) >= 2 {
+        // The head segment is things that stick out of the head (a bunny's ears: two loops
+        // halfway down it), and the sections grow from them down to the arms: the head has no
+        // neck, and its joint is at the shoulders.
+        t_max
+    } else {
         return;
-    }
-    let t = (neck..levels.len())
-        .find(|&i| sections[i].0 > NECK_BASE_GROWTH * narrowest)
-        .map_or(t_max, |i| levels[i]);
+    };
     for v in 0..b.n() {
         if field[v].is_finite() {
             segment[v] = if field[v] < t { HEAD } else { TORSO };
         }
     }
+}
+
+/// The number of closed curves (or open ones, on a surface with holes) the level set
+/// {`field` = `t`} makes on the mesh: crossing triangles joined across the edges the level
+/// crosses, counted.
+fn loops(tris: &[[u32; 3]], field: &[f64], t: f64) -> usize {
+    let crosses = |a: u32, b: u32| {
+        let (fa, fb) = (field[a as usize], field[b as usize]);
+        fa.is_finite() && fb.is_finite() && (fa < t) != (fb < t)
+    };
+    let mut parent: Vec<usize> = (0..tris.len()).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    let mut first: std::collections::HashMap<(u32, u32), usize> = Default::default();
+    let mut crossing = vec![false; tris.len()];
+    for (k, tri) in tris.iter().enumerate() {
+        for (a, b) in [(tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])] {
+            if !crosses(a, b) {
+                continue;
+            }
+            crossing[k] = true;
+            match first.entry((a.min(b), a.max(b))) {
+                std::collections::hash_map::Entry::Occupied(e) => {
+                    let (x, y) = (root(&mut parent, *e.get()), root(&mut parent, k));
+                    parent[x] = y;
+                }
+                std::collections::hash_map::Entry::Vacant(e) => {
+                    e.insert(k);
+                }
+            }
+        }
+    }
+    let mut roots: Vec<usize> = (0..tris.len())
+        .filter(|&k| crossing[k])
+        .map(|k| root(&mut parent, k))
+        .collect();
+    roots.sort_unstable();
+    roots.dedup();
+    roots.len()
 }
 
 /// The neck moves to the narrowest section below the head only where that section is
@@ -1864,5 +1914,22 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// Two columns side by side cut across their axis make two loops, one column one, a level
+    /// above both none.
+    #[test]
+    fn a_level_set_counts_its_loops() {
+        let (pos, tris, _) = headed_column(0.0);
+        let n = pos.len() as u32;
+        let mut two = pos.clone();
+        two.extend(pos.iter().map(|p| [p[0] + 5.0, p[1], p[2]]));
+        let mut tris2 = tris.clone();
+        tris2.extend(tris.iter().map(|t| t.map(|i| i + n)));
+        let height = |p: &[[f32; 3]]| p.iter().map(|p| p[1] as f64).collect::<Vec<f64>>();
+        assert_eq!(loops(&tris, &height(&pos), 1.0), 1);
+        assert_eq!(loops(&tris2, &height(&two), 1.0), 2);
+        assert_eq!(loops(&tris2, &height(&two), 2.4), 2);
+        assert_eq!(loops(&tris2, &height(&two), 3.5), 0);
     }
 }
