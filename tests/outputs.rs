@@ -1,7 +1,8 @@
 //! Issue 21, done-when 2: the rig's outputs are byte-identical to those recorded before the
 //! house was rebuilt (commit 9688c60). The table is the outputs' SHA-256; a change meant to
 //! move a rig (a better skeleton, say) updates its rows in the same commit and says why.
-//! Last updated with the continuous cut to four influences: every rig's weights moved.
+//! Last updated with the neck at the neck's base (decision 0045): MakeHuman's OBJ rig moved
+//! (its neck and the weights around it); CesiumMan, armadillo and ogre did not.
 
 use crate::support::{data, report, shared};
 use sha2::{Digest, Sha256};
@@ -35,11 +36,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "9dcd8b774e5b58ad9b35e8d04dfc837a70c65657744eecab3d184ccca336c332",
+                "55453f2de7f2cbe93c42c58aecb774b404b7c5775d9c73f0ed7fdd250ef3667d",
             ),
             (
                 "rig.png",
-                "fa8dcc784da27ccdf6cfc508b436d9289b12db181d7661c614a7fce66b1cdb26",
+                "4fdece73ee417ee62effa01f5249a9167dbea125e77ea8ebee1c51f2a109a9ae",
             ),
         ],
     ),

@@ -81,10 +81,14 @@ fn fbx_and_off_copies_rig_to_the_same_joints_as_the_obj() {
     std::fs::write(&off, obj_as_off(&obj)).unwrap();
     let base = Mesh::load(&obj).unwrap();
     let size = extent(&base.positions);
-    let reference = autorig::rig(&base, &skeleton_only(), None, &()).unwrap();
     for copy in [off, data("makehuman-base.fbx")] {
         let name = copy.file_name().unwrap().to_string_lossy().into_owned();
         let m = Mesh::load(&copy).unwrap();
+        // The axes a file declares are input to the rig (the FBX declares up and front, the
+        // OBJ and OFF nothing): the reference is the OBJ given the copy's declared axes.
+        let mut declared = base.clone();
+        declared.source.up_axis = m.source.up_axis;
+        let reference = autorig::rig(&declared, &skeleton_only(), None, &()).unwrap();
         // The same vertices and triangles, matched through each vertex's record in its file
         // (the OBJ loader numbers vertices by first use, the OFF and FBX ones in file order).
         assert_eq!(m.positions.len(), base.positions.len(), "{name}");
