@@ -175,24 +175,8 @@ fn obj_polygons_groups_negative_indices_and_file_numbering() {
 fn gltf_node_transforms_are_applied() {
     let dir = tempfile::tempdir().unwrap();
     // One triangle, instanced by a node translated by (10, 0, 0) under a parent scaled by 2.
-    let mut bin = Vec::new();
-    for c in [0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
-        bin.extend(c.to_le_bytes());
-    }
-    for i in [0u16, 1, 2, 0] {
-        bin.extend(i.to_le_bytes());
-    }
-    use base64_uri::encode;
-    let json = format!(
-        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
-        "nodes":[{{"scale":[2,2,2],"children":[1]}},{{"translation":[10,0,0],"mesh":0,"name":"tri"}}],
-        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
-        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
-                     {{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}}],
-        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":6}}],
-        "buffers":[{{"byteLength":{},"uri":"data:application/octet-stream;base64,{}"}}]}}"#,
-        bin.len(),
-        encode(&bin)
+    let json = one_triangle_gltf(
+        r#""nodes":[{"scale":[2,2,2],"children":[1]},{"translation":[10,0,0],"mesh":0,"name":"tri"}]"#,
     );
     let m = Mesh::load(write(&dir, "t.gltf", json.as_bytes())).unwrap();
     assert_eq!(m.source.units, Units::Meters);
@@ -209,30 +193,14 @@ fn gltf_node_transforms_are_applied() {
 #[test]
 fn gltf_meshes_hung_on_a_joint_are_held_by_it() {
     let dir = tempfile::tempdir().unwrap();
-    let mut bin = Vec::new();
-    for c in [0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
-        bin.extend(c.to_le_bytes());
-    }
-    for i in [0u16, 1, 2, 0] {
-        bin.extend(i.to_le_bytes());
-    }
-    use base64_uri::encode;
     // An armature node (not a joint) above joint "Hips" → its child "Spine"; a plate hangs
     // under "Spine" through a plain group node, a second plate under the armature, and the
     // skinned body beside them.
-    let json = format!(
-        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
-        "nodes":[{{"name":"Armature","children":[1,5,4]}},{{"name":"Hips","children":[2]}},
-                 {{"name":"Spine","children":[3]}},{{"name":"group","children":[6]}},
-                 {{"name":"Body","mesh":0,"skin":0}},{{"name":"Loose","mesh":0}},{{"name":"Plate","mesh":0}}],
-        "skins":[{{"joints":[1,2]}}],
-        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
-        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
-                     {{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}}],
-        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":6}}],
-        "buffers":[{{"byteLength":{},"uri":"data:application/octet-stream;base64,{}"}}]}}"#,
-        bin.len(),
-        encode(&bin)
+    let json = one_triangle_gltf(
+        r#""nodes":[{"name":"Armature","children":[1,5,4]},{"name":"Hips","children":[2]},
+                 {"name":"Spine","children":[3]},{"name":"group","children":[6]},
+                 {"name":"Body","mesh":0,"skin":0},{"name":"Loose","mesh":0},{"name":"Plate","mesh":0}],
+        "skins":[{"joints":[1,2]}]"#,
     );
     let m = Mesh::load(write(&dir, "t.gltf", json.as_bytes())).unwrap();
     let held: Vec<(Option<usize>, Option<&str>)> = m
@@ -248,6 +216,29 @@ fn gltf_meshes_hung_on_a_joint_are_held_by_it() {
         "not under a joint: {held:?}"
     );
     assert!(held.contains(&(Some(4), None)), "skinned: {held:?}");
+}
+
+/// A glTF (JSON, its buffer in a data URI) of one triangle, mesh 0, with the given `nodes`
+/// (and whatever else, such as `skins`) members; scene 0 holds node 0.
+fn one_triangle_gltf(nodes: &str) -> String {
+    let mut bin = Vec::new();
+    for c in [0f32, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0] {
+        bin.extend(c.to_le_bytes());
+    }
+    for i in [0u16, 1, 2, 0] {
+        bin.extend(i.to_le_bytes());
+    }
+    format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
+        {nodes},
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"indices":1}}]}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                     {{"bufferView":1,"componentType":5123,"count":3,"type":"SCALAR"}}],
+        "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":6}}],
+        "buffers":[{{"byteLength":{},"uri":"data:application/octet-stream;base64,{}"}}]}}"#,
+        bin.len(),
+        base64_uri::encode(&bin)
+    )
 }
 
 /// Minimal base64 for the data URI above (no dependency for one test).

@@ -263,13 +263,7 @@ pub fn rig(
     });
     count_input(gpu, &body);
     let (body, joints) = body_and_joints(path, mesh, &cleaned, body, p, gpu, progress)?;
-    let mut rig = assemble(path, cleaned, clean_s, proxy, body, joints);
-    rig.held = mesh
-        .source
-        .parts
-        .iter()
-        .map(|x| x.held_by.clone())
-        .collect();
+    let mut rig = assemble(mesh, cleaned, clean_s, proxy, body, joints);
     if let Some(sp) = &p.skin {
         progress.stage("skinning (bone heat)");
         rig.skin(sp, gpu)?;
@@ -720,7 +714,7 @@ fn gps_joints(
 /// The rig without weights: the report, and what the body's results are on the full mesh
 /// (stage-1 segments, the extremities' vertex ids).
 fn assemble(
-    path: &Path,
+    mesh: &Mesh,
     cleaned: Cleaned,
     clean_s: f64,
     proxy: Option<Proxy>,
@@ -751,7 +745,7 @@ fn assemble(
     let whole = body.mesh.positions.len() == work.positions.len()
         && body.mesh.triangles.len() == work.triangles.len();
     let report = RigReport {
-        path: path.display().to_string(),
+        path: mesh.source.path.display().to_string(),
         method: joints.method,
         body_vertices: body.mesh.positions.len(),
         vertices: cleaned.positions.len(),
@@ -785,7 +779,12 @@ fn assemble(
         proxy,
         symbolic: joints.symbolic,
         body_operators: whole.then_some((body.laplacian, body.mass)),
-        held: Vec::new(),
+        held: mesh
+            .source
+            .parts
+            .iter()
+            .map(|x| x.held_by.clone())
+            .collect(),
     }
 }
 

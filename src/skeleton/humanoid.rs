@@ -1244,40 +1244,21 @@ fn loops(tris: &[[u32; 3]], field: &[f64], t: f64) -> usize {
         let (fa, fb) = (field[a as usize], field[b as usize]);
         fa.is_finite() && fb.is_finite() && (fa < t) != (fb < t)
     };
-    let mut parent: Vec<usize> = (0..tris.len()).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
-    let mut first: std::collections::HashMap<(u32, u32), usize> = Default::default();
+    let mut sets = crate::union_find::UnionFind::new(tris.len());
+    let mut first: std::collections::HashMap<(u32, u32), u32> = Default::default();
     let mut crossing = vec![false; tris.len()];
     for (k, tri) in tris.iter().enumerate() {
         for (a, b) in [(tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])] {
-            if !crosses(a, b) {
-                continue;
-            }
-            crossing[k] = true;
-            match first.entry((a.min(b), a.max(b))) {
-                std::collections::hash_map::Entry::Occupied(e) => {
-                    let (x, y) = (root(&mut parent, *e.get()), root(&mut parent, k));
-                    parent[x] = y;
-                }
-                std::collections::hash_map::Entry::Vacant(e) => {
-                    e.insert(k);
-                }
+            if crosses(a, b) {
+                crossing[k] = true;
+                let other = *first.entry((a.min(b), a.max(b))).or_insert(k as u32);
+                sets.union(other, k as u32);
             }
         }
     }
-    let mut roots: Vec<usize> = (0..tris.len())
-        .filter(|&k| crossing[k])
-        .map(|k| root(&mut parent, k))
-        .collect();
-    roots.sort_unstable();
-    roots.dedup();
-    roots.len()
+    (0..tris.len() as u32)
+        .filter(|&k| crossing[k as usize] && sets.find(k) == k)
+        .count()
 }
 
 /// The neck moves to the narrowest section below the head only where that section is
