@@ -1,8 +1,9 @@
 //! Issue 21, done-when 2: the rig's outputs are byte-identical to those recorded before the
 //! house was rebuilt (commit 9688c60). The table is the outputs' SHA-256; a change meant to
 //! move a rig (a better skeleton, say) updates its rows in the same commit and says why.
-//! Last updated with the neck at the neck's base (decision 0045): MakeHuman's OBJ rig moved
-//! (its neck and the weights around it); CesiumMan, armadillo and ogre did not.
+//! Last updated with the wrist at the arm's constriction where the arm's stage-2 cut fails:
+//! the ogre's left arm moved (its cut fails; the right one's does not); CesiumMan, MakeHuman
+//! and armadillo did not.
 
 use crate::support::{data, report, shared};
 use sha2::{Digest, Sha256};
@@ -64,11 +65,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "52acfab46479d6fad5d0ba7432977395004eccdd6a42ef85dfb0a6c27bb794ef",
+                "4af1aa97862a90508e1f1324bdca324149d715ba318c0d97192f1cea034800ec",
             ),
             (
                 "rig.png",
-                "13ad472f9a0b7f07729e05a163a767aaa11bc3ab91caeb167978d2f6dd50c963",
+                "af1896ee2d089cd183143a7e0e984a3a5af8edb528d389008dcbfc9bc2da6162",
             ),
         ],
     ),

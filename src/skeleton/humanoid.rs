@@ -1048,13 +1048,17 @@ fn limb_joints_from_parts(
     p: &HumanoidParams,
 ) -> (LimbJoints, Option<(f64, f64)>) {
     let (positions, triangles) = (b.positions, b.triangles);
-    let end = cut_centre(&b.g, positions, lab, 1, 2);
     let level_at = |q: DVec3| field[nearest_vertex(positions, q)];
+    let end = match cut_centre(&b.g, positions, lab, 1, 2) {
+        Some(e) => Some((level_at(e), e)),
+        None if limb < 4 => wrist_constriction(positions, triangles, field, field[centre]),
+        None => None,
+    };
     let fallback = |end| [root_joint, cut_centre(&b.g, positions, lab, 0, 1), end];
-    let Some(e) = end else {
+    let Some((t_end, e)) = end else {
         return (fallback(None), None);
     };
-    let t_end = level_at(e);
+    let end = Some(e);
     match limb_root(
         positions,
         triangles,
@@ -1069,6 +1073,46 @@ fn limb_joints_from_parts(
         }
         None => (fallback(end), None),
     }
+}
+
+/// An arm's wrist where its stage-2 cut failed (a cartoon hand as long as the forearm, a
+/// stubby sleeved arm: the k-means parts do not follow the arm's joints), from the sections
+/// of the hand's distance `field` between the tip and `t_centre`, the body's geodesic centre:
+/// the widest section in the distal half is the hand's, the narrowest between it and three
+/// quarters of the way is the wrist's, if it is distinctly narrower ([`NECK_NARROWER`], the
+/// neck's rule), and the joint sits where the hand begins: the last section towards the tip
+/// that has not grown [`NECK_BASE_GROWTH`] times past the narrowest. Returns (level, centre
+/// of that section).
+///
+/// Only for a failed cut: on the arms whose cut exists the cut is as near the artists' wrist
+/// or nearer (dev set, 2026-12-22: q_robot's mittens are wider at the wrist than the hand).
+/// Not for legs: across a foot the sections of the toes' field do not narrow at the ankle.
+fn wrist_constriction(
+    pos: &[[f32; 3]],
+    tris: &[[u32; 3]],
+    field: &[f64],
+    t_centre: f64,
+) -> Option<(f64, DVec3)> {
+    let steps = 160;
+    let levels: Vec<f64> = (1..=steps)
+        .map(|i| t_centre * i as f64 / steps as f64)
+        .collect();
+    let sections = contours(pos, tris, field, &levels);
+    let len = |i: usize| sections[i].0;
+    let hand = (0..steps / 2)
+        .filter(|&i| len(i) > 0.0)
+        .max_by(|&i, &j| len(i).total_cmp(&len(j)))?;
+    let wrist = (hand..3 * steps / 4)
+        .filter(|&i| len(i) > 0.0)
+        .min_by(|&i, &j| len(i).total_cmp(&len(j)))?;
+    if !(len(wrist) < NECK_NARROWER * len(hand)) {
+        return None;
+    }
+    let mut k = wrist;
+    while k > hand && len(k - 1) > 0.0 && len(k - 1) <= NECK_BASE_GROWTH * len(wrist) {
+        k -= 1;
+    }
+    Some((levels[k], sections[k].1))
 }
 
 /// The elbow or knee: the centre of the limb's cross-section `knee_at` / `elbow_at` of the way
