@@ -74,6 +74,7 @@ pub fn joint_name(canonical: Option<&str>, fallback: &str, names: Names) -> Stri
                 "lower_leg" => "Leg",
                 "foot" => "Foot",
                 "toes" => "ToeBase",
+                "fingers" => "HandMiddle1",
                 other => other,
             };
             format!("mixamorig:{side}{base}")

@@ -77,7 +77,10 @@ fn a_folder_is_rigged_resumed_and_sharded() {
         let file = r["file"].as_str().unwrap();
         match r["status"].as_str().unwrap() {
             "rigged" => {
-                assert_eq!(r["joints"], 21, "{r}");
+                // CesiumMan's mitten hands have no fingers; MakeHuman's do (a finger base
+                // on each hand).
+                let joints = if file.starts_with("people/") { 23 } else { 21 };
+                assert_eq!(r["joints"], joints, "{r}");
                 assert!(r["confidence"].as_f64().unwrap() > 0.5, "{r}");
                 assert!(r["error"].is_null(), "{r}");
                 let output = out.join(r["output"].as_str().unwrap());

@@ -12,7 +12,9 @@ fn cmu_clip_on_generated_rigs_validates_and_plays_in_blender() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    for name in ["CesiumMan.glb", "makehuman-base.obj"] {
+    // CesiumMan's 21 joints; MakeHuman's hands have fingers, so a finger base each (the clip's
+    // LeftFingerBase and RightFingerBase drive them).
+    for (name, joints) in [("CesiumMan.glb", 21), ("makehuman-base.obj", 23)] {
         let rig = dir.path().join(format!("{name}.rig.glb"));
         rig_cpu(&data(name), &rig, &[]);
         let out = dir.path().join(format!("{name}.anim.glb"));
@@ -28,7 +30,7 @@ fn cmu_clip_on_generated_rigs_validates_and_plays_in_blender() {
         ]);
         assert_eq!(code, 0, "{name}: {err}");
         assert!(
-            err.contains("on 21 of 21 joints"),
+            err.contains(&format!("on {joints} of {joints} joints")),
             "{name}: every joint driven: {err}"
         );
         crate::support::validate_gltf(&format!("{name} animated"), &out);
@@ -37,8 +39,8 @@ fn cmu_clip_on_generated_rigs_validates_and_plays_in_blender() {
         let anim = g.animations().last().expect("an animation");
         assert_eq!(
             anim.channels().count(),
-            22,
-            "{name}: 21 rotations + root translation"
+            joints + 1,
+            "{name}: {joints} rotations + root translation"
         );
         match crate::support::blender("blender_anim_check.py", &out, "BLENDER_ANIM ") {
             Some((ok, line)) => {

@@ -1,9 +1,9 @@
 //! Issue 21, done-when 2: the rig's outputs are byte-identical to those recorded before the
 //! house was rebuilt (commit 9688c60). The table is the outputs' SHA-256; a change meant to
 //! move a rig (a better skeleton, say) updates its rows in the same commit and says why.
-//! Last updated with the wrist at the arm's constriction where the arm's stage-2 cut fails:
-//! the ogre's left arm moved (its cut fails; the right one's does not); CesiumMan, MakeHuman
-//! and armadillo did not.
+//! Last updated with the finger bases (BENCHMARKS.md, 2026-12-22, stop 34): MakeHuman's hands,
+//! the armadillo's and the ogre's claws have fingers and gain a joint each (and the weights
+//! around it); CesiumMan's mittens do not, and its files did not move.
 
 use crate::support::{data, report, shared};
 use sha2::{Digest, Sha256};
@@ -37,11 +37,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "55453f2de7f2cbe93c42c58aecb774b404b7c5775d9c73f0ed7fdd250ef3667d",
+                "441238f3c93e07b43f35986a3e5c51edebbbeac88d202d4ebfc397b06d8d3bf0",
             ),
             (
                 "rig.png",
-                "4fdece73ee417ee62effa01f5249a9167dbea125e77ea8ebee1c51f2a109a9ae",
+                "1930b4c8b4edb6e97f63893d8a5f62bca4125bd8069fffa358a265f9929b3ed1",
             ),
         ],
     ),
@@ -51,11 +51,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "5e40c1bbd886b8af84a90fd63ffd45fddd9b69854d8e0ce83b3cebcbfc882e0a",
+                "c8b6554a1223724eafad38840ecd1f93d5d8b60c4a6bd915f692f65bc70cf2a2",
             ),
             (
                 "rig.png",
-                "0547992cccd5cf960d14c8145d96de4f0d697ed343369b95916c6c0dfeb70beb",
+                "7c11dd8c9ddefa6d3f9cee1ca9da89ecd410f3a69c46aa6dbfb3b612f2b3852e",
             ),
         ],
     ),
@@ -65,11 +65,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "4af1aa97862a90508e1f1324bdca324149d715ba318c0d97192f1cea034800ec",
+                "b57d5ecde06e05efbf7ec650cc26ab327d60b6bbc991be866965030f3e427cb6",
             ),
             (
                 "rig.png",
-                "af1896ee2d089cd183143a7e0e984a3a5af8edb528d389008dcbfc9bc2da6162",
+                "2ddbb0151569b150c638e4918d5374b6d12d492f50c7cdec2d19516b18411e19",
             ),
         ],
     ),

@@ -132,7 +132,7 @@ fn three_js_plays_the_rigged_cesium_man_and_the_animated_makehuman() {
     }
     assert!(ok, "{lines:?}");
     assert_plays(&lines[0], 21);
-    assert_plays(&lines[1], 21);
+    assert_plays(&lines[1], 23); // MakeHuman: two finger bases
     assert!(
         lines[1]["animations"].as_u64().unwrap() >= 1,
         "{}",

@@ -40,10 +40,13 @@ pub fn canonical_of(bvh_name: &str) -> Option<&'static str> {
         "leftarm" => "left_upper_arm",
         "leftforearm" => "left_lower_arm",
         "lefthand" => "left_hand",
+        // CMU's finger base is at the knuckles, as is Mixamo's middle finger's first joint.
+        "leftfingerbase" | "lefthandmiddle1" => "left_fingers",
         "rightshoulder" => "right_shoulder",
         "rightarm" => "right_upper_arm",
         "rightforearm" => "right_lower_arm",
         "righthand" => "right_hand",
+        "rightfingerbase" | "righthandmiddle1" => "right_fingers",
         "leftupleg" => "left_upper_leg",
         "leftleg" => "left_lower_leg",
         "leftfoot" => "left_foot",

@@ -108,12 +108,18 @@ pub fn part_of(canonical: &str) -> usize {
         "neck" | "head" => 0,
         "hips" | "spine" | "chest" => 1,
         c if c.starts_with("left_")
-            && (c.contains("arm") || c.contains("shoulder") || c.contains("hand")) =>
+            && (c.contains("arm")
+                || c.contains("shoulder")
+                || c.contains("hand")
+                || c.contains("fingers")) =>
         {
             2
         }
         c if c.starts_with("right_")
-            && (c.contains("arm") || c.contains("shoulder") || c.contains("hand")) =>
+            && (c.contains("arm")
+                || c.contains("shoulder")
+                || c.contains("hand")
+                || c.contains("fingers")) =>
         {
             3
         }

@@ -381,14 +381,15 @@ fn node_tree(doc: &gltf::Document) -> NodeTree {
 
 /// A node's canonical joint name from its extras (`{"canonical": "left_upper_arm"}`, or null
 /// for none, as [`crate::export`] writes it where the node's name does not say it): `None`
-/// where the extras do not say, `Some(None)` for null or a name not in [`super::CANONICAL`].
+/// where the extras do not say, `Some(None)` for null or a name [`super::is_canonical`] does not
+/// know.
 fn extras_canonical(node: &gltf::Node<'_>) -> Option<Option<String>> {
     let raw = node.extras().as_ref()?;
     let v: serde_json::Value = serde_json::from_str(raw.get()).ok()?;
     let c = v.get("canonical")?;
     Some(
         c.as_str()
-            .filter(|c| super::CANONICAL.contains(c))
+            .filter(|c| super::is_canonical(c))
             .map(str::to_string),
     )
 }
@@ -502,7 +503,11 @@ pub fn canonical_name(name: &str) -> Option<&'static str> {
         .filter(|c| c.is_ascii_alphanumeric())
         .collect::<String>()
         .to_ascii_lowercase();
-    if let Some(c) = super::CANONICAL.iter().find(|c| c.replace('_', "") == key) {
+    if let Some(c) = super::CANONICAL
+        .iter()
+        .chain(&super::FINGERS)
+        .find(|c| c.replace('_', "") == key)
+    {
         return Some(c);
     }
     const MIXAMO: [(&str, &str); 19] = [
@@ -652,7 +657,7 @@ fn joint_groups(sk: &Skeleton, by_name: bool, groups: &mut Vec<String>) -> Vec<u
 /// root above the hips) counts as torso.
 pub fn body_part(canonical: Option<&str>) -> &'static str {
     let Some(c) = canonical else { return "torso" };
-    let arm = c.ends_with("arm") || c.ends_with("hand");
+    let arm = c.ends_with("arm") || c.ends_with("hand") || c.ends_with("fingers");
     match c {
         "head" => "head",
         _ if c.ends_with("shoulder") => "torso",

@@ -65,6 +65,11 @@ pub struct HumanoidParams {
     /// that value lowers the dev-set named mean by 0.0006 but takes MakeHuman's CD-J2J past
     /// its 0.022, so it is not the default.
     pub head_at: f64,
+    /// Finger base (a hand with fingers): this fraction of the way from the wrist's level to
+    /// the hand's tip. The dev rigs' artists put their middle (or index) finger's first joint
+    /// at 0.34–0.66 of the way from the wrist to the farthest finger joint, median 0.52
+    /// (BENCHMARKS.md, 2026-12-22, stop 34).
+    pub fingers_at: f64,
 }
 
 impl Default for HumanoidParams {
@@ -78,6 +83,7 @@ impl Default for HumanoidParams {
             knee_at: 0.42,
             chest_at: 0.45,
             head_at: 0.25,
+            fingers_at: 0.5,
         }
     }
 }
@@ -402,6 +408,8 @@ struct Stage2 {
     part: Vec<u32>,
     /// Joints of left arm, right arm, left leg, right leg.
     limb_joints: Vec<LimbJoints>,
+    /// The left and right hands' finger bases, where the hands have fingers ([`finger_base`]).
+    fingers: [Option<DVec3>; 2],
 }
 
 /// One stage-1 limb's vertices.
@@ -509,7 +517,16 @@ pub fn skeleton(
         &tips,
         &mut verdict,
     );
-    let mut joints = joint_tree(&named_joints(&torso, &s2.limb_joints, &tips, p));
+    let mut named = named_joints(&torso, &s2.limb_joints, &tips, p);
+    for (name, parent, at) in [
+        ("left_fingers", "left_hand", s2.fingers[0]),
+        ("right_fingers", "right_hand", s2.fingers[1]),
+    ] {
+        if let Some(at) = at {
+            named.push((name, Some(parent), at));
+        }
+    }
+    let mut joints = joint_tree(&named);
     let moved_inside = move_inside(&mut joints, positions, triangles);
     let (bone_asymmetry, worst_bone) = bone_asymmetry(&joints);
     let confidence = verdict.confidence.clamp(0.0, 1.0);
@@ -965,7 +982,32 @@ fn split_limbs(
             }
         }
     }
-    Ok(Stage2 { part, limb_joints })
+    // Both hands have fingers or neither, as long as each other's: where one hand's level sets
+    // do not show them (the fingers held together, a fist, a hand whose wrist was not found),
+    // its finger base is as far from its tip along the surface as the other's.
+    let field = |k: usize| &x.fields[f.order[k + 1]];
+    let base: Vec<Option<(f64, DVec3)>> = (0..2)
+        .map(|k| {
+            let (t_end, _) = levels[k]?;
+            finger_base(b.positions, b.triangles, field(k), t_end, p.fingers_at)
+        })
+        .collect();
+    let mut fingers = [None; 2];
+    for k in 0..2 {
+        fingers[k] = match (base[k], base[1 - k]) {
+            (Some((_, c)), _) => Some(c),
+            (None, Some((t, _))) => {
+                let (l, c) = contour(b.positions, b.triangles, field(k), t);
+                (l > 0.0).then_some(c)
+            }
+            _ => None,
+        };
+    }
+    Ok(Stage2 {
+        part,
+        limb_joints,
+        fingers,
+    })
 }
 
 /// The vertices of stage-1 segment `limb`, and those of them on its cut to the torso.
@@ -1114,6 +1156,41 @@ fn wrist_constriction(
     }
     Some((levels[k], sections[k].1))
 }
+
+/// A hand's finger base, from the level sets of its tip's distance `field` between the tip and
+/// the wrist's level `t_end`: where some level crosses the hand in [`FINGER_LOOPS`] or more
+/// loops the hand has fingers, and their base (the knuckles) is the centre of the section
+/// `fingers_at` of the way from the wrist to the tip. Returns that level and centre; `None` for
+/// a hand without separate fingers (a mitten, a mitten with a thumb, a low-poly block).
+///
+/// Where the fingers merge into the palm in the level sets is not the knuckles on every hand:
+/// fingers held together merge late (mannequiny, m2m_male's envelope: at the wrist), so the
+/// level sets only say whether there are fingers, and a proportion says where they begin.
+fn finger_base(
+    pos: &[[f32; 3]],
+    tris: &[[u32; 3]],
+    field: &[f64],
+    t_end: f64,
+    fingers_at: f64,
+) -> Option<(f64, DVec3)> {
+    let steps = 48;
+    let levels: Vec<f64> = (1..steps)
+        .map(|i| t_end * i as f64 / steps as f64)
+        .collect();
+    if !levels
+        .iter()
+        .any(|&t| loops(tris, field, t) >= FINGER_LOOPS)
+    {
+        return None;
+    }
+    let t = (1.0 - fingers_at) * t_end;
+    let (l, c) = contour(pos, tris, field, t);
+    (l > 0.0).then_some((t, c))
+}
+
+/// A hand whose tip's level sets cross it in this many loops somewhere has fingers: three
+/// fingers side by side (a mitten with a thumb makes two).
+const FINGER_LOOPS: usize = 3;
 
 /// The elbow or knee: the centre of the limb's cross-section `knee_at` / `elbow_at` of the way
 /// from the wrist/ankle level `t_end` to the root level `t_root` of the extremity's distance

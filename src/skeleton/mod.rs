@@ -37,12 +37,25 @@ pub const CANONICAL: [&str; 21] = [
     "right_toes",
 ];
 
+/// Joints autorig adds beyond [`CANONICAL`] where the body has them: the bases of the fingers
+/// (the knuckles) of hands with separate fingers, one bone for all of a hand's fingers (written
+/// `leftFingers` with VRM names, Mixamo's `LeftHandMiddle1`; a BVH clip's CMU `LeftFingerBase`
+/// drives it). VRM's humanoid has no bone for all fingers, so a VRM leaves it out of the
+/// humanoid map. The gt rigs do not name them, so no score compares them by name.
+pub const FINGERS: [&str; 2] = ["left_fingers", "right_fingers"];
+
+/// Whether `name` is one of [`CANONICAL`] or [`FINGERS`].
+pub fn is_canonical(name: &str) -> bool {
+    CANONICAL.contains(&name) || FINGERS.contains(&name)
+}
+
 /// One joint: the origin of its bone (the bone's head) in bind pose.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Joint {
     /// Name as written to files.
     pub name: String,
-    /// One of [`CANONICAL`], or `None` for a joint with no canonical counterpart.
+    /// One of [`CANONICAL`] or [`FINGERS`], or `None` for a joint with no canonical
+    /// counterpart.
     pub canonical: Option<String>,
     /// Index of the parent joint; `None` (JSON −1 or null) for the root.
     #[serde(with = "parent_index")]
@@ -126,7 +139,7 @@ impl Skeleton {
                 return Err(bad(format!("joint '{}' has a non-finite position", j.name)));
             }
             if let Some(c) = &j.canonical {
-                if !CANONICAL.contains(&c.as_str()) {
+                if !is_canonical(c) {
                     return Err(bad(format!(
                         "joint '{}': unknown canonical name '{c}'",
                         j.name
