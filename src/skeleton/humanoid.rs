@@ -70,6 +70,12 @@ pub struct HumanoidParams {
     /// at 0.34–0.66 of the way from the wrist to the farthest finger joint, median 0.52
     /// (BENCHMARKS.md, 2026-12-22, stop 34).
     pub fingers_at: f64,
+    /// Toes: this fraction of the way from the ankle to the foot's tip. The dev rigs' artists
+    /// put theirs at 0.25–1.00 of our ankle → tip line (CesiumMan 0.26, the others 0.46–1.00),
+    /// leave-one-out medians 0.686–0.690; at 0.69 the dev-set named mean is the same (0.0327)
+    /// and CesiumMan's CD-J2J goes 0.0227 → 0.0230 (BENCHMARKS.md, 2026-12-22, stop 34), so it
+    /// is not the default.
+    pub toes_at: f64,
 }
 
 impl Default for HumanoidParams {
@@ -84,6 +90,7 @@ impl Default for HumanoidParams {
             chest_at: 0.45,
             head_at: 0.25,
             fingers_at: 0.5,
+            toes_at: 0.65,
         }
     }
 }
@@ -1490,7 +1497,11 @@ fn named_joints(
             get(2, 1, lerp(l_hip, tip(3), 0.5)),
         ),
         ("left_foot", Some("left_lower_leg"), l_ankle),
-        ("left_toes", Some("left_foot"), lerp(l_ankle, tip(3), 0.65)),
+        (
+            "left_toes",
+            Some("left_foot"),
+            lerp(l_ankle, tip(3), p.toes_at),
+        ),
         ("right_upper_leg", Some("hips"), r_hip),
         (
             "right_lower_leg",
@@ -1501,7 +1512,7 @@ fn named_joints(
         (
             "right_toes",
             Some("right_foot"),
-            lerp(r_ankle, tip(4), 0.65),
+            lerp(r_ankle, tip(4), p.toes_at),
         ),
     ]
 }
