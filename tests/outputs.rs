@@ -1,9 +1,10 @@
 //! Issue 21, done-when 2: the rig's outputs are byte-identical to those recorded before the
 //! house was rebuilt (commit 9688c60). The table is the outputs' SHA-256; a change meant to
 //! move a rig (a better skeleton, say) updates its rows in the same commit and says why.
-//! Last updated with the finger bases (BENCHMARKS.md, 2026-12-22, stop 34): MakeHuman's hands,
-//! the armadillo's and the ogre's claws have fingers and gain a joint each (and the weights
-//! around it); CesiumMan's mittens do not, and its files did not move.
+//! Last updated with the crown as the centre of the head's farthest band (BENCHMARKS.md,
+//! 2026-12-22, stop 34): every head joint moved a little, so every rig did (CesiumMan on the CPU
+//! and on lavapipe, MakeHuman, armadillo, ogre; the last three had moved with the finger bases
+//! just before).
 
 use crate::support::{data, report, shared};
 use sha2::{Digest, Sha256};
@@ -23,11 +24,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "0018f56dc5d800b0b38ccaf814ef2557e6a435e63074497f29fa113338d5300d",
+                "bd0cad56bb5a2e77787ae5c6623d771643338a86ab5a3c7efa8197c5dc6496d3",
             ),
             (
                 "rig.png",
-                "f34c860c3c51bee0e23012e87a1d06c276fd73e4f43b6c806bc29d86d484ccd1",
+                "4b01e63eee6eebf6b27df03c8fdb9c1e140c7907754117dad6104dcc3f1553ba",
             ),
         ],
     ),
@@ -37,11 +38,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "441238f3c93e07b43f35986a3e5c51edebbbeac88d202d4ebfc397b06d8d3bf0",
+                "44838420ac70d58656535cfb51317425a49ec56dba85a0e764ceb3158e10e598",
             ),
             (
                 "rig.png",
-                "1930b4c8b4edb6e97f63893d8a5f62bca4125bd8069fffa358a265f9929b3ed1",
+                "68c3c481744620d1940dcd7478267af79480f38f625834843a7adbde40d3bda1",
             ),
         ],
     ),
@@ -51,11 +52,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "c8b6554a1223724eafad38840ecd1f93d5d8b60c4a6bd915f692f65bc70cf2a2",
+                "1e739a7ccbcc70027254da1e5249d010acbbfe6f0267d93ebe8bf2c39d5717f5",
             ),
             (
                 "rig.png",
-                "7c11dd8c9ddefa6d3f9cee1ca9da89ecd410f3a69c46aa6dbfb3b612f2b3852e",
+                "80a8eed60279b5dc90ecb7623445ec142bcdfc0aa462d7c67e72282a5139dbc9",
             ),
         ],
     ),
@@ -65,11 +66,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "b57d5ecde06e05efbf7ec650cc26ab327d60b6bbc991be866965030f3e427cb6",
+                "c5cf9b7124060e69f5a74f7073b71b6b61520c84ed45407c2ae413bcb5b94fac",
             ),
             (
                 "rig.png",
-                "2ddbb0151569b150c638e4918d5374b6d12d492f50c7cdec2d19516b18411e19",
+                "8ba10866467df125cd0dbdfedcf13d75bab5992f749786136c19074073e1e8d2",
             ),
         ],
     ),
@@ -82,11 +83,11 @@ const GPU_CASE: Case = (
     &[
         (
             "rig.glb",
-            "c032f5d8ffaa910f34cd292ffc6facae95d34d49c77a23c8d1922adf4c463ef0",
+            "3906bd954e62c964779bdcd71c97fec1254a53acb2438d4992110561eb8afddd",
         ),
         (
             "rig.png",
-            "9af275bbdaf0e4019e4532dacbb7ed9301d4235595cf968f3441e686a219ab86",
+            "685b6f8a46e32a81ad6c328369cd029633a2dbffc184a8d07d6be7efef9b4f47",
         ),
     ],
 );

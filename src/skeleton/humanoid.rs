@@ -1398,18 +1398,42 @@ const NECK_NARROWER: f64 = 0.9;
 /// and 1.4 give the same dev-set means within 0.0003 (BENCHMARKS.md, 2026-12-22).
 const NECK_BASE_GROWTH: f64 = 1.3;
 
-/// The head segment's vertex farthest from the `neck` (the crown: the GPS extremity can be the
-/// chin or the face), if the head has vertices.
+/// The crown: the area-weighted centre of the head segment's vertices at least
+/// [`CROWN_BAND`] of the farthest one's distance from the `neck` (the GPS extremity can be the
+/// chin or the face), if the head has vertices. A band, not the farthest vertex alone: on a
+/// head with two equally far ends (godot_robot's barrel) the farthest vertex is either end, and
+/// which one changed with the input's rotation (the head joint 0.13 of the box apart).
 fn crown(b: &Body, segment: &[u32], neck: DVec3) -> Option<DVec3> {
-    (0..b.n())
+    let head: Vec<DVec3> = (0..b.n())
         .filter(|&v| segment[v] == HEAD)
         .map(|v| v3(b.positions[v]))
-        .max_by(|a, b| {
+        .collect();
+    let far = head
+        .iter()
+        .map(|p| (*p - neck).length())
+        .fold(0.0, f64::max);
+    let (mut c, mut w) = (DVec3::ZERO, 0.0);
+    for (v, p) in (0..b.n()).filter(|&v| segment[v] == HEAD).zip(&head) {
+        if (*p - neck).length() >= CROWN_BAND * far {
+            c += b.area[v] * *p;
+            w += b.area[v];
+        }
+    }
+    if w > 0.0 {
+        Some(c / w)
+    } else {
+        head.into_iter().max_by(|a, b| {
             (*a - neck)
                 .length_squared()
                 .total_cmp(&(*b - neck).length_squared())
         })
+    }
 }
+
+/// The crown's band: the head vertices this fraction of the farthest one's distance from the
+/// neck or farther. On the dev set 0.95, 0.9 and 0.8 give named means 0.0323, 0.0323, 0.0322
+/// (0.0327 with the farthest vertex alone; BENCHMARKS.md, 2026-12-22, stop 34).
+const CROWN_BAND: f64 = 0.95;
 
 /// The centre of the torso's cross-section at height `t` (in torso lengths from `hips` along
 /// `axis`), on the hips-to-neck line when there is none.
