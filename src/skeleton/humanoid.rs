@@ -17,7 +17,9 @@
 //!    extremity is nearest): head, torso, two arms, two legs. Each segment is then made
 //!    connected (stray islands join the neighbouring segment).
 //! 4. **Stage 2**: each limb into three by k-means in GPS space, seeded at 1/6, 1/2 and 5/6 of
-//!    its geodesic length from the torso.
+//!    its geodesic length from the torso. An arm whose parts do not meet in order takes its
+//!    wrist from the narrowest section past the hand (`wrist_constriction`); a hand whose
+//!    level sets show fingers gets a finger base (`finger_base`).
 //! 5. **Joints** at the centres of the cut loops between adjacent segments (shoulder, elbow,
 //!    wrist, hip, knee, ankle, neck), which lie on the limb's axis; hips, spine, chest, head,
 //!    shoulders (clavicles) and toes by proportions in the torso's own frame (the consensus of
@@ -59,8 +61,8 @@ pub struct HumanoidParams {
     /// 0.0003 but raises the pose runs' CesiumMan, mannequiny and q_zombie (BENCHMARKS.md,
     /// 2026-12-22, stop 33), so it is not the default.
     pub chest_at: f64,
-    /// Head: this far from the neck to the crown (the head segment's point farthest from the
-    /// neck; artists: 0.14, 0.22, 0.40). The dev rigs' own fractions range −0.34–0.42 (the
+    /// Head: this far from the neck to the crown (the centre of the head segment's part
+    /// farthest from the neck; artists: 0.14, 0.22, 0.40). The dev rigs' own fractions range −0.34–0.42 (the
     /// skull's base or mid-skull, by convention), their leave-one-out medians 0.111–0.118;
     /// that value lowers the dev-set named mean by 0.0006 but takes MakeHuman's CD-J2J past
     /// its 0.022, so it is not the default.
@@ -415,7 +417,7 @@ struct Stage2 {
     part: Vec<u32>,
     /// Joints of left arm, right arm, left leg, right leg.
     limb_joints: Vec<LimbJoints>,
-    /// The left and right hands' finger bases, where the hands have fingers ([`finger_base`]).
+    /// The left and right hands' finger bases, where the hands have fingers (`finger_base`).
     fingers: [Option<DVec3>; 2],
 }
 
