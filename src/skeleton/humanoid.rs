@@ -1156,7 +1156,7 @@ fn wrist_constriction(
     let wrist = (hand..3 * steps / 4)
         .filter(|&i| len(i) > 0.0)
         .min_by(|&i, &j| len(i).total_cmp(&len(j)))?;
-    if !(len(wrist) < NECK_NARROWER * len(hand)) {
+    if len(wrist) >= NECK_NARROWER * len(hand) {
         return None;
     }
     let mut k = wrist;
