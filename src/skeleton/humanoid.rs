@@ -62,10 +62,10 @@ pub struct HumanoidParams {
     /// 2026-12-22, stop 33), so it is not the default.
     pub chest_at: f64,
     /// Head: this far from the neck to the crown (the centre of the head segment's part
-    /// farthest from the neck; artists: 0.14, 0.22, 0.40). The dev rigs' own fractions range −0.34–0.42 (the
-    /// skull's base or mid-skull, by convention), their leave-one-out medians 0.111–0.118;
-    /// that value lowers the dev-set named mean by 0.0006 but takes MakeHuman's CD-J2J past
-    /// its 0.022, so it is not the default.
+    /// farthest from the neck; artists: 0.14, 0.22, 0.40). The dev rigs' own fractions range
+    /// −0.34–0.42 (the skull's base or mid-skull, by convention), their leave-one-out medians
+    /// 0.111–0.118; that value lowers the dev-set named mean by 0.0006 but takes MakeHuman's
+    /// CD-J2J past its 0.022, so it is not the default.
     pub head_at: f64,
     /// Finger base (a hand with fingers): this fraction of the way from the wrist's level to
     /// the hand's tip. The dev rigs' artists put their middle (or index) finger's first joint
@@ -1406,29 +1406,21 @@ const NECK_BASE_GROWTH: f64 = 1.3;
 /// head with two equally far ends (godot_robot's barrel) the farthest vertex is either end, and
 /// which one changed with the input's rotation (the head joint 0.13 of the box apart).
 fn crown(b: &Body, segment: &[u32], neck: DVec3) -> Option<DVec3> {
-    let head: Vec<DVec3> = (0..b.n())
-        .filter(|&v| segment[v] == HEAD)
-        .map(|v| v3(b.positions[v]))
-        .collect();
-    let far = head
-        .iter()
-        .map(|p| (*p - neck).length())
-        .fold(0.0, f64::max);
+    let head: Vec<usize> = (0..b.n()).filter(|&v| segment[v] == HEAD).collect();
+    let dist = |v: usize| (v3(b.positions[v]) - neck).length();
+    let far = head.iter().map(|&v| dist(v)).fold(0.0, f64::max);
     let (mut c, mut w) = (DVec3::ZERO, 0.0);
-    for (v, p) in (0..b.n()).filter(|&v| segment[v] == HEAD).zip(&head) {
-        if (*p - neck).length() >= CROWN_BAND * far {
-            c += b.area[v] * *p;
-            w += b.area[v];
-        }
+    for &v in head.iter().filter(|&&v| dist(v) >= CROWN_BAND * far) {
+        c += b.area[v] * v3(b.positions[v]);
+        w += b.area[v];
     }
     if w > 0.0 {
         Some(c / w)
     } else {
-        head.into_iter().max_by(|a, b| {
-            (*a - neck)
-                .length_squared()
-                .total_cmp(&(*b - neck).length_squared())
-        })
+        let v = head
+            .into_iter()
+            .max_by(|&u, &v| dist(u).total_cmp(&dist(v)))?;
+        Some(v3(b.positions[v]))
     }
 }
 
