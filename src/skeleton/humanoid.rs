@@ -1988,6 +1988,17 @@ mod tests {
                 (0.36 - (y - 2.4) * (y - 2.4)).max(0.0).sqrt().max(0.02)
             }
         };
+        let (pos, tris) = column(radius);
+        let segment = pos
+            .iter()
+            .map(|p| if p[1] > cut_y { HEAD } else { TORSO })
+            .collect();
+        (pos, tris, segment)
+    }
+
+    /// A closed surface of revolution about +Y from y = 0 to y = 3 with the given radius at
+    /// each height (119 rings of 48 vertices, and a pole at each end).
+    fn column(radius: impl Fn(f32) -> f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         let (rings, around) = (119, 48);
         let mut pos = vec![[0.0, 0.0, 0.0]];
         for k in 1..=rings {
@@ -2010,11 +2021,56 @@ mod tests {
             let last = pos.len() as u32 - 1;
             tris.push([last, at(rings - 1, a), at(rings - 1, a + 1)]);
         }
-        let segment = pos
-            .iter()
-            .map(|p| if p[1] > cut_y { HEAD } else { TORSO })
-            .collect();
-        (pos, tris, segment)
+        (pos, tris)
+    }
+
+    /// An arm hanging from y = 3 with its hand's tip at y = 0 (the tip's distance field is the
+    /// height): a hand widest at 0.3 and a wrist from 0.6 to 0.8, narrower than the forearm,
+    /// gives a wrist at the hand's side of the narrowest section; a cone widening all the way
+    /// from the tip gives none.
+    #[test]
+    fn a_failed_arm_finds_its_wrist_at_the_constriction() {
+        let arm = |y: f32| -> f32 {
+            if y < 0.6 {
+                0.1 + 0.2 * (std::f32::consts::PI * y / 0.6).sin()
+            } else if y < 0.8 {
+                0.1
+            } else {
+                0.1 + 0.05 * (y - 0.8)
+            }
+        };
+        let (pos, tris) = column(arm);
+        let height: Vec<f64> = pos.iter().map(|p| p[1] as f64).collect();
+        let (t, c) = wrist_constriction(&pos, &tris, &height, 3.0).expect("a wrist");
+        // The narrowest sections run from 0.6 to 0.8; the hand's side of them is where the
+        // sections have not grown 1.3x: the level at 0.58 (levels are 3/160 apart).
+        assert!((0.56..0.595).contains(&t), "wrist level {t}");
+        assert!(c.x.abs() < 1e-3 && c.z.abs() < 1e-3, "on the axis: {c}");
+        let (pos, tris) = column(|y| 0.05 + 0.1 * y);
+        let height: Vec<f64> = pos.iter().map(|p| p[1] as f64).collect();
+        assert_eq!(wrist_constriction(&pos, &tris, &height, 3.0), None);
+    }
+
+    /// Three fingers side by side (three columns) are a hand with fingers, and the finger base
+    /// sits `fingers_at` of the way from the wrist's level to the tip, in the middle of them;
+    /// one column (a mitten) has none.
+    #[test]
+    fn a_hand_with_fingers_gets_a_finger_base() {
+        let (pos, tris) = column(|_| 0.1);
+        let n = pos.len() as u32;
+        let (mut three, mut tris3) = (Vec::new(), Vec::new());
+        for (k, dx) in [-0.5f32, 0.0, 0.5].into_iter().enumerate() {
+            three.extend(pos.iter().map(|p| [p[0] + dx, p[1], p[2]]));
+            tris3.extend(tris.iter().map(|t| t.map(|i| i + k as u32 * n)));
+        }
+        let height = |p: &[[f32; 3]]| p.iter().map(|p| p[1] as f64).collect::<Vec<f64>>();
+        let (t, c) = finger_base(&three, &tris3, &height(&three), 2.0, 0.5).expect("fingers");
+        assert!((t - 1.0).abs() < 1e-12, "level {t}");
+        assert!(
+            (c - DVec3::new(0.0, 1.0, 0.0)).length() < 1e-3,
+            "centre {c}"
+        );
+        assert_eq!(finger_base(&pos, &tris, &height(&pos), 2.0, 0.5), None);
     }
 
     /// A cut halfway up a head wider than its neck moves down to the neck's base; a cut already
