@@ -1270,8 +1270,21 @@ fn torso_joints(
     let front = (f.fwd - f.fwd.dot(axis) * axis).normalize_or(f.fwd);
     // The hip joints sit lateral of the thigh's cross-section centre where it leaves the
     // torso (artists: 1.5-1.7x the spread); the pelvis joint a tenth of the torso above them.
-    let l_hip = pelvis + HIP_SPREAD * (l_hip_cut - pelvis);
-    let r_hip = pelvis + HIP_SPREAD * (r_hip_cut - pelvis);
+    let mut l_hip = pelvis + HIP_SPREAD * (l_hip_cut - pelvis);
+    let mut r_hip = pelvis + HIP_SPREAD * (r_hip_cut - pelvis);
+    // ... and within the artists' range of the pelvis's width (HIP_WIDTH): a leg's cut that
+    // reaches round the crotch (q_alien's two hips at its centre) or a fat thigh's (m2m_bunny)
+    // does not put them there.
+    let lateral = (f.left - f.left.dot(axis) * axis).normalize_or_zero();
+    if let Some(width) = pelvis_width(b, segment, pelvis, axis, lateral) {
+        let spread = (l_hip - r_hip).dot(lateral);
+        let want = spread.clamp(HIP_WIDTH[0] * width, HIP_WIDTH[1] * width);
+        if want != spread {
+            let push = 0.5 * (want - spread) * lateral;
+            l_hip += push;
+            r_hip -= push;
+        }
+    }
     let hips = pelvis + PELVIS_RISE * torso_len * axis;
     let spine = torso_medial(b, segment, hips, neck, axis, torso_len, SPINE_AT);
     Torso {
@@ -1287,6 +1300,56 @@ fn torso_joints(
         l_hip,
         r_hip,
     }
+}
+
+/// The hip joints' spread as a fraction of the pelvis's width (`pelvis_width`) is kept within
+/// these bounds: the artists' range on the dev set is 0.36–0.87 (m2m_zombie to q_robot,
+/// median 0.56; the gt bind meshes cut at the artists' hip height). At 0.35–0.9 the dev-set
+/// named mean goes 0.0323 → 0.0319 (q_alien 0.0531 → 0.0480, m2m_bunny 0.0448 → 0.0441, no
+/// model's named error worse; q_alien's CD-J2J 0.0321 → 0.0347, its hips no longer match the
+/// artist's central joints); at 0.4–0.8 to 0.0317 but the pose runs' confidence is on the
+/// right side for one run fewer (BENCHMARKS.md, 2026-12-22, stop 34).
+const HIP_WIDTH: [f64; 2] = [0.35, 0.9];
+
+/// The width along `lateral` of the body's section through `pelvis` across `axis`, arms left
+/// out (an A-pose's hands hang beside the hips).
+fn pelvis_width(
+    b: &Body,
+    segment: &[u32],
+    pelvis: DVec3,
+    axis: DVec3,
+    lateral: DVec3,
+) -> Option<f64> {
+    let field: Vec<f64> = (0..b.n())
+        .map(|v| {
+            // Segments 2 and 3 are the arms (SEGMENTS).
+            if segment[v] == 2 || segment[v] == 3 {
+                f64::INFINITY
+            } else {
+                (v3(b.positions[v]) - pelvis).dot(axis)
+            }
+        })
+        .collect();
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for tri in b.triangles {
+        let f = tri.map(|i| field[i as usize]);
+        if !f.iter().all(|x| x.is_finite()) {
+            continue;
+        }
+        for (a, c) in [(0, 1), (1, 2), (2, 0)] {
+            if (f[a] < 0.0) != (f[c] < 0.0) {
+                let s = -f[a] / (f[c] - f[a]);
+                let (pa, pc) = (
+                    v3(b.positions[tri[a] as usize]),
+                    v3(b.positions[tri[c] as usize]),
+                );
+                let x = (pa + s * (pc - pa) - pelvis).dot(lateral);
+                lo = lo.min(x);
+                hi = hi.max(x);
+            }
+        }
+    }
+    (hi > lo).then_some(hi - lo)
 }
 
 /// Step 5's neck, from the head's shape. The k-means cut between head and torso falls where
