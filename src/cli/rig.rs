@@ -268,15 +268,12 @@ fn check(a: &Args) -> Result<bool> {
             .into());
         }
         let known = |n: &str| {
-            autorig::skeleton::CANONICAL
-                .iter()
-                .chain(&autorig::skeleton::FINGERS)
-                .any(|c| {
-                    *c == n
-                        || [Names::Vrm, Names::Mixamo]
-                            .iter()
-                            .any(|&nm| autorig::export::joint_name(Some(c), c, nm) == n)
-                })
+            autorig::skeleton::canonical_names().any(|c| {
+                c == n
+                    || [Names::Vrm, Names::Mixamo]
+                        .iter()
+                        .any(|&nm| autorig::export::joint_name(Some(c), c, nm) == n)
+            })
         };
         if a.skeleton.is_none() && !known(wj) {
             return Err(autorig::Error::argument(format!(

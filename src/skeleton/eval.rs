@@ -503,11 +503,7 @@ pub fn canonical_name(name: &str) -> Option<&'static str> {
         .filter(|c| c.is_ascii_alphanumeric())
         .collect::<String>()
         .to_ascii_lowercase();
-    if let Some(c) = super::CANONICAL
-        .iter()
-        .chain(&super::FINGERS)
-        .find(|c| c.replace('_', "") == key)
-    {
+    if let Some(c) = super::canonical_names().find(|c| c.replace('_', "") == key) {
         return Some(c);
     }
     const MIXAMO: [(&str, &str); 19] = [

@@ -526,16 +526,7 @@ pub fn skeleton(
         &tips,
         &mut verdict,
     );
-    let mut named = named_joints(&torso, &s2.limb_joints, &tips, p);
-    for (name, parent, at) in [
-        ("left_fingers", "left_hand", s2.fingers[0]),
-        ("right_fingers", "right_hand", s2.fingers[1]),
-    ] {
-        if let Some(at) = at {
-            named.push((name, Some(parent), at));
-        }
-    }
-    let mut joints = joint_tree(&named);
+    let mut joints = joint_tree(&named_joints(&torso, &s2, &tips, p));
     let moved_inside = move_inside(&mut joints, positions, triangles);
     let (bone_asymmetry, worst_bone) = bone_asymmetry(&joints);
     let confidence = verdict.confidence.clamp(0.0, 1.0);
@@ -1001,17 +992,14 @@ fn split_limbs(
             finger_base(b.positions, b.triangles, field(k), t_end, p.fingers_at)
         })
         .collect();
-    let mut fingers = [None; 2];
-    for k in 0..2 {
-        fingers[k] = match (base[k], base[1 - k]) {
-            (Some((_, c)), _) => Some(c),
-            (None, Some((t, _))) => {
-                let (l, c) = contour(b.positions, b.triangles, field(k), t);
-                (l > 0.0).then_some(c)
-            }
-            _ => None,
-        };
-    }
+    let fingers = [0, 1].map(|k| match (base[k], base[1 - k]) {
+        (Some((_, c)), _) => Some(c),
+        (None, Some((t, _))) => {
+            let (l, c) = contour(b.positions, b.triangles, field(k), t);
+            (l > 0.0).then_some(c)
+        }
+        _ => None,
+    });
     Ok(Stage2 {
         part,
         limb_joints,
@@ -1109,7 +1097,6 @@ fn limb_joints_from_parts(
     let Some((t_end, e)) = end else {
         return (fallback(None), None);
     };
-    let end = Some(e);
     match limb_root(
         positions,
         triangles,
@@ -1120,9 +1107,9 @@ fn limb_joints_from_parts(
     ) {
         Some((t_root, c)) => {
             let mid = limb_mid(b, field, t_end, t_root, limb, p);
-            ([Some(c), mid, end], Some((t_end, t_root - t_end)))
+            ([Some(c), mid, Some(e)], Some((t_end, t_root - t_end)))
         }
-        None => (fallback(end), None),
+        None => (fallback(Some(e)), None),
     }
 }
 
@@ -1150,12 +1137,8 @@ fn wrist_constriction(
         .collect();
     let sections = contours(pos, tris, field, &levels);
     let len = |i: usize| sections[i].0;
-    let hand = (0..steps / 2)
-        .filter(|&i| len(i) > 0.0)
-        .max_by(|&i, &j| len(i).total_cmp(&len(j)))?;
-    let wrist = (hand..3 * steps / 4)
-        .filter(|&i| len(i) > 0.0)
-        .min_by(|&i, &j| len(i).total_cmp(&len(j)))?;
+    let hand = widest(len, 0..steps / 2).filter(|&i| len(i) > 0.0)?;
+    let wrist = narrowest(len, hand..3 * steps / 4)?;
     if len(wrist) >= NECK_NARROWER * len(hand) {
         return None;
     }
@@ -1320,33 +1303,17 @@ fn pelvis_width(
     axis: DVec3,
     lateral: DVec3,
 ) -> Option<f64> {
-    let field: Vec<f64> = (0..b.n())
-        .map(|v| {
-            // Segments 2 and 3 are the arms (SEGMENTS).
-            if segment[v] == 2 || segment[v] == 3 {
-                f64::INFINITY
-            } else {
-                (v3(b.positions[v]) - pelvis).dot(axis)
-            }
-        })
-        .collect();
+    // Segments 2 and 3 are the arms (SEGMENTS).
+    let field = plane_field(b, segment, pelvis, axis, |s| s != 2 && s != 3);
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for tri in b.triangles {
-        let f = tri.map(|i| field[i as usize]);
-        if !f.iter().all(|x| x.is_finite()) {
-            continue;
-        }
-        for (a, c) in [(0, 1), (1, 2), (2, 0)] {
-            if (f[a] < 0.0) != (f[c] < 0.0) {
-                let s = -f[a] / (f[c] - f[a]);
-                let (pa, pc) = (
-                    v3(b.positions[tri[a] as usize]),
-                    v3(b.positions[tri[c] as usize]),
-                );
-                let x = (pa + s * (pc - pa) - pelvis).dot(lateral);
-                lo = lo.min(x);
-                hi = hi.max(x);
-            }
+        for p in crossing_points(b.positions, tri, &field, 0.0)
+            .into_iter()
+            .flatten()
+        {
+            let x = (p - pelvis).dot(lateral);
+            lo = lo.min(x);
+            hi = hi.max(x);
         }
     }
     (hi > lo).then_some(hi - lo)
@@ -1382,30 +1349,17 @@ fn neck_constriction(
     if !(t_max > t_cut && t_cut > 0.0) {
         return;
     }
-    let field: Vec<f64> = (0..b.n())
-        .map(|v| {
-            if segment[v] == HEAD || segment[v] == TORSO {
-                level_at(v3(b.positions[v]))
-            } else {
-                f64::INFINITY
-            }
-        })
-        .collect();
+    let field = plane_field(b, segment, top, -axis, |s| s == HEAD || s == TORSO);
     let steps = 120;
     let levels: Vec<f64> = (1..steps)
         .map(|i| t_max * i as f64 / steps as f64)
         .collect();
     let sections = contours(b.positions, b.triangles, &field, &levels);
-    let Some(widest) = (0..levels.len())
-        .filter(|&i| levels[i] <= t_cut)
-        .max_by(|&i, &j| sections[i].0.total_cmp(&sections[j].0))
-    else {
+    let len = |i: usize| sections[i].0;
+    let Some(widest) = widest(len, 0..levels.partition_point(|&t| t <= t_cut)) else {
         return;
     };
-    let Some(neck) = (widest..levels.len())
-        .filter(|&i| sections[i].0 > 0.0)
-        .min_by(|&i, &j| sections[i].0.total_cmp(&sections[j].0))
-    else {
+    let Some(neck) = narrowest(len, widest..levels.len()) else {
         return;
     };
     let at_cut = contour(b.positions, b.triangles, &field, t_cut).0;
@@ -1528,20 +1482,16 @@ impl Torso {
 }
 
 /// Step 5, the named skeleton: the torso's joints, the limbs' joints where found (else by
-/// proportion between the limb's root and its extremity's position in `tips`), and the toes.
-/// Parents are listed before their children.
-fn named_joints(
-    t: &Torso,
-    limb_joints: &[LimbJoints],
-    tips: &[DVec3; 5],
-    p: &HumanoidParams,
-) -> Vec<NamedJoint> {
+/// proportion between the limb's root and its extremity's position in `tips`), the toes, and
+/// the finger bases where the hands have fingers. Parents are listed before their children.
+fn named_joints(t: &Torso, s2: &Stage2, tips: &[DVec3; 5], p: &HumanoidParams) -> Vec<NamedJoint> {
+    let limb_joints = &s2.limb_joints;
     let get = |limb: usize, j: usize, fallback: DVec3| limb_joints[limb][j].unwrap_or(fallback);
     let tip = |i: usize| tips[i];
     let (neck, hips, l_sh, r_sh, l_hip, r_hip) = (t.neck, t.hips, t.l_sh, t.r_sh, t.l_hip, t.r_hip);
     let l_ankle = get(2, 2, lerp(l_hip, tip(3), 0.9));
     let r_ankle = get(3, 2, lerp(r_hip, tip(4), 0.9));
-    vec![
+    let mut named = vec![
         ("hips", None, hips),
         ("spine", Some("hips"), t.spine),
         ("chest", Some("spine"), lerp(hips, neck, p.chest_at)),
@@ -1595,7 +1545,16 @@ fn named_joints(
             Some("right_foot"),
             lerp(r_ankle, tip(4), p.toes_at),
         ),
-    ]
+    ];
+    for (name, parent, at) in [
+        ("left_fingers", "left_hand", s2.fingers[0]),
+        ("right_fingers", "right_hand", s2.fingers[1]),
+    ] {
+        if let Some(at) = at {
+            named.push((name, Some(parent), at));
+        }
+    }
+    named
 }
 
 /// The joint list of `named` (parents listed first), with canonical names and f32 positions.
@@ -1825,6 +1784,12 @@ fn contours(
 /// The piece of {field = t} inside one triangle: its length and the sum of its two end points
 /// (twice its midpoint), if it crosses.
 fn crossing(pos: &[[f32; 3]], tri: &[u32; 3], field: &[f64], t: f64) -> Option<(f64, DVec3)> {
+    let [p, q] = crossing_points(pos, tri, field, t)?;
+    Some(((q - p).length(), p + q))
+}
+
+/// The two end points of the piece of {field = t} inside one triangle, if it crosses.
+fn crossing_points(pos: &[[f32; 3]], tri: &[u32; 3], field: &[f64], t: f64) -> Option<[DVec3; 2]> {
     let f = tri.map(|i| field[i as usize]);
     if !f.iter().all(|x| x.is_finite()) {
         return None;
@@ -1840,10 +1805,41 @@ fn crossing(pos: &[[f32; 3]], tri: &[u32; 3], field: &[f64], t: f64) -> Option<(
             k += 1;
         }
     }
-    (k == 2).then(|| {
-        let l = (pts[1] - pts[0]).length();
-        (l, pts[0] + pts[1])
-    })
+    (k == 2).then_some(pts)
+}
+
+/// The signed distance of every vertex from the plane through `origin` across the unit `axis`,
+/// for the vertices whose stage-1 segment `keep` accepts (infinite, so no level crosses them,
+/// for the others).
+fn plane_field(
+    b: &Body,
+    segment: &[u32],
+    origin: DVec3,
+    axis: DVec3,
+    keep: impl Fn(u32) -> bool,
+) -> Vec<f64> {
+    (0..b.n())
+        .map(|v| {
+            if keep(segment[v]) {
+                (v3(b.positions[v]) - origin).dot(axis)
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect()
+}
+
+/// Of the sections `lens` (lengths by level) in `range`, the widest, and the narrowest of the
+/// non-empty ones (the first of equals for the narrowest, the last for the widest).
+fn widest(lens: impl Fn(usize) -> f64, range: std::ops::Range<usize>) -> Option<usize> {
+    range.max_by(|&i, &j| lens(i).total_cmp(&lens(j)))
+}
+
+/// See [`widest`].
+fn narrowest(lens: impl Fn(usize) -> f64, range: std::ops::Range<usize>) -> Option<usize> {
+    range
+        .filter(|&i| lens(i) > 0.0)
+        .min_by(|&i, &j| lens(i).total_cmp(&lens(j)))
 }
 
 /// Where a limb meets the torso, walking the level sets of the extremity's distance field from

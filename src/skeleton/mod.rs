@@ -44,9 +44,14 @@ pub const CANONICAL: [&str; 21] = [
 /// humanoid map. The gt rigs do not name them, so no score compares them by name.
 pub const FINGERS: [&str; 2] = ["left_fingers", "right_fingers"];
 
-/// Whether `name` is one of [`CANONICAL`] or [`FINGERS`].
+/// Every canonical name: [`CANONICAL`], then [`FINGERS`].
+pub fn canonical_names() -> impl Iterator<Item = &'static str> {
+    CANONICAL.into_iter().chain(FINGERS)
+}
+
+/// Whether `name` is one of [`canonical_names`].
 pub fn is_canonical(name: &str) -> bool {
-    CANONICAL.contains(&name) || FINGERS.contains(&name)
+    canonical_names().any(|c| c == name)
 }
 
 /// One joint: the origin of its bone (the bone's head) in bind pose.
