@@ -482,12 +482,33 @@ fn eval_rejects_a_malformed_rig_with_one_line() {
 /// (CD-J2J, mean named error, max named error, canonical names in tree order with parents).
 #[allow(clippy::type_complexity)]
 fn rig_gt_poses(file: &str) -> Option<Vec<(f64, f64, f64, Vec<(String, Option<usize>)>)>> {
+    let frames = rig_gt_frames(file, |i| i > 0)?;
+    Some(frames.into_iter().map(|f| f.0).collect())
+}
+
+/// [`rig_gt_poses`] on the frames `keep` chooses (0 is the bind pose, 1.. the gt poses), each
+/// with its rig's facing cues.
+#[allow(clippy::type_complexity)]
+fn rig_gt_frames(
+    file: &str,
+    keep: impl Fn(usize) -> bool,
+) -> Option<
+    Vec<(
+        (f64, f64, f64, Vec<(String, Option<usize>)>),
+        autorig::skeleton::humanoid::FacingCues,
+    )>,
+> {
     let path = shared(&format!("gt/{file}"))?;
     let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
     let tris: Vec<[u32; 3]> = serde_json::from_value(gt["triangles"].clone()).unwrap();
     let mut joints: Vec<Joint> = serde_json::from_value(gt["joints"].clone()).unwrap();
+    let bind = serde_json::json!({
+        "vertices": gt["vertices"],
+        "joints": joints.iter().map(|j| j.position).collect::<Vec<_>>(),
+    });
     let mut out = Vec::new();
-    for pose in gt["poses"].as_array().unwrap() {
+    let frames = std::iter::once(&bind).chain(gt["poses"].as_array().unwrap());
+    for (_, pose) in frames.enumerate().filter(|(i, _)| keep(*i)) {
         let verts: Vec<[f32; 3]> = serde_json::from_value(pose["vertices"].clone()).unwrap();
         let posed: Vec<[f32; 3]> = serde_json::from_value(pose["joints"].clone()).unwrap();
         let mut obj = String::new();
@@ -525,9 +546,35 @@ fn rig_gt_poses(file: &str) -> Option<Vec<(f64, f64, f64, Vec<(String, Option<us
             .iter()
             .map(|j| (j.canonical.clone().unwrap_or_default(), j.parent))
             .collect();
-        out.push((s.cd_j2j, s.named_mean, s.named_max, topology));
+        let facing = rig.report.humanoid.as_ref().unwrap().facing;
+        out.push(((s.cd_j2j, s.named_mean, s.named_max, topology), facing));
     }
     Some(out)
+}
+
+/// Which way a body faces where its toes mislead (issue 18): q_alien's legs end in points, and
+/// q_female_dress's second gt pose (`Female_Death`: kneeling, its feet flat behind it) has toes
+/// that point backwards, both written as OBJ (no declared front). Their knees and elbows, which bend
+/// forward and backward, turn them round (measured: named mean 0.050 and 0.037; 0.234 and 0.165
+/// mirrored).
+#[test]
+fn a_body_whose_toes_mislead_faces_the_way_its_knees_and_elbows_bend() {
+    for (file, frame) in [("q_alien.json", 0), ("q_female_dress.json", 2)] {
+        let Some(rigs) = rig_gt_frames(file, |i| i == frame) else {
+            report(&format!("SKIPPED a_body_whose_toes_mislead_faces_the_way_its_knees_and_elbows_bend ({file}): ../shared/data/gt is not here"));
+            continue;
+        };
+        let ((_, named, _, _), facing) = &rigs[0];
+        report(&format!(
+            "{file} frame {frame}: named mean {named:.4}, facing {facing:?}"
+        ));
+        assert!(*named < 0.06, "{file} frame {frame}: named mean {named}");
+        assert!(facing.vote() > 0.0, "{file}: {facing:?}");
+        assert!(
+            facing.knees + facing.elbows > 0.0,
+            "{file}: the limbs bend the anatomical way in the rig's frame: {facing:?}"
+        );
+    }
 }
 
 /// Pose invariance on the gt files' skinned frames (8 per character). On the MakeHuman body the

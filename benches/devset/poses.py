@@ -40,7 +40,7 @@ def one(gt, name, vertices, joints, tmp):
         rep = json.load(open(report))
         h = rep.get("humanoid") or {}
         row["confidence"] = h.get("confidence")
-        row["evidence"] = {k: h.get(k) for k in ("reasons", "up_alignment", "facing_vote", "limb_lengths",
+        row["evidence"] = {k: h.get(k) for k in ("reasons", "up_alignment", "facing_vote", "facing", "limb_lengths",
                                                  "segment_area", "prior_penalty")}
     except (OSError, ValueError):
         row["confidence"] = None

@@ -11,7 +11,10 @@
 //!    (each toe tip against the centroid of its foot), or, for feet without toes, across the
 //!    body's left-right line (hand to hand, foot to foot), its sign voted by the weak toe
 //!    direction and the file's declared front; left = up × forward, the VRM/glTF
-//!    convention (a character facing +Z with +Y up has its left hand at +X).
+//!    convention (a character facing +Z with +Y up has its left hand at +X). Once the joints
+//!    stand (step 5), the facing is voted again ([`FacingCues`]): the toes across the shins, the
+//!    knees and elbows where both bend the same way (knees forward, elbows back) and the
+//!    declared front; where they say the other way, steps 3–5 run again in the turned frame.
 //! 3. **Stage 1 segmentation**: area-weighted k-means in the first d GPS coordinates with six
 //!    centres seeded at the five extremities and the geodesic centre (the vertex whose farthest
 //!    extremity is nearest): head, torso, two arms, two legs. Each segment is then made
@@ -155,6 +158,8 @@ pub struct HumanoidReport {
     /// front that chose which way the body faces (and so its left), -1.5..=1.5; near 0 the
     /// facing, and left and right with it, is a guess.
     pub facing_vote: Option<f64>,
+    /// The cues that decided which way the body faces, each along the forward found.
+    pub facing: FacingCues,
     /// Geodesic head-to-hand distances (left, right) and head-to-foot (left, right).
     pub limb_lengths: [f64; 4],
     /// Surface area of each stage-1 segment (same order as [`SEGMENTS`]).
@@ -335,6 +340,7 @@ impl<'a> Body<'a> {
 
 /// The running verdict of the humanoid checks: the confidence (from 1, each failed check takes
 /// its share off) and the reasons, in the order the stages found them.
+#[derive(Clone)]
 struct Verdict {
     confidence: f64,
     reasons: Vec<String>,
@@ -366,6 +372,7 @@ impl Extremities {
 }
 
 /// The output of step 2: the body's frame and the extremities told left from right.
+#[derive(Clone, Copy)]
 struct Frame {
     /// Midpoint of the feet.
     mid_feet: DVec3,
@@ -386,6 +393,24 @@ struct Frame {
     order: [usize; 5],
     /// Their vertex ids.
     extremities: [usize; 5],
+}
+
+impl Frame {
+    /// The same frame facing the other way: forward and left reversed, and the hands and feet
+    /// named from the other side.
+    fn turned(&self) -> Frame {
+        let [head, lh, rh, lf, rf] = self.order;
+        let order = [head, rh, lh, rf, lf];
+        let [eh, elh, erh, elf, erf] = self.extremities;
+        Frame {
+            fwd: -self.fwd,
+            left: -self.left,
+            order,
+            extremities: [eh, erh, elh, erf, elf],
+            facing_vote: self.facing_vote.map(|v| -v),
+            ..*self
+        }
+    }
 }
 
 /// The geodesic limb lengths and the file's up axis as the humanoid checks measured them.
@@ -499,34 +524,27 @@ pub fn skeleton(
     );
     let front = declared.map(|a| DVec3::from(a.front).normalize_or_zero());
     let frame = orient(&body, &x, front, &mut verdict);
-    let checks = humanoid_checks(&x, &frame, declared_up, &mut verdict);
-    if x.penalty >= LOOSE_PRIOR {
-        verdict.confidence -= x.penalty.min(0.5);
-        verdict.reasons.push(format!(
-            "the head, hands and feet fit a humanoid's only loosely (prior penalty {:.2})",
-            x.penalty
-        ));
+    let before = verdict.clone();
+    let mut built = rig_in_frame(&body, &x, &frame, declared_up, p, gpu, &mut verdict)?;
+    let mut frame = frame;
+    let mut facing = facing_cues(&body, &x, &frame, front, &built);
+    if facing.says_turn() {
+        // The limbs' bends outvote the toes: the body faces the other way, and its left is
+        // the other side. Everything after the frame is found again in the turned one.
+        let turned = frame.turned();
+        let mut again = before;
+        let rebuilt = rig_in_frame(&body, &x, &turned, declared_up, p, gpu, &mut again)?;
+        let mut cues = facing_cues(&body, &x, &turned, front, &rebuilt);
+        cues.turned = true;
+        (frame, built, verdict, facing) = (turned, rebuilt, again, cues);
     }
-    let mut s1 = segment_body(&body, &x, &frame, p.max_iter, gpu)?;
-    let s2 = split_limbs(&body, &x, &frame, &s1, p, gpu, &mut verdict)?;
-    let tips = frame.extremities.map(|v| v3(positions[v]));
-    let arm_roots = [s2.limb_joints[0][0], s2.limb_joints[1][0]];
-    // The neck's sections are across the declared up axis (a file that declares one is in
-    // its rest pose), else across the axis from the body's geodesic centre to the head tip.
-    let head_axis = declared_up
-        .map(|u| DVec3::from(u).normalize_or_zero())
-        .filter(|u| *u != DVec3::ZERO)
-        .unwrap_or_else(|| (tips[0] - v3(positions[s1.centre])).normalize_or_zero());
-    neck_constriction(&body, &mut s1.segment, tips[0], head_axis, arm_roots);
-    let torso = torso_joints(
-        &body,
-        &s1.segment,
-        &frame,
-        &s2.limb_joints,
-        &tips,
-        &mut verdict,
-    );
-    let mut joints = joint_tree(&named_joints(&torso, &s2, &tips, p));
+    let Built {
+        checks,
+        s1,
+        s2,
+        named,
+    } = built;
+    let mut joints = joint_tree(&named);
     let moved_inside = move_inside(&mut joints, positions, triangles);
     let (bone_asymmetry, worst_bone) = bone_asymmetry(&joints);
     let confidence = verdict.confidence.clamp(0.0, 1.0);
@@ -538,16 +556,16 @@ pub fn skeleton(
             100.0 * bone_asymmetry
         ));
     }
-    // Without toes the facing's sign comes from a toe direction too weak to count as one, and
-    // the file declares no front: left and right are a guess (q_alien written as OBJ: its
-    // bind pose and a pose mirrored, votes -0.38 and 0.72, benches/devset/poses.py).
-    if frame.facing_vote.is_some() && front.is_none() {
+    // Where the facing cues together come to less than one unit (a toe direction of 1 % of
+    // the height) and the file declares no front, left and right are a guess (q_alien's
+    // pose1 written as OBJ: vote 0.56, benches/devset/poses.py).
+    if facing.vote() < WEAK_FACING && front.is_none() {
         rig_doubt = RIG_DOUBT.min(confidence);
-        verdict.reasons.push(
-            "no toes and no declared front say which way the body faces: left and right may be \
-             swapped"
-                .into(),
-        );
+        verdict.reasons.push(format!(
+            "the toes, knees and elbows barely say which way the body faces (vote {:.2}) and \
+             the file declares no front: left and right may be swapped",
+            facing.vote()
+        ));
     }
     let Frame {
         up,
@@ -571,6 +589,7 @@ pub fn skeleton(
             frame: [up.to_array(), fwd.to_array(), left.to_array()],
             up_alignment: checks.up_alignment,
             facing_vote,
+            facing,
             limb_lengths: [checks.arm[0], checks.arm[1], checks.leg[0], checks.leg[1]],
             segment_area: s1.segment_area,
             moved_inside,
@@ -578,6 +597,160 @@ pub fn skeleton(
             tip_candidates: x.candidates,
         },
     })
+}
+
+/// Steps 3–5 in a frame: the checks on the extremities, the stage-1 segmentation, the limbs'
+/// parts, the neck, the torso and the named joints. `verdict` takes their reasons.
+fn rig_in_frame(
+    body: &Body,
+    x: &Extremities,
+    frame: &Frame,
+    declared_up: Option<[f64; 3]>,
+    p: &HumanoidParams,
+    gpu: Option<&GpuContext>,
+    verdict: &mut Verdict,
+) -> Result<Built> {
+    let positions = body.positions;
+    let checks = humanoid_checks(x, frame, declared_up, verdict);
+    if x.penalty >= LOOSE_PRIOR {
+        verdict.confidence -= x.penalty.min(0.5);
+        verdict.reasons.push(format!(
+            "the head, hands and feet fit a humanoid's only loosely (prior penalty {:.2})",
+            x.penalty
+        ));
+    }
+    let mut s1 = segment_body(body, x, frame, p.max_iter, gpu)?;
+    let s2 = split_limbs(body, x, frame, &s1, p, gpu, verdict)?;
+    let tips = frame.extremities.map(|v| v3(positions[v]));
+    let arm_roots = [s2.limb_joints[0][0], s2.limb_joints[1][0]];
+    // The neck's sections are across the declared up axis (a file that declares one is in
+    // its rest pose), else across the axis from the body's geodesic centre to the head tip.
+    let head_axis = declared_up
+        .map(|u| DVec3::from(u).normalize_or_zero())
+        .filter(|u| *u != DVec3::ZERO)
+        .unwrap_or_else(|| (tips[0] - v3(positions[s1.centre])).normalize_or_zero());
+    neck_constriction(body, &mut s1.segment, tips[0], head_axis, arm_roots);
+    let torso = torso_joints(body, &s1.segment, frame, &s2.limb_joints, &tips, verdict);
+    let named = named_joints(&torso, &s2, &tips, p);
+    Ok(Built {
+        checks,
+        s1,
+        s2,
+        named,
+    })
+}
+
+/// What [`rig_in_frame`] found.
+struct Built {
+    checks: Checks,
+    s1: Stage1,
+    s2: Stage2,
+    named: Vec<NamedJoint>,
+}
+
+/// Which way the body faces, cue by cue: each is signed along the forward direction found
+/// (positive: it agrees) and in units of 1 % of the feet-to-head height.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize)]
+pub struct FacingCues {
+    /// The feet's toe direction ([`toe_direction`]); 1 or more decides the facing alone
+    /// unless the bends outvote it.
+    pub toes: f64,
+    /// The same with each foot's direction taken across its shin rather than across up: a
+    /// leg that ends in a point has none, however its shin leans.
+    pub toes_off_shin: f64,
+    /// The file's declared front (its cosine with the forward found), where it declares one.
+    pub front: Option<f64>,
+    /// How far the knees sit in front of the hip-to-ankle lines (knees bend forward), mean of
+    /// the two legs.
+    pub knees: f64,
+    /// How far the elbows sit behind the shoulder-to-wrist lines (elbows bend backward), mean
+    /// of the two arms.
+    pub elbows: f64,
+    /// Whether the bends turned the body round from the facing the toes chose.
+    pub turned: bool,
+}
+
+/// The toes' vote saturates at this many units (3 % of the height): longer feet are no
+/// surer.
+const TOES_VOTE: f64 = 3.0;
+
+/// Weight of the bend the knees and the elbows agree on (the smaller of the two, in units,
+/// where both bend the anatomical way or both the other) against the toes: limbs that agree on
+/// 0.4 % of the height outvote toes that point the other way. One cue alone does not count: a
+/// knee at its section's centre sits a unit or two either side of the hip-to-ankle line on
+/// straight legs (anime_boy, q_robot), and arms raised behind the head bend forward.
+const BEND_VOTE: f64 = 8.0;
+
+/// A facing vote below this (one unit, the toe direction that counts as toes) is a guess.
+const WEAK_FACING: f64 = 1.0;
+
+/// Weight of a declared front (its cosine with the forward found).
+const FRONT_VOTE: f64 = 1.0;
+
+impl FacingCues {
+    /// The cues' vote for the forward found: the toes across the shins (at most
+    /// [`TOES_VOTE`] either way), the bend knees and elbows agree on ([`BEND_VOTE`]) and
+    /// a declared front ([`FRONT_VOTE`]). Below 0 they say the body faces the other way.
+    pub fn vote(&self) -> f64 {
+        let bend = if self.knees.signum() == self.elbows.signum() {
+            self.knees.signum() * self.knees.abs().min(self.elbows.abs())
+        } else {
+            0.0
+        };
+        self.toes_off_shin.clamp(-TOES_VOTE, TOES_VOTE)
+            + BEND_VOTE * bend
+            + FRONT_VOTE * self.front.unwrap_or(0.0)
+    }
+
+    /// Whether the cues together say the body faces the other way.
+    fn says_turn(&self) -> bool {
+        self.vote() < 0.0
+    }
+}
+
+/// The facing cues of the joints `built` in `frame`.
+fn facing_cues(
+    b: &Body,
+    x: &Extremities,
+    frame: &Frame,
+    front: Option<DVec3>,
+    built: &Built,
+) -> FacingCues {
+    let unit = 0.01 * frame.height.max(f64::MIN_POSITIVE);
+    let at = |name: &str| {
+        built
+            .named
+            .iter()
+            .find(|j| j.0 == name)
+            .map_or(DVec3::ZERO, |j| j.2)
+    };
+    let axis = (at("neck") - at("hips")).normalize_or(frame.up);
+    let fwd = (frame.fwd - frame.fwd.dot(axis) * axis).normalize_or(frame.fwd);
+    let bend = |side: &str, limb: [&str; 3]| {
+        let [root, mid, end] = limb.map(|j| at(&format!("{side}_{j}")));
+        (mid - 0.5 * (root + end)).dot(fwd) / unit
+    };
+    let both = |limb: [&str; 3]| 0.5 * (bend("left", limb) + bend("right", limb));
+    let shin = |foot: usize| {
+        let side = if foot == frame.order[3] {
+            "left"
+        } else {
+            "right"
+        };
+        let (knee, ankle) = (
+            at(&format!("{side}_lower_leg")),
+            at(&format!("{side}_foot")),
+        );
+        (knee - ankle).normalize_or(frame.up)
+    };
+    FacingCues {
+        toes: toe_direction(b, x, frame.up, frame.height).dot(frame.fwd) / unit,
+        toes_off_shin: toes_across(b, x, shin, frame.height).dot(fwd) / unit,
+        front: front.map(|f| f.dot(frame.fwd)),
+        knees: both(["upper_leg", "lower_leg", "foot"]),
+        elbows: -both(["upper_arm", "lower_arm", "hand"]),
+        turned: false,
+    }
 }
 
 /// Step 1 (module docs), extremities: farthest-point sampling in GPS space, where Euclidean
@@ -763,9 +936,16 @@ fn facing_without_toes(
 /// The summed toe directions (not normalised): for each foot, its tip against the area-weighted
 /// centroid of the surface within a tenth of the `height` of it, made orthogonal to `up`.
 fn toe_direction(b: &Body, x: &Extremities, up: DVec3, height: f64) -> DVec3 {
+    toes_across(b, x, |_| up, height)
+}
+
+/// [`toe_direction`] with each foot's tip direction made orthogonal to `axis(foot)` (`foot`
+/// an index into [`Extremities::ext`]) instead of one up.
+fn toes_across(b: &Body, x: &Extremities, axis: impl Fn(usize) -> DVec3, height: f64) -> DVec3 {
     let (positions, area) = (b.positions, &b.area);
     let mut fwd = DVec3::ZERO;
     for &f in &x.feet {
+        let up = axis(f);
         let r = 0.1 * height;
         let (mut c, mut w) = (DVec3::ZERO, 0.0);
         for v in 0..b.n() {
