@@ -882,3 +882,21 @@ fn eval_reads_an_fbx_skin_as_a_reference_rig() {
         "eval of q_zombie.fbx's own skin against its gt: CD-J2J {cd:.1e}, skin L1 {l1:.1e}"
     ));
 }
+
+/// A crouching character of parts (mannequiny's first gt pose, `air_jump_anticipation`, as
+/// OBJ, rigged on the envelope of its parts): its legs' sections grow only gradually up to the
+/// geodesic centre's level, and the hips are found past it rather than at the knees, where
+/// the stage-1 cut put them (measured: named mean 0.025; 0.087 when the search stopped at the
+/// centre).
+#[test]
+fn a_crouching_character_of_parts_finds_its_hips_above_the_knees() {
+    let Some(rigs) = rig_gt_frames("mannequiny.json", |i| i == 1) else {
+        report("SKIPPED a_crouching_character_of_parts_finds_its_hips_above_the_knees: ../shared/data/gt is not here");
+        return;
+    };
+    let ((j2j, named, max, _), _) = &rigs[0];
+    report(&format!(
+        "mannequiny frame 1: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
+    ));
+    assert!(*named < 0.04 && *max < 0.1, "named {named}, worst {max}");
+}

@@ -2022,10 +2022,19 @@ fn narrowest(lens: impl Fn(usize) -> f64, range: std::ops::Range<usize>) -> Opti
         .min_by(|&i, &j| lens(i).total_cmp(&lens(j)))
 }
 
+/// Steps (of the 120 from the wrist or ankle to the geodesic centre) the search for a limb's
+/// root goes on past the centre's level. On the envelope of a crouching character of parts
+/// (mannequiny's gt poses) the legs' sections grow only gradually (0.34 to 0.55 from knee to
+/// centre) and the jump at the thigh's junction lies past the centre's level, so the hips fell
+/// back on the stage-1 cut, at the knees. 30, 60 and 120 steps measured the same; where a
+/// root is found before the centre nothing changes.
+const ROOT_PAST_CENTRE: usize = 30;
+
 /// Where a limb meets the torso, walking the level sets of the extremity's distance field from
-/// `t_end` (the wrist or ankle level) outwards: the last level before the cross-section's
-/// length exceeds `jump` times the median of the limb's sections so far. Returns (level,
-/// centre of that section).
+/// `t_end` (the wrist or ankle level) outwards, in 120 steps to `t_max` (the geodesic centre's
+/// level) and [`ROOT_PAST_CENTRE`] beyond: the last level before the cross-section's length
+/// exceeds `jump` times the median of the limb's sections so far. Returns (level, centre of
+/// that section).
 fn limb_root(
     pos: &[[f32; 3]],
     tris: &[[u32; 3]],
@@ -2041,7 +2050,9 @@ fn limb_root(
     }
     let mut lens: Vec<f64> = Vec::new();
     let mut last = None;
-    let levels: Vec<f64> = (0..=steps).map(|i| t_end + i as f64 * h).collect();
+    let levels: Vec<f64> = (0..=steps + ROOT_PAST_CENTRE)
+        .map(|i| t_end + i as f64 * h)
+        .collect();
     for (&t, (l, c)) in levels.iter().zip(contours(pos, tris, field, &levels)) {
         if l <= 0.0 {
             continue;
