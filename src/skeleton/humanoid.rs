@@ -1254,8 +1254,9 @@ fn limb_parts(
 
 /// A limb's joints from its parts `lab`: the wrist/ankle from the stage-2 cut; the limb's root
 /// (shoulder/hip) where the cross-sections of the extremity's distance `field` stop being the
-/// limb's ([`limb_root`], searched up to the level of the geodesic `centre`); elbow/knee between
-/// them. Where that fails, the cut to the torso (`root_joint`) and the first stage-2 cut.
+/// limb's ([`limb_root`], searched to a quarter past the level of the geodesic `centre`);
+/// elbow/knee between them. Where that fails, the cut to the torso (`root_joint`) and the first
+/// stage-2 cut.
 /// Also the wrist/ankle level and the length from it to the root, where the root was found.
 fn limb_joints_from_parts(
     b: &Body,
