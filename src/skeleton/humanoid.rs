@@ -155,8 +155,8 @@ pub struct HumanoidReport {
     /// cos of the angle between the found up and the file's declared up axis, if any.
     pub up_alignment: Option<f64>,
     /// Where the feet show no toes: the vote of the weak toe direction and the file's declared
-    /// front that chose which way the body faces (and so its left), -1.5..=1.5; near 0 the
-    /// facing, and left and right with it, is a guess.
+    /// front that chose the first frame's facing, -1.5..=1.5 (in the final frame's sense). The
+    /// final choice, and how sure it is, is [`Self::facing`].
     pub facing_vote: Option<f64>,
     /// The cues that decided which way the body faces, each along the forward found.
     pub facing: FacingCues,
@@ -652,8 +652,8 @@ struct Built {
 /// (positive: it agrees) and in units of 1 % of the feet-to-head height.
 #[derive(Clone, Copy, Debug, Default, serde::Serialize)]
 pub struct FacingCues {
-    /// The feet's toe direction ([`toe_direction`]); 1 or more decides the facing alone
-    /// unless the bends outvote it.
+    /// The feet's toe direction: each foot's tip against the centroid of the surface near it,
+    /// taken across up. 1 or more chose the first frame's facing.
     pub toes: f64,
     /// The same with each foot's direction taken across its shin rather than across up: a
     /// leg that ends in a point has none, however its shin leans.
@@ -688,9 +688,10 @@ const WEAK_FACING: f64 = 1.0;
 const FRONT_VOTE: f64 = 1.0;
 
 impl FacingCues {
-    /// The cues' vote for the forward found: the toes across the shins (at most
-    /// [`TOES_VOTE`] either way), the bend knees and elbows agree on ([`BEND_VOTE`]) and
-    /// a declared front ([`FRONT_VOTE`]). Below 0 they say the body faces the other way.
+    /// The cues' vote for the forward found: the toes across the shins (at most 3 either
+    /// way), 8 times the bend the knees and elbows agree on (the smaller of the two where
+    /// their signs agree, else 0) and the declared front's cosine. Below 0 they say the body
+    /// faces the other way; below 1, with no declared front, the facing is a guess.
     pub fn vote(&self) -> f64 {
         let bend = if self.knees.signum() == self.elbows.signum() {
             self.knees.signum() * self.knees.abs().min(self.elbows.abs())
