@@ -63,6 +63,21 @@ fn the_default_backend_is_the_cpu_without_a_hardware_gpu() {
     );
     let v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&rep).unwrap()).unwrap();
+    // The frame and the cues that chose the facing, as the report has them: CesiumMan faces
+    // by its toes and its bent knees and elbows agree.
+    let facing = &v["humanoid"]["facing"];
+    let frame_line = stdout
+        .lines()
+        .find(|l| l.starts_with("  frame: up ("))
+        .unwrap_or("");
+    assert!(
+        frame_line.contains(&format!("knees {:+.1}", facing["knees"].as_f64().unwrap()))
+            && facing["toes_off_shin"].as_f64().unwrap() > 1.0
+            && facing["knees"].as_f64().unwrap() > 0.0
+            && facing["elbows"].as_f64().unwrap() > 0.0
+            && facing["turned"] == false,
+        "{stdout}\n{facing}"
+    );
     assert!(
         v["method"].as_str().unwrap().contains("on the CPU"),
         "{}",

@@ -319,7 +319,34 @@ fn vrm_meta(a: &Args) -> Result<Option<autorig::export::vrm::Meta>> {
     }))
 }
 
-/// The summary on stdout: joints, checks, skinning and repairs; seconds per stage; the preview.
+/// The frame found and the cues that chose which way the body faces (the report's
+/// `humanoid.frame` and `humanoid.facing`), as one line of the summary.
+fn facing_line(h: &autorig::skeleton::humanoid::HumanoidReport) -> String {
+    let v = |a: [f64; 3]| format!("({:.2}, {:.2}, {:.2})", a[0], a[1], a[2]);
+    let f = &h.facing;
+    let front = f
+        .front
+        .map_or(String::new(), |c| format!(", declared front {c:+.2}"));
+    let turned = if f.turned {
+        ", turned round from the toes' first choice"
+    } else {
+        ""
+    };
+    format!(
+        "  frame: up {}, forward {}, left {}; facing cues (% of the height, along forward): toes \
+         across the shins {:+.1}, knees {:+.1}, elbows {:+.1}{front}; vote {:+.1}{turned}\n",
+        v(h.frame[0]),
+        v(h.frame[1]),
+        v(h.frame[2]),
+        f.toes_off_shin,
+        f.knees,
+        f.elbows,
+        f.vote()
+    )
+}
+
+/// The summary on stdout: joints, checks, skinning and repairs; the frame and its facing cues;
+/// seconds per stage; the preview.
 fn summary(a: &Args, r: &Rig) -> String {
     let checks = match &r.report.humanoid {
         Some(h) if h.reasons.is_empty() => format!("confidence {:.2}", h.confidence),
@@ -361,6 +388,9 @@ fn summary(a: &Args, r: &Rig) -> String {
         a.output.display(),
         r.skeleton.joints.len()
     );
+    if let Some(h) = &r.report.humanoid {
+        text += &facing_line(h);
+    }
     let t = &r.report.timings_s;
     let stages = [
         ("load", t.load),
