@@ -900,3 +900,23 @@ fn a_crouching_character_of_parts_finds_its_hips_above_the_knees() {
     ));
     assert!(*named < 0.04 && *max < 0.1, "named {named}, worst {max}");
 }
+
+/// A limb whose parts give no root takes its twin's length along the surface (issue 18):
+/// q_zombie's second gt pose (`ZombieBite`, as OBJ) has its left thigh in the torso's stage-1
+/// segment, so the leg's parts were the shin and foot alone, with no ankle cut, and its hip
+/// fell back on the segment's cut at the knee (measured: named mean 0.047; 0.087 before, left
+/// upper leg 0.41 off).
+#[test]
+fn a_limb_without_a_root_takes_its_twins_length() {
+    let Some(rigs) = rig_gt_frames("q_zombie.json", |i| i == 2) else {
+        report(
+            "SKIPPED a_limb_without_a_root_takes_its_twins_length: ../shared/data/gt is not here",
+        );
+        return;
+    };
+    let ((j2j, named, max, _), _) = &rigs[0];
+    report(&format!(
+        "q_zombie frame 2: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
+    ));
+    assert!(*named < 0.06 && *max < 0.2, "named {named}, worst {max}");
+}

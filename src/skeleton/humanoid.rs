@@ -1151,6 +1151,35 @@ fn split_limbs(
             limb_joints[short][1] = limb_mid(b, field, t_end, t_root, limb, p);
         }
     }
+    // A limb whose parts gave no root at all (no ankle cut where the stage-1 segment is only
+    // the shin and foot, the thigh left in the torso: q_zombie's `ZombieBite`) takes its
+    // twin's: its end where it has one, else at the twin's level from its own tip, and its
+    // root as far from there along the surface as the twin's.
+    for pair in [[0usize, 1], [2, 3]] {
+        for (k, twin) in [(pair[0], pair[1]), (pair[1], pair[0])] {
+            let (None, Some((t_twin, long))) = (levels[k], levels[twin]) else {
+                continue;
+            };
+            let limb = k as u32 + 2;
+            let field = &x.fields[f.order[limb as usize - 1]];
+            let t_end = match limb_joints[k][2] {
+                Some(e) => field[nearest_vertex(b.positions, e)],
+                None => t_twin,
+            };
+            let (le, ce) = contour(b.positions, b.triangles, field, t_end);
+            let t_root = t_end + long;
+            let (lr, cr) = contour(b.positions, b.triangles, field, t_root);
+            if le <= 0.0 || lr <= 0.0 {
+                continue;
+            }
+            if limb_joints[k][2].is_none() {
+                limb_joints[k][2] = Some(ce);
+            }
+            limb_joints[k][0] = Some(cr);
+            limb_joints[k][1] = limb_mid(b, field, t_end, t_root, limb, p);
+            levels[k] = Some((t_end, long));
+        }
+    }
     // The left limb's root is left of the right one's. Where the cuts between the limbs'
     // segments and the torso cross over (a low-poly robot's hip plates: each leg's segment
     // reached round the crotch to the other side), the roots are swapped back, so the thigh
