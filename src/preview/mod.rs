@@ -12,7 +12,7 @@ pub mod gpu;
 pub mod text;
 
 use crate::error::{Error, Result};
-use crate::skeleton::Skeleton;
+use crate::skeleton::{is_arm, Skeleton};
 use glam::DVec3;
 
 /// What to draw.
@@ -107,22 +107,9 @@ pub fn part_of(canonical: &str) -> usize {
     match canonical {
         "neck" | "head" => 0,
         "hips" | "spine" | "chest" => 1,
-        c if c.starts_with("left_")
-            && (c.contains("arm")
-                || c.contains("shoulder")
-                || c.contains("hand")
-                || c.contains("fingers")) =>
-        {
-            2
-        }
-        c if c.starts_with("right_")
-            && (c.contains("arm")
-                || c.contains("shoulder")
-                || c.contains("hand")
-                || c.contains("fingers")) =>
-        {
-            3
-        }
+        // The shoulders are drawn with their arm (the scores count them as torso).
+        c if c.starts_with("left_") && (is_arm(c) || c.ends_with("shoulder")) => 2,
+        c if c.starts_with("right_") && (is_arm(c) || c.ends_with("shoulder")) => 3,
         c if c.starts_with("left_") => 4,
         c if c.starts_with("right_") => 5,
         _ => 6,

@@ -653,7 +653,7 @@ fn joint_groups(sk: &Skeleton, by_name: bool, groups: &mut Vec<String>) -> Vec<u
 /// root above the hips) counts as torso.
 pub fn body_part(canonical: Option<&str>) -> &'static str {
     let Some(c) = canonical else { return "torso" };
-    let arm = c.ends_with("arm") || c.ends_with("hand") || c.ends_with("fingers");
+    let arm = super::is_arm(c);
     match c {
         "head" => "head",
         _ if c.ends_with("shoulder") => "torso",

@@ -382,8 +382,8 @@ struct Frame {
     height: f64,
     /// Unit forward vector (where the toes point).
     fwd: DVec3,
-    /// Length of the summed toe directions before normalising.
-    fwd_len: f64,
+    /// The summed toe directions ([`toe_direction`], not normalised).
+    toes: DVec3,
     /// Where the toes did not decide forward: the vote that chose its sign
     /// ([`facing_without_toes`]), from -1.5 to 1.5; near 0 the facing is a guess.
     facing_vote: Option<f64>,
@@ -523,10 +523,9 @@ pub fn skeleton(
         declared_up.map(|u| DVec3::from(u).normalize_or_zero()),
     );
     let front = declared.map(|a| DVec3::from(a.front).normalize_or_zero());
-    let frame = orient(&body, &x, front, &mut verdict);
+    let mut frame = orient(&body, &x, front, &mut verdict);
     let before = verdict.clone();
     let mut built = rig_in_frame(&body, &x, &frame, declared_up, p, gpu, &mut verdict)?;
-    let mut frame = frame;
     let mut facing = facing_cues(&body, &x, &frame, front, &built);
     if facing.says_turn() {
         // The limbs' bends outvote the toes: the body faces the other way, and its left is
@@ -745,7 +744,7 @@ fn facing_cues(
         (knee - ankle).normalize_or(frame.up)
     };
     FacingCues {
-        toes: toe_direction(b, x, frame.up, frame.height).dot(frame.fwd) / unit,
+        toes: frame.toes.dot(frame.fwd) / unit,
         toes_off_shin: toes_across(b, x, shin, frame.height).dot(fwd) / unit,
         front: front.map(|f| f.dot(frame.fwd)),
         knees: both(["upper_leg", "lower_leg", "foot"]),
@@ -863,17 +862,16 @@ fn orient(b: &Body, x: &Extremities, front: Option<DVec3>, verdict: &mut Verdict
     let mid_feet = 0.5 * (pe(x.feet[0]) + pe(x.feet[1]));
     let up = (pe(x.head) - mid_feet).normalize_or_zero();
     let height = (pe(x.head) - mid_feet).length();
-    let fwd = toe_direction(b, x, up, height);
-    let fwd_len = fwd.length();
-    if fwd_len < 0.01 * height {
+    let toes = toe_direction(b, x, up, height);
+    if toes.length() < 0.01 * height {
         verdict
             .reasons
             .push("the feet show no forward direction (toes)".into());
     }
-    let (fwd, facing_vote) = if fwd_len >= 0.01 * height {
-        (fwd / fwd_len, None)
+    let (fwd, facing_vote) = if toes.length() >= 0.01 * height {
+        (toes / toes.length(), None)
     } else {
-        let (fwd, vote) = facing_without_toes(b, x, up, fwd, height, front);
+        let (fwd, vote) = facing_without_toes(b, x, up, toes, height, front);
         (fwd, Some(vote))
     };
     let left = up.cross(fwd).normalize_or_zero();
@@ -895,7 +893,7 @@ fn orient(b: &Body, x: &Extremities, front: Option<DVec3>, verdict: &mut Verdict
         up,
         height,
         fwd,
-        fwd_len,
+        toes,
         facing_vote,
         left,
         order,
@@ -1002,7 +1000,7 @@ fn humanoid_checks(
             "hand to hand ({hand_gap:.3}) is much shorter than foot to foot ({foot_gap:.3})"
         ));
     }
-    if f.fwd_len < 0.01 * f.height {
+    if f.toes.length() < 0.01 * f.height {
         *confidence -= 0.2;
     }
     let up_alignment = declared_up.map(|u| f.up.dot(DVec3::from(u).normalize_or_zero()));
@@ -1094,6 +1092,8 @@ fn split_limbs(
     verdict: &mut Verdict,
 ) -> Result<Stage2> {
     let segment = &s1.segment;
+    // Limb k's (0..4: left arm, right arm, left leg, right leg) extremity's distance field.
+    let field_of = |k: usize| &x.fields[f.order[k + 1]];
     let mut part = vec![0u32; b.n()];
     let mut limb_joints: Vec<LimbJoints> = Vec::new();
     // Per limb: its wrist/ankle level of its extremity's distance field and its length from
@@ -1116,69 +1116,58 @@ fn split_limbs(
         for &v in &l.verts {
             part[v] = lab[v];
         }
-        let field = &x.fields[f.order[limb as usize - 1]];
+        let field = field_of(limb as usize - 2);
         let (joints, found) =
             limb_joints_from_parts(b, &lab, field, root_joint, s1.centre, limb, p);
         limb_joints.push(joints);
         levels.push(found);
     }
     // Left and right limbs are as long as each other, measured along the surface from the
-    // wrist/ankle (intrinsic, so in any pose). Where one's root came out much nearer its end
-    // than the other's, the cross-section jump that stopped it was not the torso — a coat's
-    // hem, a sleeve's cuff, a belt touching the thigh — so it takes the other's length. On the
-    // dev set (2026-12-22) the ratio is 0.93–1.00 for every pair whose roots are both right,
-    // and 0.82 for q_zombie's legs (the right one stopped at its coat's hem: right upper leg
-    // 0.175 off, 0.072 after; named mean 0.063 → 0.053).
+    // wrist/ankle (intrinsic, so in any pose), so a limb takes its twin's length from its own
+    // end:
+    // - where its root came out much nearer its end than the twin's: the cross-section jump
+    //   that stopped it was not the torso — a coat's hem, a sleeve's cuff, a belt touching the
+    //   thigh. On the dev set (2026-12-22) the ratio is 0.93–1.00 for every pair whose roots
+    //   are both right, and 0.82 for q_zombie's legs (the right one stopped at its coat's hem:
+    //   right upper leg 0.175 off, 0.072 after; named mean 0.063 → 0.053);
+    // - where its parts gave no root at all (no ankle cut where the stage-1 segment is only the
+    //   shin and foot, the thigh left in the torso: q_zombie's `ZombieBite`). Its end is then
+    //   its own where it has one, else at the twin's level from its own tip.
     for pair in [[0usize, 1], [2, 3]] {
-        let [Some(a), Some(c)] = pair.map(|k| levels[k]) else {
-            continue;
+        // The limb that takes its twin's length, and the twin's end level and length.
+        let (k, (t_twin, long)) = match pair.map(|k| levels[k]) {
+            [Some(a), Some(c)] if a.1.min(c.1) < p.limb_symmetry * a.1.max(c.1) => {
+                if a.1 < c.1 {
+                    (pair[0], c)
+                } else {
+                    (pair[1], a)
+                }
+            }
+            [None, Some(c)] => (pair[0], c),
+            [Some(a), None] => (pair[1], a),
+            _ => continue,
         };
-        let ((ea, la), (ec, lc)) = (a, c);
-        if la.min(lc) >= p.limb_symmetry * la.max(lc) {
-            continue;
-        }
-        let (short, t_end, long) = if la < lc {
-            (pair[0], ea, lc)
-        } else {
-            (pair[1], ec, la)
+        let field = field_of(k);
+        let t_end = match (levels[k], limb_joints[k][2]) {
+            (Some((t, _)), _) => t,
+            (None, Some(e)) => field[nearest_vertex(b.positions, e)],
+            (None, None) => t_twin,
         };
-        let limb = short as u32 + 2;
-        let field = &x.fields[f.order[limb as usize - 1]];
+        // A limb without a root of its own needs a section at its end level too.
+        let end = levels[k]
+            .is_none()
+            .then(|| contour(b.positions, b.triangles, field, t_end));
         let t_root = t_end + long;
-        let (l, c) = contour(b.positions, b.triangles, field, t_root);
-        if l > 0.0 {
-            limb_joints[short][0] = Some(c);
-            limb_joints[short][1] = limb_mid(b, field, t_end, t_root, limb, p);
+        let (lr, cr) = contour(b.positions, b.triangles, field, t_root);
+        if lr <= 0.0 || end.is_some_and(|(le, _)| le <= 0.0) {
+            continue;
         }
-    }
-    // A limb whose parts gave no root at all (no ankle cut where the stage-1 segment is only
-    // the shin and foot, the thigh left in the torso: q_zombie's `ZombieBite`) takes its
-    // twin's: its end where it has one, else at the twin's level from its own tip, and its
-    // root as far from there along the surface as the twin's.
-    for pair in [[0usize, 1], [2, 3]] {
-        for (k, twin) in [(pair[0], pair[1]), (pair[1], pair[0])] {
-            let (None, Some((t_twin, long))) = (levels[k], levels[twin]) else {
-                continue;
-            };
-            let limb = k as u32 + 2;
-            let field = &x.fields[f.order[limb as usize - 1]];
-            let t_end = match limb_joints[k][2] {
-                Some(e) => field[nearest_vertex(b.positions, e)],
-                None => t_twin,
-            };
-            let (le, ce) = contour(b.positions, b.triangles, field, t_end);
-            let t_root = t_end + long;
-            let (lr, cr) = contour(b.positions, b.triangles, field, t_root);
-            if le <= 0.0 || lr <= 0.0 {
-                continue;
-            }
-            if limb_joints[k][2].is_none() {
-                limb_joints[k][2] = Some(ce);
-            }
-            limb_joints[k][0] = Some(cr);
-            limb_joints[k][1] = limb_mid(b, field, t_end, t_root, limb, p);
-            levels[k] = Some((t_end, long));
+        if let (None, Some((_, ce))) = (limb_joints[k][2], end) {
+            limb_joints[k][2] = Some(ce);
         }
+        limb_joints[k][0] = Some(cr);
+        limb_joints[k][1] = limb_mid(b, field, t_end, t_root, k as u32 + 2, p);
+        levels[k] = Some((t_end, long));
     }
     // The left limb's root is left of the right one's. Where the cuts between the limbs'
     // segments and the torso cross over (a low-poly robot's hip plates: each leg's segment
@@ -1195,17 +1184,16 @@ fn split_limbs(
     // Both hands have fingers or neither, as long as each other's: where one hand's level sets
     // do not show them (the fingers held together, a fist, a hand whose wrist was not found),
     // its finger base is as far from its tip along the surface as the other's.
-    let field = |k: usize| &x.fields[f.order[k + 1]];
     let base: Vec<Option<(f64, DVec3)>> = (0..2)
         .map(|k| {
             let (t_end, _) = levels[k]?;
-            finger_base(b.positions, b.triangles, field(k), t_end, p.fingers_at)
+            finger_base(b.positions, b.triangles, field_of(k), t_end, p.fingers_at)
         })
         .collect();
     let fingers = [0, 1].map(|k| match (base[k], base[1 - k]) {
         (Some((_, c)), _) => Some(c),
         (None, Some((t, _))) => {
-            let (l, c) = contour(b.positions, b.triangles, field(k), t);
+            let (l, c) = contour(b.positions, b.triangles, field_of(k), t);
             (l > 0.0).then_some(c)
         }
         _ => None,

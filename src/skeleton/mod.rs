@@ -49,6 +49,12 @@ pub fn canonical_names() -> impl Iterator<Item = &'static str> {
     CANONICAL.into_iter().chain(FINGERS)
 }
 
+/// Whether canonical joint `name` is on an arm below the shoulder: upper and lower arm, hand,
+/// finger base.
+pub fn is_arm(name: &str) -> bool {
+    name.ends_with("arm") || name.ends_with("hand") || name.ends_with("fingers")
+}
+
 /// Whether `name` is one of [`canonical_names`].
 pub fn is_canonical(name: &str) -> bool {
     canonical_names().any(|c| c == name)
