@@ -325,6 +325,38 @@ fn eval_scores_skinning_weights() {
     let renamed = score(&p);
     assert_eq!(renamed["matched_by"], "canonical");
     assert!(renamed["l1_mean"].as_f64().unwrap() < 1e-6, "{renamed}");
+
+    // A finger base the reference does not name (autorig's `left_fingers`, child of the
+    // hand) holding the hand's weights: its vertices are still on the left arm.
+    let joints = v["joints"].as_array().unwrap().clone();
+    let hand = joints
+        .iter()
+        .position(|j| j["canonical"] == "left_hand")
+        .unwrap();
+    let mut fingers = joints[hand].clone();
+    fingers["name"] = "other:fingers".into();
+    fingers["canonical"] = "left_fingers".into();
+    fingers["parent"] = hand.into();
+    v["joints"].as_array_mut().unwrap().push(fingers);
+    let (mut moved, id) = (0usize, joints.len());
+    for (_, l) in v["weights"].as_object_mut().unwrap().iter_mut() {
+        for pair in l.as_array_mut().unwrap() {
+            if pair[0] == hand {
+                pair[0] = id.into();
+                moved += 1;
+            }
+        }
+    }
+    assert!(moved > 0);
+    v["poses"] = serde_json::json!([]);
+    let p = dir.path().join("fingers.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let with_fingers = score(&p);
+    assert_eq!(
+        with_fingers["part_agreement"].as_f64(),
+        Some(1.0),
+        "{with_fingers}"
+    );
     report(&format!("eval skinning: all weights on the root scores L1 {l1:.4} (expected {expected:.4}), recall {}", rooted["recall"]));
 }
 

@@ -712,7 +712,7 @@ fn skin_scores(pred: &Rig, reference: &Rig, dim: f64) -> Option<SkinScores> {
     // predicted canonical group the reference lacks) its own.
     let mut group_part: Vec<&'static str> = groups
         .iter()
-        .map(|g| body_part(super::CANONICAL.iter().find(|c| **c == g.as_str()).copied()))
+        .map(|g| body_part(Some(g.as_str()).filter(|g| super::is_canonical(g))))
         .collect();
     for (j, &g) in gr.iter().enumerate() {
         group_part[g] = joint_body_part(&reference.skeleton, j);
