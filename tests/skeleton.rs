@@ -952,3 +952,22 @@ fn a_limb_without_a_root_takes_its_twins_length() {
     ));
     assert!(*named < 0.06 && *max < 0.2, "named {named}, worst {max}");
 }
+
+/// A round head's sampled tip off its midline (issue 18): q_alien's first gt pose
+/// (`Alien_Clapping`, as OBJ) samples its helmet's crown far down the back, where the hands
+/// lie 2.61 and 3.04 from it along the surface; the prior then took a hand for the head and
+/// the feet for hands (CD-J2J 0.074, named mean 0.325). Scored at the point of the crown's cap
+/// that fits best, the helmet is the head (measured: CD-J2J 0.038, named mean 0.124; the rest
+/// is its facing, which its pointed feet leave mirrored).
+#[test]
+fn a_round_head_is_the_head_though_its_sampled_tip_is_off_the_midline() {
+    let Some(rigs) = rig_gt_frames("q_alien.json", |i| i == 1) else {
+        report("SKIPPED a_round_head_is_the_head_though_its_sampled_tip_is_off_the_midline: ../shared/data/gt is not here");
+        return;
+    };
+    let ((j2j, named, max, _), _) = &rigs[0];
+    report(&format!(
+        "q_alien frame 1: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
+    ));
+    assert!(*j2j < 0.05 && *named < 0.2, "CD-J2J {j2j}, named {named}");
+}

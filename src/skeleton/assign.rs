@@ -6,7 +6,9 @@
 //! surface distances between the tips, so it holds in any pose; the file's declared up axis,
 //! when there is one, adds one extrinsic term. The terms (each 0 for an ideal humanoid):
 //!
-//! - **symmetry**: the two hands, and the two feet, equally far from the head;
+//! - **symmetry**: the two hands, and the two feet, equally far from the head (measured from
+//!   the point of the head's cap that fits best, as the sampled tip of a round head may lie
+//!   off its midline);
 //! - **legs last**: the feet are the tips farthest from the head;
 //! - **hands apart**: hand to hand at least half of foot to foot;
 //! - **a spine**: in the tree the five tips span, the hands and the feet meet at different
@@ -58,9 +60,17 @@ const MIN_SPINE: f64 = 0.1;
 const FREE_BRANCH: f64 = 0.15;
 
 /// The best roles for `dist` (#K × #K surface distances between the candidates, K ≥ 5) at
-/// `positions` (#K), with the file's declared `up` when there is one. Ties go to the first
+/// `positions` (#K), with the file's declared `up` when there is one. `caps[c]` (empty, or one
+/// list per candidate) holds other points near candidate `c`, each as its distances to the K
+/// candidates: a candidate taken as the head is scored at whichever of its tip and those
+/// points fits best (a round head's sampled tip may lie off its midline). Ties go to the first
 /// choice in order (candidates in sampling order).
-pub fn assign(dist: &[Vec<f64>], positions: &[DVec3], up: Option<DVec3>) -> Option<Assignment> {
+pub fn assign(
+    dist: &[Vec<f64>],
+    positions: &[DVec3],
+    up: Option<DVec3>,
+    caps: &[Vec<Vec<f64>>],
+) -> Option<Assignment> {
     let k = dist.len();
     if k < 5 {
         return None;
@@ -69,6 +79,7 @@ pub fn assign(dist: &[Vec<f64>], positions: &[DVec3], up: Option<DVec3>) -> Opti
     let mut best: Option<Assignment> = None;
     for chosen in subsets(k, 5) {
         for h in 0..5 {
+            let head = chosen[h];
             let rest: Vec<usize> = (0..5).filter(|&i| i != h).map(|i| chosen[i]).collect();
             for (fa, fb) in [(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)] {
                 let feet = [rest[fa], rest[fb]];
@@ -77,11 +88,21 @@ pub fn assign(dist: &[Vec<f64>], positions: &[DVec3], up: Option<DVec3>) -> Opti
                     .map(|i| rest[i])
                     .collect();
                 let roles = Roles {
-                    head: chosen[h],
+                    head,
                     hands: [hands[0], hands[1]],
                     feet,
                 };
-                let penalty = penalty(&d, k, &chosen, roles, positions, up);
+                // The head tip itself, or the point of its cap that fits best.
+                let mut penalty = self::penalty(&d, k, &chosen, roles, positions, up);
+                for row in caps.get(head).into_iter().flatten() {
+                    let at = |a: usize, b: usize| match (a == head, b == head) {
+                        (true, true) => 0.0,
+                        (true, false) => row[b],
+                        (false, true) => row[a],
+                        (false, false) => d(a, b),
+                    };
+                    penalty = penalty.min(self::penalty(&at, k, &chosen, roles, positions, up));
+                }
                 if best.is_none_or(|b| penalty < b.penalty) {
                     best = Some(Assignment { roles, penalty });
                 }
@@ -211,7 +232,7 @@ mod tests {
     #[test]
     fn a_stick_figure_gets_its_roles() {
         let (dist, pos) = figure(&[]);
-        let a = assign(&dist, &pos, None).unwrap();
+        let a = assign(&dist, &pos, None, &[]).unwrap();
         assert_eq!(a.roles.head, 0);
         let mut hands = a.roles.hands;
         hands.sort();
@@ -229,7 +250,7 @@ mod tests {
             (DVec3::new(0.0, 0.8, -0.2), 1, 0.2),
             (DVec3::new(0.0, 1.5, 0.1), 0, 0.1),
         ]);
-        let a = assign(&dist, &pos, Some(DVec3::Y)).unwrap();
+        let a = assign(&dist, &pos, Some(DVec3::Y), &[]).unwrap();
         assert_eq!(a.roles.head, 0);
         let (mut hands, mut feet) = (a.roles.hands, a.roles.feet);
         hands.sort();
@@ -285,6 +306,27 @@ mod tests {
             p(swapped, Some(DVec3::Y)),
             p(swapped, None)
         );
+    }
+
+    /// A round head's sampled tip off the midline: 0.2 nearer one hand than the other (arms
+    /// 0.9 and 1.1). Scored at that tip the symmetry term costs 0.2; a point of its cap on the midline is as far
+    /// from both hands, and the figure scores as the ideal one.
+    #[test]
+    fn a_round_heads_tip_is_scored_at_the_point_of_its_cap_that_fits() {
+        let (mut dist, pos) = figure(&[]);
+        for (hand, by) in [(1, -0.1), (2, 0.1)] {
+            dist[0][hand] += by;
+            dist[hand][0] += by;
+        }
+        let tip = assign(&dist, &pos, None, &[]).unwrap();
+        assert_eq!(tip.roles.head, 0);
+        assert!((tip.penalty - 0.2).abs() < 1e-9, "{}", tip.penalty);
+        let (ideal, _) = figure(&[]);
+        let mut caps = vec![Vec::new(); 5];
+        caps[0] = vec![dist[0].clone(), ideal[0].clone()];
+        let cap = assign(&dist, &pos, None, &caps).unwrap();
+        assert_eq!(cap.roles, tip.roles);
+        assert!(cap.penalty < 1e-12, "{}", cap.penalty);
     }
 
     #[test]

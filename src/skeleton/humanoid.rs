@@ -800,7 +800,22 @@ fn find_extremities(b: &Body, up: Option<DVec3>) -> Extremities {
         .map(|f| ext.iter().map(|&v| f[v]).collect())
         .collect();
     let pos: Vec<DVec3> = ext.iter().map(|&v| v3(b.positions[v])).collect();
-    let assignment = super::assign::assign(&dist, &pos, up);
+    // Each candidate's cap (see HEAD_CAP): up to CAP_POINTS of its vertices, each as its
+    // distances to every candidate.
+    let caps: Vec<Vec<Vec<f64>>> = fields
+        .iter()
+        .map(|f| {
+            let r = HEAD_CAP * span;
+            let mut near: Vec<usize> = (0..n).filter(|&v| f[v] <= r).collect();
+            near.sort_by(|&a, &b| f[a].total_cmp(&f[b]).then(a.cmp(&b)));
+            let step = near.len().div_ceil(CAP_POINTS).max(1);
+            near.into_iter()
+                .step_by(step)
+                .map(|v| fields.iter().map(|g| g[v]).collect())
+                .collect()
+        })
+        .collect();
+    let assignment = super::assign::assign(&dist, &pos, up, &caps);
     let roles = assignment.map_or(
         super::assign::Roles {
             head: 0,
@@ -849,6 +864,17 @@ const LOOSE_PRIOR: f64 = 0.1;
 /// Extremity candidates sampled (the five tips of a humanoid and as many others: ears, hair,
 /// a tail, a weapon).
 const CANDIDATES: usize = 8;
+
+/// The head's cap: the surface within this fraction of the first five tips' largest surface
+/// distance from a candidate. The prior scores a candidate as the head at the point of its cap
+/// that fits best, not only at the sampled tip: on a round head (q_alien's helmet) the
+/// farthest point lands anywhere on the crown, off the midline, and the hands then seem to lie
+/// at different distances. A hand's or a foot's cap reaches every other tip through its wrist
+/// or ankle, so moving within it changes nothing.
+const HEAD_CAP: f64 = 0.1;
+
+/// Points of each cap tried (evenly spaced by distance from the tip).
+const CAP_POINTS: usize = 48;
 
 /// A candidate closer than this fraction of the first five's largest surface distance to an
 /// earlier candidate is the same tip (a thumb beside the fingers).
