@@ -971,3 +971,23 @@ fn a_round_head_is_the_head_though_its_sampled_tip_is_off_the_midline() {
     ));
     assert!(*j2j < 0.05 && *named < 0.2, "CD-J2J {j2j}, named {named}");
 }
+
+/// The hands' paths part nearer the head than the feet's (issue 18): q_robot written as OBJ
+/// (no declared up) has arms as long as its legs along the surface and a torso so short and
+/// wide that the spine's four-point test sees no spine at all, so the prior paired a hand
+/// with a foot as "the hands" (named mean 0.197). The torso term (the shoulders at least
+/// 0.15 of the height nearer the head than the pelvis, along the head's paths) gives it its
+/// roles (measured: named mean 0.070, CD-J2J 0.046; the mixed roles had CD-J2J 0.04 too, so
+/// the names are what this checks).
+#[test]
+fn a_robot_with_arms_as_long_as_its_legs_keeps_its_hands_apart_from_its_feet() {
+    let Some(rigs) = rig_gt_frames("q_robot.json", |i| i == 0) else {
+        report("SKIPPED a_robot_with_arms_as_long_as_its_legs_keeps_its_hands_apart_from_its_feet: ../shared/data/gt is not here");
+        return;
+    };
+    let ((j2j, named, max, _), _) = &rigs[0];
+    report(&format!(
+        "q_robot bind as OBJ: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
+    ));
+    assert!(*j2j < 0.06 && *named < 0.1, "CD-J2J {j2j}, named {named}");
+}

@@ -14,6 +14,12 @@
 //! - **a spine**: in the tree the five tips span, the hands and the feet meet at different
 //!   junctions (shoulders and pelvis): the quartet hands | feet has an inner edge at least a
 //!   tenth of the height long (a tree metric's four-point condition);
+//! - **a torso**: along the head's paths, the hands' part (at the shoulders) at least 0.15 of
+//!   the height nearer the head than the feet's (at the pelvis). Unlike the spine's inner
+//!   edge it does not subtract the shoulders' and hips' widths, which on a short, wide torso
+//!   (q_robot) leave no inner edge at all; unlike "legs last" it holds where the arms are as
+//!   long as the legs, and it tells a hand and a foot paired as "the hands" (their paths part
+//!   at the chest, as the other pair's do) from the true pairs;
 //! - **upright**: the head above the feet along the declared up axis (when declared);
 //! - **feet lowest**: along the declared up axis, no foot above a hand (by more than a tenth
 //!   of the body's extent): a file that declares up is in its rest pose, where the feet are
@@ -54,6 +60,12 @@ const W_LOWEST: f64 = 2.0;
 /// a hand before the feet-lowest term counts: a crouch with the hands on the ground.
 const LOW_SLACK: f64 = 0.1;
 const W_COVERAGE: f64 = 1.0;
+const W_TORSO: f64 = 2.0;
+/// How much nearer the head (in heights) the hands' paths part than the feet's, at least
+/// (a torso's length; a person's is about a third of the height). 0.1, 0.15 and 0.2 change no
+/// right rig of the dev set's files, OBJ binds and pose runs; from 0.15 q_robot's bind as OBJ
+/// (arms as long as its legs) gets its roles right.
+const MIN_TORSO: f64 = 0.15;
 /// The spine's inner edge, in heights, below which the split hands | feet is penalised.
 const MIN_SPINE: f64 = 0.1;
 /// The branch length, in heights, a left-out candidate may have (an ear, a nose, a tail tip).
@@ -136,6 +148,11 @@ fn penalty(
     let cross = (d(hands[0], feet[0]) + d(hands[1], feet[1]))
         .min(d(hands[0], feet[1]) + d(hands[1], feet[0]));
     let spine = 0.5 * (cross - hand_gap - foot_gap) / height;
+    // Where, along the head's paths, the hands' and the feet's paths part (the shoulders and
+    // the pelvis), in heights from the head.
+    let shoulders = 0.5 * (arm[0] + arm[1] - hand_gap) / height;
+    let pelvis = 0.5 * (leg[0] + leg[1] - foot_gap) / height;
+    let torso = (shoulders - pelvis + MIN_TORSO).max(0.0);
     let upright = up.map_or(0.0, |u| {
         let mid = 0.5 * (positions[feet[0]] + positions[feet[1]]);
         let c = (positions[head] - mid).normalize_or_zero().dot(u);
@@ -168,6 +185,7 @@ fn penalty(
         + W_ORDER * order
         + W_GAP * gap
         + W_SPINE * (MIN_SPINE - spine).max(0.0)
+        + W_TORSO * torso
         + W_UPRIGHT * upright
         + W_LOWEST * lowest
         + W_COVERAGE * (coverage - FREE_BRANCH).max(0.0)
