@@ -368,10 +368,10 @@ pub struct Kernel {
 
 impl GpuContext {
     /// Opens the first suitable adapter, software ones included (lavapipe/llvmpipe, SwiftShader,
-    /// WARP): what `--backend gpu` and the parity tests use. `WGPU_BACKEND` (e.g. `vulkan`, `gl`)
-    /// restricts the backends and `WGPU_ADAPTER_NAME` picks an adapter by a substring of its name;
-    /// without them the default (high-performance) adapter is used. Fails with [`Error::Gpu`]
-    /// when none exists.
+    /// WARP): what `--backend gpu` and the parity tests use. Only the primary backends (Vulkan,
+    /// Metal, DX12) are tried unless `WGPU_BACKEND` (e.g. `vulkan`, `gl`) names others, and
+    /// `WGPU_ADAPTER_NAME` picks an adapter by a substring of its name; without them the default
+    /// (high-performance) adapter is used. Fails with [`Error::Gpu`] when none exists.
     pub fn new() -> Result<GpuContext> {
         quiet_driver(|| pollster::block_on(Self::new_async(true)))
     }
@@ -385,8 +385,12 @@ impl GpuContext {
     }
 
     async fn new_async(software: bool) -> Result<GpuContext> {
-        let instance =
-            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        // The primary backends (Vulkan, Metal, DX12) unless `WGPU_BACKEND` names others: where
+        // Mesa's EGL is installed (Blender pulls it in) wgpu also offers a GL llvmpipe adapter,
+        // whose context lock deadlocks under concurrent devices and which no compute user wants.
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::PRIMARY;
+        let instance = wgpu::Instance::new(desc.with_env());
         let adapter = wgpu::util::initialize_adapter_from_env_or_default(&instance, None)
             .await
             .map_err(|e| Error::gpu(format!("no GPU adapter available ({e})")))?;
