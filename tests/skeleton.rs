@@ -991,3 +991,22 @@ fn a_robot_with_arms_as_long_as_its_legs_keeps_its_hands_apart_from_its_feet() {
     ));
     assert!(*j2j < 0.06 && *named < 0.1, "CD-J2J {j2j}, named {named}");
 }
+
+/// A hand goes with the foot it is nearer along the surface (issue 18): in q_zombie's fourth gt
+/// pose (as OBJ, a leap: one hand raised high, the other held before the face) the toes barely
+/// point, the body's left is found askew, and along it the feet came out in the other order
+/// than the hands: one side's arm with the other side's leg (named mean 0.106). Paired along
+/// the surface — a hand's path to its own foot runs down its side of the torso, the other one
+/// across it — the sides are whole (measured: named mean 0.035, CD-J2J 0.044).
+#[test]
+fn a_hand_is_on_the_side_of_the_foot_it_is_nearer_along_the_surface() {
+    let Some(rigs) = rig_gt_frames("q_zombie.json", |i| i == 4) else {
+        report("SKIPPED a_hand_is_on_the_side_of_the_foot_it_is_nearer_along_the_surface: ../shared/data/gt is not here");
+        return;
+    };
+    let ((j2j, named, max, _), _) = &rigs[0];
+    report(&format!(
+        "q_zombie frame 4: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
+    ));
+    assert!(*j2j < 0.06 && *named < 0.06, "CD-J2J {j2j}, named {named}");
+}

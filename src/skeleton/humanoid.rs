@@ -902,17 +902,7 @@ fn orient(b: &Body, x: &Extremities, front: Option<DVec3>, verdict: &mut Verdict
     };
     let left = up.cross(fwd).normalize_or_zero();
     let side = |i: usize| (pe(i) - mid_feet).dot(left);
-    let (hands, feet) = (x.hands, x.feet);
-    let (lh, rh) = if side(hands[0]) >= side(hands[1]) {
-        (hands[0], hands[1])
-    } else {
-        (hands[1], hands[0])
-    };
-    let (lf, rf) = if side(feet[0]) >= side(feet[1]) {
-        (feet[0], feet[1])
-    } else {
-        (feet[1], feet[0])
-    };
+    let [(lh, lf), (rh, rf)] = sides(x, side);
     let order = [x.head, lh, rh, lf, rf];
     Frame {
         mid_feet,
@@ -924,6 +914,28 @@ fn orient(b: &Body, x: &Extremities, front: Option<DVec3>, verdict: &mut Verdict
         left,
         order,
         extremities: order.map(|i| x.ext[i]),
+    }
+}
+
+/// The hands and feet as (left hand, left foot) and (right hand, right foot), given each
+/// tip's offset along the frame's left (`side`). A hand goes with the foot it is nearer along
+/// the surface (the pairing with the smaller summed distance): its path runs down its own
+/// side of the torso, the other one across it, and that holds in any pose — arms crossed
+/// or clapping, legs striding past each other — where the tips' offsets do not. The pair
+/// whose hand and foot lie farther left together is the left one.
+fn sides(x: &Extremities, side: impl Fn(usize) -> f64) -> [(usize, usize); 2] {
+    let ([h0, h1], [f0, f1]) = (x.hands, x.feet);
+    let straight = x.pair(h0, f0) + x.pair(h1, f1);
+    let crossed = x.pair(h0, f1) + x.pair(h1, f0);
+    let [a, b] = if straight <= crossed {
+        [(h0, f0), (h1, f1)]
+    } else {
+        [(h0, f1), (h1, f0)]
+    };
+    if side(a.0) + side(a.1) >= side(b.0) + side(b.1) {
+        [a, b]
+    } else {
+        [b, a]
     }
 }
 
