@@ -1010,3 +1010,21 @@ fn a_hand_is_on_the_side_of_the_foot_it_is_nearer_along_the_surface() {
     ));
     assert!(*j2j < 0.06 && *named < 0.06, "CD-J2J {j2j}, named {named}");
 }
+
+/// A leg's root is not below the crotch (issue 18): in q_zombie's first gt pose (as OBJ, a
+/// walk) its coat hangs over both thighs and both legs' sections jump at its hem, so neither
+/// leg could take the other's length and the hips sat at the hem (named mean 0.048, the legs'
+/// doubt lowering a right rig's confidence to 0.40). Lifted to the level of the point midway
+/// between the feet (measured: named mean 0.029, confidence 1.00).
+#[test]
+fn a_coat_over_the_thighs_does_not_pull_the_hips_down_to_its_hem() {
+    let Some(rigs) = rig_gt_frames("q_zombie.json", |i| i == 1) else {
+        report("SKIPPED a_coat_over_the_thighs_does_not_pull_the_hips_down_to_its_hem: ../shared/data/gt is not here");
+        return;
+    };
+    let ((j2j, named, max, _), _) = &rigs[0];
+    report(&format!(
+        "q_zombie frame 1: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
+    ));
+    assert!(*named < 0.04, "named {named}, worst {max}");
+}

@@ -1207,6 +1207,30 @@ fn split_limbs(
         limb_joints[k][1] = limb_mid(b, field, t_end, t_root, k as u32 + 2, p);
         levels[k] = Some((t_end, long));
     }
+    // A leg's root is not below the crotch: the vertex midway between the feet along the
+    // surface, whose level on a foot's field is where that leg's sections stop being the
+    // leg's alone. A long coat or a skirt hem over the thighs (q_zombie's coat in its
+    // walking poses: the sections jump at the hem, on both legs, so neither takes the other's
+    // length) stops the search below it. Where neither leg found a root their stage-1 cuts
+    // stand: m2m_bunny's two crotch levels differ by 6 %, and hips placed at them made its
+    // thighs differ by 53 %.
+    let crotch = midway(&x.fields, b.n(), f.order[3], f.order[4]);
+    for k in [2usize, 3] {
+        let field = field_of(k);
+        let (Some((t_end, long)), t_crotch) = (levels[k], field[crotch]) else {
+            continue;
+        };
+        if t_end + long >= t_crotch {
+            continue;
+        }
+        let (l, c) = contour(b.positions, b.triangles, field, t_crotch);
+        if l <= 0.0 {
+            continue;
+        }
+        limb_joints[k][0] = Some(c);
+        limb_joints[k][1] = limb_mid(b, field, t_end, t_crotch, k as u32 + 2, p);
+        levels[k] = Some((t_end, t_crotch - t_end));
+    }
     // The left limb's root is left of the right one's. Where the cuts between the limbs'
     // segments and the torso cross over (a low-poly robot's hip plates: each leg's segment
     // reached round the crotch to the other side), the roots are swapped back, so the thigh
