@@ -1496,11 +1496,14 @@ fn torso_joints(
     verdict: &mut Verdict,
 ) -> Torso {
     let (mid_feet, height, up) = (f.mid_feet, f.height, f.up);
+    // A head segment that does not meet the torso leaves no neck, only a guess from the height:
+    // that alone takes the rig below `MIN_CONFIDENCE` (a limb that does not meet it keeps its
+    // cut's centre and its twin, so it takes half).
     let neck = cut_centre(&b.g, b.positions, segment, HEAD, TORSO).unwrap_or_else(|| {
         verdict
             .reasons
             .push("the head does not meet the torso".into());
-        verdict.confidence -= 0.5;
+        verdict.confidence -= 0.6;
         mid_feet + 0.85 * height * up
     });
     let get = |limb: usize, j: usize, fallback: DVec3| limb_joints[limb][j].unwrap_or(fallback);
