@@ -1,10 +1,11 @@
 //! Issue 21, done-when 2: the rig's outputs are byte-identical to those recorded before the
 //! house was rebuilt (commit 9688c60). The table is the outputs' SHA-256; a change meant to
 //! move a rig (a better skeleton, say) updates its rows in the same commit and says why.
-//! Last updated with the crown as the centre of the head's farthest band (BENCHMARKS.md,
+//! Updated with the crown as the centre of the head's farthest band (BENCHMARKS.md,
 //! 2026-12-22, stop 34): every head joint moved a little, so every rig did (CesiumMan on the CPU
 //! and on lavapipe, MakeHuman, armadillo, ogre; the last three had moved with the finger bases
-//! just before).
+//! just before). Last updated with the hips not below the crotch (2026-12-24, stop 37): the
+//! armadillo's thigh roots rose to it (hips and legs 0.04–0.08 of its size), nothing else moved.
 
 use crate::support::{data, report, shared};
 use sha2::{Digest, Sha256};
@@ -52,11 +53,11 @@ const CASES: &[Case] = &[
         &[
             (
                 "rig.glb",
-                "1e739a7ccbcc70027254da1e5249d010acbbfe6f0267d93ebe8bf2c39d5717f5",
+                "d29b63f98d5981b5ec959818ee91d55bbd1b8ba967b25a6287beb8cb41893669",
             ),
             (
                 "rig.png",
-                "80a8eed60279b5dc90ecb7623445ec142bcdfc0aa462d7c67e72282a5139dbc9",
+                "399251a940c62b93b34fa4cdba6e3ee2b5eb3be334ca8af93b800f8b7441445b",
             ),
         ],
     ),

@@ -680,6 +680,14 @@ const TOES_VOTE: f64 = 3.0;
 /// straight legs (anime_boy, q_robot), and arms raised behind the head bend forward.
 const BEND_VOTE: f64 = 8.0;
 
+/// The bend (in units) the knees and elbows must agree on to outvote toes that saturate
+/// ([`TOES_VOTE`]): a knee sits a unit or so either side of its hip-to-ankle line on straight
+/// legs. The armadillo scan's toes point 3.7 units forward while its knees and raised arms
+/// agreed on 0.87 the other way once its hips sat at the crotch (the thighs' roots 0.52 →
+/// 0.62 along the feet's fields), and it turned round (2026-12-24). Weaker toes still yield to
+/// any agreeing bend (q_alien's pointed feet: 0.4–1.6 units, its bends 0.14–1.0).
+const CLEAR_BEND: f64 = 1.0;
+
 /// A facing vote below this (one unit, the toe direction that counts as toes) is a guess.
 const WEAK_FACING: f64 = 1.0;
 
@@ -689,10 +697,20 @@ const FRONT_VOTE: f64 = 1.0;
 impl FacingCues {
     /// The cues' vote for the forward found: the toes across the shins (at most 3 either
     /// way), 8 times the bend the knees and elbows agree on (the smaller of the two where
-    /// their signs agree, else 0) and the declared front's cosine. Below 0 they say the body
+    /// their signs agree and, against toes that saturate, it reaches [`CLEAR_BEND`]; else 0)
+    /// and the declared front's cosine. Below 0 they say the body
     /// faces the other way; below 1, with no declared front, the facing is a guess.
     pub fn vote(&self) -> f64 {
-        let bend = if self.knees.signum() == self.elbows.signum() {
+        // Against toes that saturate, a bend within the knees' scatter on straight legs does
+        // not count.
+        let least = if self.toes_off_shin.abs() >= TOES_VOTE {
+            CLEAR_BEND
+        } else {
+            0.0
+        };
+        let bend = if self.knees.signum() == self.elbows.signum()
+            && self.knees.abs().min(self.elbows.abs()) >= least
+        {
             self.knees.signum() * self.knees.abs().min(self.elbows.abs())
         } else {
             0.0
