@@ -555,6 +555,17 @@ pub fn skeleton(
             100.0 * bone_asymmetry
         ));
     }
+    // Where neither leg's parts show an ankle, each foot and knee is placed by proportion on
+    // the straight line from the hip to the toe tip, right only on straight legs
+    // (mannequiny's gt poses 3 and 7, a crouch and a run, as OBJ: named 0.125 and 0.113).
+    if s2.limb_joints[2][2].is_none() && s2.limb_joints[3][2].is_none() {
+        rig_doubt = RIG_DOUBT.min(confidence);
+        verdict.reasons.push(
+            "neither leg shows its ankle: the knees and feet are placed by proportion and the \
+             rig may be wrong"
+                .into(),
+        );
+    }
     // Where the facing cues together come to less than one unit (a toe direction of 1 % of
     // the height) and the file declares no front, left and right are a guess (q_alien's
     // pose1 written as OBJ: vote 0.56, benches/devset/poses.py).
