@@ -958,7 +958,8 @@ fn a_limb_without_a_root_takes_its_twins_length() {
 /// lie 2.61 and 3.04 from it along the surface; the prior then took a hand for the head and
 /// the feet for hands (CD-J2J 0.074, named mean 0.325). Scored at the point of the crown's cap
 /// that fits best, the helmet is the head (measured: CD-J2J 0.038, named mean 0.124; the rest
-/// is its facing, which its pointed feet leave mirrored).
+/// is its facing, which its pointed feet leave mirrored: 0.162 since the hands go with the feet
+/// along the surface, when the hands, right before, went mirrored with the feet).
 #[test]
 fn a_round_head_is_the_head_though_its_sampled_tip_is_off_the_midline() {
     let Some(rigs) = rig_gt_frames("q_alien.json", |i| i == 1) else {
