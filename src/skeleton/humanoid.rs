@@ -708,7 +708,7 @@ const FRONT_VOTE: f64 = 1.0;
 impl FacingCues {
     /// The cues' vote for the forward found: the toes across the shins (at most 3 either
     /// way), 8 times the bend the knees and elbows agree on (the smaller of the two where
-    /// their signs agree and, against toes that saturate, it reaches [`CLEAR_BEND`]; else 0)
+    /// their signs agree and, against toes that saturate, it reaches one unit; else 0)
     /// and the declared front's cosine. Below 0 they say the body
     /// faces the other way; below 1, with no declared front, the facing is a guess.
     pub fn vote(&self) -> f64 {
