@@ -584,6 +584,21 @@ fn rig_gt_frames(
     Some(out)
 }
 
+/// One gt frame of `file` (0: the bind pose, i: pose i − 1) rigged as OBJ, its figures
+/// reported: (CD-J2J, named mean, worst named joint). `None`, reported as skipped for `test`,
+/// without ../shared/data/gt.
+fn one_gt_frame(test: &str, file: &str, frame: usize) -> Option<(f64, f64, f64)> {
+    let Some(rigs) = rig_gt_frames(file, |i| i == frame) else {
+        report(&format!("SKIPPED {test}: ../shared/data/gt is not here"));
+        return None;
+    };
+    let ((j2j, named, max, _), _) = &rigs[0];
+    report(&format!(
+        "{file} frame {frame}: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
+    ));
+    Some((*j2j, *named, *max))
+}
+
 /// Which way a body faces where its toes mislead (issue 18): q_alien's legs end in points, and
 /// q_female_dress's second gt pose (`Female_Death`: kneeling, its feet flat behind it) has toes
 /// that point backwards, both written as OBJ (no declared front). Their knees and elbows, which bend
@@ -922,15 +937,14 @@ fn eval_reads_an_fbx_skin_as_a_reference_rig() {
 /// centre).
 #[test]
 fn a_crouching_character_of_parts_finds_its_hips_above_the_knees() {
-    let Some(rigs) = rig_gt_frames("mannequiny.json", |i| i == 1) else {
-        report("SKIPPED a_crouching_character_of_parts_finds_its_hips_above_the_knees: ../shared/data/gt is not here");
+    let Some((_, named, max)) = one_gt_frame(
+        "a_crouching_character_of_parts_finds_its_hips_above_the_knees",
+        "mannequiny.json",
+        1,
+    ) else {
         return;
     };
-    let ((j2j, named, max, _), _) = &rigs[0];
-    report(&format!(
-        "mannequiny frame 1: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
-    ));
-    assert!(*named < 0.04 && *max < 0.1, "named {named}, worst {max}");
+    assert!(named < 0.04 && max < 0.1, "named {named}, worst {max}");
 }
 
 /// A limb whose parts give no root takes its twin's length along the surface (issue 18):
@@ -940,17 +954,14 @@ fn a_crouching_character_of_parts_finds_its_hips_above_the_knees() {
 /// upper leg 0.41 off).
 #[test]
 fn a_limb_without_a_root_takes_its_twins_length() {
-    let Some(rigs) = rig_gt_frames("q_zombie.json", |i| i == 2) else {
-        report(
-            "SKIPPED a_limb_without_a_root_takes_its_twins_length: ../shared/data/gt is not here",
-        );
+    let Some((_, named, max)) = one_gt_frame(
+        "a_limb_without_a_root_takes_its_twins_length",
+        "q_zombie.json",
+        2,
+    ) else {
         return;
     };
-    let ((j2j, named, max, _), _) = &rigs[0];
-    report(&format!(
-        "q_zombie frame 2: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
-    ));
-    assert!(*named < 0.06 && *max < 0.2, "named {named}, worst {max}");
+    assert!(named < 0.06 && max < 0.2, "named {named}, worst {max}");
 }
 
 /// A round head's sampled tip off its midline (issue 18): q_alien's first gt pose
@@ -962,15 +973,14 @@ fn a_limb_without_a_root_takes_its_twins_length() {
 /// along the surface, when the hands, right before, went mirrored with the feet).
 #[test]
 fn a_round_head_is_the_head_though_its_sampled_tip_is_off_the_midline() {
-    let Some(rigs) = rig_gt_frames("q_alien.json", |i| i == 1) else {
-        report("SKIPPED a_round_head_is_the_head_though_its_sampled_tip_is_off_the_midline: ../shared/data/gt is not here");
+    let Some((j2j, named, _)) = one_gt_frame(
+        "a_round_head_is_the_head_though_its_sampled_tip_is_off_the_midline",
+        "q_alien.json",
+        1,
+    ) else {
         return;
     };
-    let ((j2j, named, max, _), _) = &rigs[0];
-    report(&format!(
-        "q_alien frame 1: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
-    ));
-    assert!(*j2j < 0.05 && *named < 0.2, "CD-J2J {j2j}, named {named}");
+    assert!(j2j < 0.05 && named < 0.2, "CD-J2J {j2j}, named {named}");
 }
 
 /// The hands' paths part nearer the head than the feet's (issue 18): q_robot written as OBJ
@@ -982,15 +992,14 @@ fn a_round_head_is_the_head_though_its_sampled_tip_is_off_the_midline() {
 /// the names are what this checks).
 #[test]
 fn a_robot_with_arms_as_long_as_its_legs_keeps_its_hands_apart_from_its_feet() {
-    let Some(rigs) = rig_gt_frames("q_robot.json", |i| i == 0) else {
-        report("SKIPPED a_robot_with_arms_as_long_as_its_legs_keeps_its_hands_apart_from_its_feet: ../shared/data/gt is not here");
+    let Some((j2j, named, _)) = one_gt_frame(
+        "a_robot_with_arms_as_long_as_its_legs_keeps_its_hands_apart_from_its_feet",
+        "q_robot.json",
+        0,
+    ) else {
         return;
     };
-    let ((j2j, named, max, _), _) = &rigs[0];
-    report(&format!(
-        "q_robot bind as OBJ: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
-    ));
-    assert!(*j2j < 0.06 && *named < 0.1, "CD-J2J {j2j}, named {named}");
+    assert!(j2j < 0.06 && named < 0.1, "CD-J2J {j2j}, named {named}");
 }
 
 /// A hand goes with the foot it is nearer along the surface (issue 18): in q_zombie's fourth gt
@@ -1001,15 +1010,14 @@ fn a_robot_with_arms_as_long_as_its_legs_keeps_its_hands_apart_from_its_feet() {
 /// across it — the sides are whole (measured: named mean 0.035, CD-J2J 0.044).
 #[test]
 fn a_hand_is_on_the_side_of_the_foot_it_is_nearer_along_the_surface() {
-    let Some(rigs) = rig_gt_frames("q_zombie.json", |i| i == 4) else {
-        report("SKIPPED a_hand_is_on_the_side_of_the_foot_it_is_nearer_along_the_surface: ../shared/data/gt is not here");
+    let Some((j2j, named, _)) = one_gt_frame(
+        "a_hand_is_on_the_side_of_the_foot_it_is_nearer_along_the_surface",
+        "q_zombie.json",
+        4,
+    ) else {
         return;
     };
-    let ((j2j, named, max, _), _) = &rigs[0];
-    report(&format!(
-        "q_zombie frame 4: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
-    ));
-    assert!(*j2j < 0.06 && *named < 0.06, "CD-J2J {j2j}, named {named}");
+    assert!(j2j < 0.06 && named < 0.06, "CD-J2J {j2j}, named {named}");
 }
 
 /// A leg's root is not below the crotch (issue 18): in q_zombie's first gt pose (as OBJ, a
@@ -1019,13 +1027,12 @@ fn a_hand_is_on_the_side_of_the_foot_it_is_nearer_along_the_surface() {
 /// between the feet (measured: named mean 0.029, confidence 1.00).
 #[test]
 fn a_coat_over_the_thighs_does_not_pull_the_hips_down_to_its_hem() {
-    let Some(rigs) = rig_gt_frames("q_zombie.json", |i| i == 1) else {
-        report("SKIPPED a_coat_over_the_thighs_does_not_pull_the_hips_down_to_its_hem: ../shared/data/gt is not here");
+    let Some((_, named, max)) = one_gt_frame(
+        "a_coat_over_the_thighs_does_not_pull_the_hips_down_to_its_hem",
+        "q_zombie.json",
+        1,
+    ) else {
         return;
     };
-    let ((j2j, named, max, _), _) = &rigs[0];
-    report(&format!(
-        "q_zombie frame 1: CD-J2J {j2j:.4}, named mean {named:.4}, worst joint {max:.4}"
-    ));
-    assert!(*named < 0.04, "named {named}, worst {max}");
+    assert!(named < 0.04, "named {named}, worst {max}");
 }
