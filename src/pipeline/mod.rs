@@ -498,9 +498,10 @@ fn body_and_joints(
         if h.structural_confidence() < humanoid::MIN_CONFIDENCE && !p.force {
             return Err(Error::InvalidMesh {
                 path: path.to_path_buf(),
+                // Rounded down, so a refusal never reads 0.50 (the threshold).
                 message: format!(
                     "not a humanoid (confidence {:.2}: {}); --force writes the rig anyway",
-                    h.structural_confidence(),
+                    (h.structural_confidence() * 100.0).floor() / 100.0,
                     h.reasons.join("; ")
                 ),
             });
