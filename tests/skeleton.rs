@@ -1036,3 +1036,89 @@ fn a_coat_over_the_thighs_does_not_pull_the_hips_down_to_its_hem() {
     };
     assert!(named < 0.04, "named {named}, worst {max}");
 }
+
+/// A rotated file rigs to the same joints though its farthest-point samples tie (issue 18,
+/// done-when 2): q_alien's bind written as OBJ, and again rotated 35° about (1, 1, 0). Its
+/// mirror vertices lie at the same GPS distance up to the eigensolver's rounding, which the
+/// rotation changes, and the rotated file's sampling took the other twin (its helmet's tip
+/// another vertex, the neck 0.32 units away: 0.096 of the bounding box). Ties within 1e-6
+/// go to the lower index (measured: every joint within 1.3e-7 of the box; 0.096 without).
+#[test]
+fn a_rotated_file_rigs_to_the_same_joints_though_its_samples_tie() {
+    let name = "a_rotated_file_rigs_to_the_same_joints_though_its_samples_tie";
+    let Some(path) = shared("gt/q_alien.json") else {
+        report(&format!("SKIPPED {name}: ../shared/data/gt is not here"));
+        return;
+    };
+    let gt: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let verts: Vec<[f64; 3]> = serde_json::from_value(gt["vertices"].clone()).unwrap();
+    let tris: Vec<[u32; 3]> = serde_json::from_value(gt["triangles"].clone()).unwrap();
+    // Rodrigues' rotation, 35° about (1, 1, 0).
+    let (k, a) = ([0.5f64.sqrt(), 0.5f64.sqrt(), 0.0], 35f64.to_radians());
+    let (c, s) = (a.cos(), a.sin());
+    let r = |i: usize, j: usize| {
+        let cross = [[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]];
+        (if i == j { c } else { 0.0 }) + s * cross[i][j] + (1.0 - c) * k[i] * k[j]
+    };
+    let turn = |p: [f64; 3], back: bool| -> [f64; 3] {
+        std::array::from_fn(|i| {
+            (0..3)
+                .map(|j| if back { r(j, i) } else { r(i, j) } * p[j])
+                .sum()
+        })
+    };
+    // Seven significant digits, as `benches/devset/rotations.py` writes them.
+    let rig = |vs: &[[f64; 3]]| {
+        let mut obj = String::new();
+        for v in vs {
+            obj += &format!("v {:.6e} {:.6e} {:.6e}\n", v[0], v[1], v[2]);
+        }
+        for t in &tris {
+            obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+        }
+        let mesh = autorig::Mesh::from_bytes(
+            obj.as_bytes(),
+            autorig::mesh::Format::Obj,
+            std::path::Path::new("q_alien.obj"),
+        )
+        .unwrap();
+        autorig::rig(&mesh, &crate::support::skeleton_only(), None, &())
+            .unwrap()
+            .skeleton
+            .joints
+    };
+    let straight = rig(&verts);
+    let turned = rig(&verts.iter().map(|&p| turn(p, false)).collect::<Vec<_>>());
+    let size = (0..3)
+        .map(|i| {
+            let (lo, hi) = verts.iter().fold((f64::MAX, f64::MIN), |(lo, hi), v| {
+                (lo.min(v[i]), hi.max(v[i]))
+            });
+            hi - lo
+        })
+        .fold(0.0, f64::max);
+    assert_eq!(straight.len(), turned.len());
+    let worst = straight
+        .iter()
+        .zip(&turned)
+        .map(|(a, b)| {
+            assert_eq!(a.name, b.name);
+            let back = turn(b.position.map(f64::from), true);
+            let d: f64 = (0..3)
+                .map(|i| (back[i] - a.position[i] as f64).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            (d / size, a.name.clone())
+        })
+        .fold((0.0, String::new()), |m, x| if x.0 > m.0 { x } else { m });
+    report(&format!(
+        "q_alien bind as OBJ, rotated 35° about (1, 1, 0): worst joint {} {:.1e} of the box",
+        worst.1, worst.0
+    ));
+    assert!(
+        worst.0 < 0.01,
+        "{} moved {:.4} of the box",
+        worst.1,
+        worst.0
+    );
+}

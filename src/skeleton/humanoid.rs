@@ -206,15 +206,24 @@ fn v3(p: [f32; 3]) -> DVec3 {
     DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)
 }
 
+/// The first index whose value is within [`TIE`] (relative) of the largest finite one: a
+/// farthest-point sample that does not depend on rounding. A mirror-symmetric body has mirror
+/// vertices at the same GPS distance up to the eigensolver's rounding, which a rotation of the
+/// file changes (q_alien's feet, 506 and 1007, 1e-9 apart); the lower index is taken either way.
 fn argmax(x: &[f64]) -> usize {
-    let mut best = (f64::NEG_INFINITY, 0);
-    for (i, &v) in x.iter().enumerate() {
-        if v.is_finite() && v > best.0 {
-            best = (v, i);
-        }
-    }
-    best.1
+    let top = x
+        .iter()
+        .copied()
+        .filter(|v| v.is_finite())
+        .fold(f64::NEG_INFINITY, f64::max);
+    let tol = TIE * top.abs();
+    x.iter()
+        .position(|&v| v.is_finite() && v >= top - tol)
+        .unwrap_or(0)
 }
+
+/// Relative tolerance within which farthest-point distances tie ([`argmax`]).
+const TIE: f64 = 1e-6;
 
 /// Vertex areas (a third of each adjacent triangle).
 fn vertex_areas(p: &[[f32; 3]], t: &[[u32; 3]]) -> Vec<f64> {
