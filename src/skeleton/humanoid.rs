@@ -440,6 +440,8 @@ struct Stage1 {
     segment_area: [f64; 6],
     /// The geodesic centre (the vertex whose farthest extremity is nearest).
     centre: usize,
+    /// The crotch: the vertex midway between the feet along the surface (the pelvis's seed).
+    crotch: usize,
 }
 
 /// A limb's root (shoulder/hip), middle (elbow/knee) and end (wrist/ankle) joints, where found.
@@ -728,10 +730,9 @@ impl FacingCues {
         } else {
             0.0
         };
-        let bend = if self.knees.signum() == self.elbows.signum()
-            && self.knees.abs().min(self.elbows.abs()) >= least
-        {
-            self.knees.signum() * self.knees.abs().min(self.elbows.abs())
+        let agreed = self.knees.abs().min(self.elbows.abs());
+        let bend = if self.knees.signum() == self.elbows.signum() && agreed >= least {
+            self.knees.signum() * agreed
         } else {
             0.0
         };
@@ -1110,9 +1111,9 @@ fn segment_body(
     let n = b.n();
     let centre = geodesic_centre(&x.fields, n);
     let chest = midway(&x.fields, n, f.order[1], f.order[2]);
-    let pelvis = midway(&x.fields, n, f.order[3], f.order[4]);
+    let crotch = midway(&x.fields, n, f.order[3], f.order[4]);
     let e = f.extremities;
-    let seeds = [e[0], centre, e[1], e[2], e[3], e[4], chest, pelvis];
+    let seeds = [e[0], centre, e[1], e[2], e[3], e[4], chest, crotch];
     let all: Vec<usize> = (0..n).collect();
     let mut segment = seeded_kmeans(gpu, b, &all, &seeds, max_iter)?;
     for l in segment.iter_mut() {
@@ -1130,6 +1131,7 @@ fn segment_body(
         segment,
         segment_area,
         centre,
+        crotch,
     })
 }
 
@@ -1252,10 +1254,9 @@ fn split_limbs(
     // length) stops the search below it. Where neither leg found a root their stage-1 cuts
     // stand: m2m_bunny's two crotch levels differ by 6 %, and hips placed at them made its
     // thighs differ by 53 %.
-    let crotch = midway(&x.fields, b.n(), f.order[3], f.order[4]);
     for k in [2usize, 3] {
         let field = field_of(k);
-        let (Some((t_end, long)), t_crotch) = (levels[k], field[crotch]) else {
+        let (Some((t_end, long)), t_crotch) = (levels[k], field[s1.crotch]) else {
             continue;
         };
         if t_end + long >= t_crotch {
