@@ -543,17 +543,12 @@ fn rig_gt_frames(
     for (_, pose) in frames.enumerate().filter(|(i, _)| keep(*i)) {
         let verts: Vec<[f32; 3]> = serde_json::from_value(pose["vertices"].clone()).unwrap();
         let posed: Vec<[f32; 3]> = serde_json::from_value(pose["joints"].clone()).unwrap();
-        let mut obj = String::new();
-        for v in &verts {
-            obj += &format!("v {} {} {}\n", v[0], v[1], v[2]);
-        }
-        for t in &tris {
-            obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-        }
-        let name = std::path::Path::new("posed.obj");
-        let mesh =
-            autorig::Mesh::from_bytes(obj.as_bytes(), autorig::mesh::Format::Obj, name).unwrap();
-        let rig = autorig::rig(&mesh, &crate::support::skeleton_only(), None, &()).unwrap();
+        let rig = rig_obj(
+            verts
+                .iter()
+                .map(|v| format!("v {} {} {}", v[0], v[1], v[2])),
+            &tris,
+        );
         for (j, p) in joints.iter_mut().zip(&posed) {
             j.position = *p;
         }
@@ -582,6 +577,22 @@ fn rig_gt_frames(
         out.push(((s.cd_j2j, s.named_mean, s.named_max, topology), facing));
     }
     Some(out)
+}
+
+/// The skeleton-only rig of an OBJ (no declared axes) made of `vertices` (each a `v x y z`
+/// line, written as the caller wants it rounded) and `triangles`.
+fn rig_obj(vertices: impl Iterator<Item = String>, triangles: &[[u32; 3]]) -> autorig::Rig {
+    let mut obj = String::new();
+    for v in vertices {
+        obj += &v;
+        obj.push('\n');
+    }
+    for t in triangles {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    let name = std::path::Path::new("posed.obj");
+    let mesh = autorig::Mesh::from_bytes(obj.as_bytes(), autorig::mesh::Format::Obj, name).unwrap();
+    autorig::rig(&mesh, &crate::support::skeleton_only(), None, &()).unwrap()
 }
 
 /// One gt frame of `file` (0: the bind pose, i: pose i − 1) rigged as OBJ, its figures
@@ -1069,23 +1080,13 @@ fn a_rotated_file_rigs_to_the_same_joints_though_its_samples_tie() {
     };
     // Seven significant digits, as `benches/devset/rotations.py` writes them.
     let rig = |vs: &[[f64; 3]]| {
-        let mut obj = String::new();
-        for v in vs {
-            obj += &format!("v {:.6e} {:.6e} {:.6e}\n", v[0], v[1], v[2]);
-        }
-        for t in &tris {
-            obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-        }
-        let mesh = autorig::Mesh::from_bytes(
-            obj.as_bytes(),
-            autorig::mesh::Format::Obj,
-            std::path::Path::new("q_alien.obj"),
+        rig_obj(
+            vs.iter()
+                .map(|v| format!("v {:.6e} {:.6e} {:.6e}", v[0], v[1], v[2])),
+            &tris,
         )
-        .unwrap();
-        autorig::rig(&mesh, &crate::support::skeleton_only(), None, &())
-            .unwrap()
-            .skeleton
-            .joints
+        .skeleton
+        .joints
     };
     let straight = rig(&verts);
     let turned = rig(&verts.iter().map(|&p| turn(p, false)).collect::<Vec<_>>());
